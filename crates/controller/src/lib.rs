@@ -1,0 +1,8 @@
+//! `controller`: under construction (see the project's open issues).
+//!
+//! ```
+//! let _ = controller::CRATE_NAME;
+//! ```
+
+/// This crate's name, while its stage is being built.
+pub const CRATE_NAME: &str = "controller";

@@ -1,0 +1,8 @@
+//! `planner-dstar`: under construction (see the project's open issues).
+//!
+//! ```
+//! let _ = planner_dstar::CRATE_NAME;
+//! ```
+
+/// This crate's name, while its stage is being built.
+pub const CRATE_NAME: &str = "planner-dstar";

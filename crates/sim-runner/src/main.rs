@@ -1,0 +1,5 @@
+//! `sim-runner`: the magnav command-line tool.
+
+fn main() {
+    println!("sim-runner: under construction");
+}
