@@ -1,8 +1,38 @@
-//! `magfield`: under construction (see the project's open issues).
+//! Exact magnetic fields, gradients, forces and torques of circular coils and magnets.
+//!
+//! `magfield` is the physics every other magnav stage stands on: the flux density B and its full
+//! gradient dB_i/dx_j of filamentary circular loops ([`CircularLoop`]) and planar microcoils
+//! ([`PlanarSpiral`], concentric turns), per ampere, from the closed form in complete elliptic
+//! integrals; sets of independently driven coils ([`CoilSet`], a [`magnav_core::FieldModel`]);
+//! and magnets (point dipole or volume-integrated cuboid, hard or soft) with the force
+//! `F = (m . grad) B`, the torque `m x B`, the linear map from coil currents to both
+//! ([`actuation`]) and magnet-magnet interaction. See `docs/physics.md` for the formulas.
 //!
 //! ```
-//! let _ = magfield::CRATE_NAME;
+//! use magfield::CircularLoop;
+//! use magnav_core::{Vec3, units::MU0};
+//!
+//! // A 1 mm, 10-turn loop in the xy plane; on its axis B_z = mu0 N I R^2 / (2 (R^2 + z^2)^1.5).
+//! let coil = CircularLoop::new(Vec3::ZERO, Vec3::Z, 1e-3, 10.0)?;
+//! let s = coil.field_per_ampere(Vec3::new(0.0, 0.0, 0.5e-3))?;
+//! let exact = MU0 * 10.0 * 1e-6 / (2.0 * (1.25e-6f64).powf(1.5));
+//! assert!((s.b.z - exact).abs() < 1e-14 * exact);
+//! // Free space: the gradient is symmetric and traceless.
+//! let trace = s.grad.x_axis.x + s.grad.y_axis.y + s.grad.z_axis.z;
+//! assert!(trace.abs() < 1e-12 * s.grad.z_axis.z.abs());
+//! # Ok::<(), magnav_core::FieldError>(())
 //! ```
 
-/// This crate's name, while its stage is being built.
-pub const CRATE_NAME: &str = "magfield";
+mod axisymmetric;
+mod circular_loop;
+mod coil_set;
+pub mod elliptic;
+mod frame;
+mod series;
+mod spiral;
+
+pub use axisymmetric::ON_WIRE_RELATIVE_DISTANCE;
+pub use circular_loop::{CircularLoop, LoopSpec};
+pub use coil_set::{Coil, CoilSet};
+pub use frame::CoilFrame;
+pub use spiral::{PlanarSpiral, SpiralSpec};

@@ -1,0 +1,157 @@
+//! Many independently driven coils, each with its own pose: the [`FieldModel`] of a coil system.
+
+use magnav_core::{FieldError, FieldModel, FieldSample, Vec3};
+use serde::{Deserialize, Serialize};
+
+use crate::circular_loop::{CircularLoop, on_wire};
+use crate::spiral::PlanarSpiral;
+
+/// One independently driven coil.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Coil {
+    /// A circular loop of N co-located turns.
+    Loop(CircularLoop),
+    /// A planar spiral of concentric one-turn filaments.
+    Spiral(PlanarSpiral),
+}
+
+impl Coil {
+    /// B and gradient per ampere at `p_world`; an on-wire error names coil `index`.
+    fn field_indexed(&self, p_world: Vec3, index: usize) -> Result<FieldSample, FieldError> {
+        match self {
+            Coil::Loop(l) => l.field_per_ampere(p_world).map_err(|e| match e {
+                FieldError::OnWire { .. } => on_wire(index, p_world),
+                other => other,
+            }),
+            Coil::Spiral(s) => s.field_per_ampere_indexed(p_world, index),
+        }
+    }
+
+    /// B and gradient per ampere at `p_world`.
+    ///
+    /// # Errors
+    /// As [`CircularLoop::field_per_ampere`].
+    pub fn field_per_ampere(&self, p_world: Vec3) -> Result<FieldSample, FieldError> {
+        self.field_indexed(p_world, 0)
+    }
+
+    /// Centre, world frame, m.
+    #[must_use]
+    pub fn center_world(&self) -> Vec3 {
+        match self {
+            Coil::Loop(l) => l.frame().center_world(),
+            Coil::Spiral(s) => s.frame().center_world(),
+        }
+    }
+
+    /// Magnetic moment per ampere (its far field is that dipole's), A m^2 / A.
+    #[must_use]
+    pub fn moment_per_ampere(&self) -> Vec3 {
+        match self {
+            Coil::Loop(l) => l.moment_per_ampere(),
+            Coil::Spiral(s) => s.moment_per_ampere(),
+        }
+    }
+}
+
+impl From<CircularLoop> for Coil {
+    fn from(l: CircularLoop) -> Self {
+        Coil::Loop(l)
+    }
+}
+
+impl From<PlanarSpiral> for Coil {
+    fn from(s: PlanarSpiral) -> Self {
+        Coil::Spiral(s)
+    }
+}
+
+/// An ordered set of coils; coil `i` is column `i` of every actuation map.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct CoilSet {
+    coils: Vec<Coil>,
+}
+
+impl CoilSet {
+    /// A set of the given coils, in that order.
+    #[must_use]
+    pub fn new(coils: Vec<Coil>) -> Self {
+        Self { coils }
+    }
+
+    /// An `nx` x `ny` array of identical +z-facing spirals with filament radii `radii_m`, centred
+    /// on `center_world`, `pitch_m` apart. Coil index = `iy * nx + ix`, ix along +x, iy along +y.
+    ///
+    /// # Errors
+    /// As [`PlanarSpiral::from_radii`]; [`FieldError::InvalidGeometry`] for a pitch <= 0.
+    pub fn spiral_array(
+        nx: usize,
+        ny: usize,
+        pitch_m: f64,
+        center_world: Vec3,
+        radii_m: &[f64],
+    ) -> Result<Self, FieldError> {
+        if !pitch_m.is_finite() || pitch_m <= 0.0 {
+            return Err(FieldError::InvalidGeometry {
+                what: format!("array pitch {pitch_m} m"),
+            });
+        }
+        let mut coils = Vec::with_capacity(nx * ny);
+        for iy in 0..ny {
+            for ix in 0..nx {
+                let offset = Vec3::new(
+                    (ix as f64 - 0.5 * (nx as f64 - 1.0)) * pitch_m,
+                    (iy as f64 - 0.5 * (ny as f64 - 1.0)) * pitch_m,
+                    0.0,
+                );
+                let s = PlanarSpiral::from_radii(center_world + offset, Vec3::Z, radii_m)?;
+                coils.push(Coil::Spiral(s));
+            }
+        }
+        Ok(Self { coils })
+    }
+
+    /// Appends a coil (it becomes the last column).
+    pub fn push(&mut self, coil: impl Into<Coil>) {
+        self.coils.push(coil.into());
+    }
+
+    /// The coils, in column order.
+    #[must_use]
+    pub fn coils(&self) -> &[Coil] {
+        &self.coils
+    }
+
+    /// Number of coils.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.coils.len()
+    }
+
+    /// True when there are no coils.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.coils.is_empty()
+    }
+}
+
+impl FromIterator<Coil> for CoilSet {
+    fn from_iter<T: IntoIterator<Item = Coil>>(iter: T) -> Self {
+        Self::new(iter.into_iter().collect())
+    }
+}
+
+impl FieldModel for CoilSet {
+    fn n_coils(&self) -> usize {
+        self.coils.len()
+    }
+
+    fn unit_fields(&self, p_world: Vec3, out: &mut Vec<FieldSample>) -> Result<(), FieldError> {
+        out.clear();
+        out.reserve(self.coils.len());
+        for (i, c) in self.coils.iter().enumerate() {
+            out.push(c.field_indexed(p_world, i)?);
+        }
+        Ok(())
+    }
+}

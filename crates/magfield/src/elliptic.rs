@@ -1,0 +1,156 @@
+//! Complete elliptic integrals K(m), E(m) (parameter m = k^2) and the combinations the loop
+//! field needs, without cancellation anywhere in 0 <= m < 1.
+//!
+//! Two branches: below [`SERIES_BRANCH_M`] Taylor series (the axis and the far field, where the
+//! closed form's brackets cancel to O(m^2)); above it the arithmetic-geometric mean, which gives
+//! K and E together from one loop of about four square roots and converges quadratically even as
+//! m -> 1. The caller passes 1 - m separately (computed as alpha^2 / beta^2) so that the
+//! near-wire region keeps its digits.
+
+use crate::series::{D_SERIES, DF1_SERIES, E_SERIES, F1_SERIES};
+
+/// Below this parameter the series branch is used.
+///
+/// At m = 0.1 the closed forms lose at most about 1/m^2 ~ 1e2..1e3 ulps (F1) and the truncated
+/// series (18 terms) keep a relative tail below 3e-17, so both branches are accurate at the seam.
+pub const SERIES_BRANCH_M: f64 = 0.1;
+
+/// K(m) and E(m), the complete elliptic integrals of the first and second kind.
+///
+/// `m` is the parameter (k^2), `m1 = 1 - m` its complement, passed separately so that a caller
+/// who knows it more accurately than `1.0 - m` (near the wire of a loop) keeps that accuracy.
+/// Returns infinities for `m1 <= 0` (K diverges).
+///
+/// ```
+/// let (k, e) = magfield::elliptic::complete_elliptic(0.5, 0.5);
+/// assert!((k - 1.854_074_677_301_372).abs() < 1e-15);
+/// assert!((e - 1.350_643_881_047_675_5).abs() < 1e-15);
+/// ```
+#[must_use]
+pub fn complete_elliptic(m: f64, m1: f64) -> (f64, f64) {
+    if m < SERIES_BRANCH_M {
+        let e = horner(&E_SERIES, m);
+        (e + m * horner(&D_SERIES, m), e)
+    } else {
+        agm(m, m1)
+    }
+}
+
+/// K and E by the arithmetic-geometric mean (Abramowitz & Stegun 17.6).
+fn agm(m: f64, m1: f64) -> (f64, f64) {
+    if m1 <= 0.0 {
+        return (f64::INFINITY, 1.0);
+    }
+    let mut a = 1.0_f64;
+    let mut b = m1.sqrt();
+    // E = K (1 - sum_n 2^(n-1) c_n^2), c_0^2 = m.
+    let mut sum = 0.5 * m;
+    let mut weight = 0.5;
+    // Quadratic convergence: 3 steps at m = 0.1, 6 at m1 = 1e-16; the cap is a safety net only.
+    for _ in 0..40 {
+        let c = 0.5 * (a - b);
+        let a_next = 0.5 * (a + b);
+        b = (a * b).sqrt();
+        a = a_next;
+        weight *= 2.0;
+        sum += weight * c * c;
+        // Once c < 1e-8 a, the next c is below 1e-16 a: a has converged and the sum is complete.
+        if c.abs() <= 1e-8 * a {
+            break;
+        }
+    }
+    let k = std::f64::consts::FRAC_PI_2 / a;
+    (k, k * (1.0 - sum))
+}
+
+fn horner(coeffs: &[f64], x: f64) -> f64 {
+    coeffs.iter().rev().fold(0.0, |acc, c| acc.mul_add(x, *c))
+}
+
+/// The elliptic functions of one loop evaluation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct EllipticParts {
+    /// E(m).
+    pub e: f64,
+    /// (K - E) / m.
+    pub d: f64,
+    /// F1(m) = ((2 - m) E - 2 (1 - m) K) / (2 (1 - m) m^2): B_r / r up to a geometric factor.
+    pub f1: f64,
+    /// dF1/dm.
+    pub df1: f64,
+}
+
+impl EllipticParts {
+    /// The parts at parameter `m`, complement `m1 = 1 - m > 0`.
+    pub(crate) fn new(m: f64, m1: f64) -> Self {
+        if m < SERIES_BRANCH_M {
+            return Self {
+                e: horner(&E_SERIES, m),
+                d: horner(&D_SERIES, m),
+                f1: horner(&F1_SERIES, m),
+                df1: horner(&DF1_SERIES, m),
+            };
+        }
+        let (k, e) = agm(m, m1);
+        let d = (k - e) / m;
+        let f1 = ((2.0 - m) * e - 2.0 * m1 * k) / (2.0 * m1 * m * m);
+        // dN/dm = 3 (K - E) / 2 for N = (2 - m) E - 2 (1 - m) K, from the closed forms of dK/dm
+        // and dE/dm; the rest is the quotient rule.
+        let df1 = (0.75 * d + m * f1) / (m1 * m) - 2.0 * f1 / m;
+        Self { e, d, f1, df1 }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn branches_agree_at_the_seam() {
+        let m = SERIES_BRANCH_M;
+        let s = EllipticParts::new(m * (1.0 - 1e-15), 1.0 - m);
+        let a = EllipticParts::new(m, 1.0 - m);
+        for (x, y) in [(s.e, a.e), (s.d, a.d), (s.f1, a.f1), (s.df1, a.df1)] {
+            assert!((x - y).abs() <= 2e-12 * y.abs(), "{x} vs {y}");
+        }
+    }
+
+    #[test]
+    fn legendre_relation_holds() {
+        // E K' + E' K - K K' = pi/2 for complementary parameters.
+        for m in [0.01, 0.1, 0.3, 0.5, 0.8, 0.99] {
+            let (k, e) = complete_elliptic(m, 1.0 - m);
+            let (kp, ep) = complete_elliptic(1.0 - m, m);
+            let lhs = e * kp + ep * k - k * kp;
+            assert!(
+                (lhs - std::f64::consts::FRAC_PI_2).abs() < 1e-14,
+                "m={m}: {lhs}"
+            );
+        }
+    }
+
+    #[test]
+    fn near_one_matches_logarithmic_asymptote() {
+        // K ~ ln(4/sqrt(m1)) + (m1/4)(ln(4/sqrt(m1)) - 1), E ~ 1 + (m1/2)(ln(4/sqrt(m1)) - 1/2).
+        let m1: f64 = 1e-12;
+        let l = (4.0 / m1.sqrt()).ln();
+        let (k, e) = complete_elliptic(1.0 - m1, m1);
+        assert!((k - (l + 0.25 * m1 * (l - 1.0))).abs() < 1e-13 * k);
+        assert!((e - (1.0 + 0.5 * m1 * (l - 0.5))).abs() < 1e-14);
+    }
+
+    #[test]
+    fn derivative_of_f1_matches_finite_difference() {
+        for m in [0.05, 0.2, 0.5, 0.9] {
+            let h = 1e-6;
+            let fp = EllipticParts::new(m + h, 1.0 - m - h).f1;
+            let fm = EllipticParts::new(m - h, 1.0 - m + h).f1;
+            let df = EllipticParts::new(m, 1.0 - m).df1;
+            assert!(
+                ((fp - fm) / (2.0 * h) - df).abs() < 1e-7 * df.abs(),
+                "m={m}"
+            );
+        }
+    }
+}
