@@ -6,7 +6,9 @@ use thiserror::Error;
 use crate::geometry::{Mat3, Vec3};
 
 /// Flux density and its gradient at one point.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+///
+/// `FieldSample::default()` is the zero field (not glam's identity-matrix default).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FieldSample {
     /// B in the world frame, T (or T/A when per ampere).
     pub b: Vec3,
@@ -16,7 +18,23 @@ pub struct FieldSample {
     pub grad: Mat3,
 }
 
+impl Default for FieldSample {
+    /// The zero field with zero gradient.
+    ///
+    /// Written out because `glam::DMat3::default()` is the identity: a derived `Default` made
+    /// every superposition that starts from it one T/m too large on the diagonal.
+    fn default() -> Self {
+        Self::ZERO
+    }
+}
+
 impl FieldSample {
+    /// No field, no gradient: the neutral element of superposition.
+    pub const ZERO: Self = Self {
+        b: Vec3::ZERO,
+        grad: Mat3::ZERO,
+    };
+
     /// `dB_i/dx_j`.
     #[must_use]
     pub fn dbi_dxj(&self, i: usize, j: usize) -> f64 {
@@ -96,5 +114,24 @@ pub trait FieldModel {
             .iter()
             .zip(currents_a)
             .fold(FieldSample::default(), |acc, (s, i)| acc.add(&s.scaled(*i))))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Regression: a derived `Default` took glam's identity matrix as the zero gradient, so
+    /// every sum of coil fields that started from `default()` gained 1 T/m on the diagonal.
+    #[test]
+    fn regression_default_field_sample_is_zero() {
+        let zero = FieldSample::default();
+        assert_eq!(zero.b, Vec3::ZERO);
+        assert_eq!(zero.grad, Mat3::ZERO);
+        let s = FieldSample {
+            b: Vec3::X,
+            grad: Mat3::from_diagonal(Vec3::new(1.0, -0.5, -0.5)),
+        };
+        assert_eq!(zero.add(&s), s);
     }
 }
