@@ -3,6 +3,7 @@
 use magnav_core::{FieldError, FieldModel, FieldSample, Vec3};
 use serde::{Deserialize, Serialize};
 
+use crate::actuation::ZERO_SAMPLE;
 use crate::circular_loop::{CircularLoop, on_wire};
 use crate::spiral::PlanarSpiral;
 
@@ -153,5 +154,14 @@ impl FieldModel for CoilSet {
             out.push(c.field_indexed(p_world, i)?);
         }
         Ok(())
+    }
+
+    fn field(&self, p_world: Vec3, currents_a: &[f64]) -> Result<FieldSample, FieldError> {
+        // Summed directly (no buffer) and from an explicit zero; see `ZERO_SAMPLE`.
+        let mut acc = ZERO_SAMPLE;
+        for (i, (c, current)) in self.coils.iter().zip(currents_a).enumerate() {
+            acc = acc.add(&c.field_indexed(p_world, i)?.scaled(*current));
+        }
+        Ok(acc)
     }
 }

@@ -36,3 +36,13 @@ pub use circular_loop::{CircularLoop, LoopSpec};
 pub use coil_set::{Coil, CoilSet};
 pub use frame::CoilFrame;
 pub use spiral::{PlanarSpiral, SpiralSpec};
+mod actuation;
+mod dipole;
+mod interaction;
+mod magnet;
+pub mod quadrature;
+
+pub use actuation::{Wrench, actuation, wrench};
+pub use dipole::{dipole_dipole_force, dipole_dipole_torque, dipole_field};
+pub use interaction::{MagnetState, magnet_interaction};
+pub use magnet::{Body, DEFAULT_CUBOID_ORDER, Magnet, MagnetPose, MagnetSpec, Material};

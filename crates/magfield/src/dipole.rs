@@ -1,0 +1,58 @@
+//! The point dipole: its field and gradient, and the dipole-dipole force and torque.
+
+use magnav_core::{FieldError, FieldSample, Mat3, Vec3, units::MU0};
+
+/// B (T) and its gradient (T/m) at offset `r_from_dipole` (m) from a point dipole of moment
+/// `moment_world` (A m^2): B = mu0/(4 pi) (3 r (m.r)/r^5 - m/r^3).
+///
+/// # Errors
+/// [`FieldError::InvalidGeometry`] at the dipole itself, [`FieldError::NonFinite`] for non-finite input.
+pub fn dipole_field(moment_world: Vec3, r_from_dipole: Vec3) -> Result<FieldSample, FieldError> {
+    if !moment_world.is_finite() || !r_from_dipole.is_finite() {
+        return Err(FieldError::NonFinite {
+            what: "dipole moment or offset".into(),
+        });
+    }
+    let r2 = r_from_dipole.length_squared();
+    if r2 == 0.0 {
+        return Err(FieldError::InvalidGeometry {
+            what: "field point at the dipole".into(),
+        });
+    }
+    let r = r_from_dipole;
+    let m = moment_world;
+    let k = MU0 / (4.0 * std::f64::consts::PI);
+    let inv_r2 = 1.0 / r2;
+    let inv_r3 = inv_r2 / r2.sqrt();
+    let mr = m.dot(r);
+    let b = k * inv_r3 * (3.0 * mr * inv_r2 * r - m);
+    // dB_i/dx_j = 3k/r^5 (m_j r_i + m_i r_j + (m.r) delta_ij - 5 (m.r) r_i r_j / r^2).
+    let c = 3.0 * k * inv_r3 * inv_r2;
+    let outer = |a: Vec3, b: Vec3| Mat3::from_cols(a * b.x, a * b.y, a * b.z);
+    let grad = c
+        * (outer(r, m) + outer(m, r) + Mat3::from_diagonal(Vec3::splat(mr))
+            - (5.0 * mr * inv_r2) * outer(r, r));
+    Ok(FieldSample { b, grad })
+}
+
+/// Force (N) on dipole `m_target` at offset `r_source_to_target` from dipole `m_source` (A m^2).
+///
+/// F = 3 mu0 / (4 pi r^5) [(m1.r) m2 + (m2.r) m1 + (m1.m2) r - 5 (m1.r)(m2.r) r / r^2].
+/// Returns zero for coincident dipoles (the force is undefined there; see [`dipole_field`]).
+#[must_use]
+pub fn dipole_dipole_force(m_source: Vec3, m_target: Vec3, r_source_to_target: Vec3) -> Vec3 {
+    let r = r_source_to_target;
+    let r2 = r.length_squared();
+    if r2 == 0.0 {
+        return Vec3::ZERO;
+    }
+    let k = 3.0 * MU0 / (4.0 * std::f64::consts::PI * r2 * r2 * r2.sqrt());
+    let (a, b) = (m_source.dot(r), m_target.dot(r));
+    k * (a * m_target + b * m_source + m_source.dot(m_target) * r - (5.0 * a * b / r2) * r)
+}
+
+/// Torque (N m) on dipole `m_target` from dipole `m_source`: m_target x B_source.
+#[must_use]
+pub fn dipole_dipole_torque(m_source: Vec3, m_target: Vec3, r_source_to_target: Vec3) -> Vec3 {
+    dipole_field(m_source, r_source_to_target).map_or(Vec3::ZERO, |s| m_target.cross(s.b))
+}
