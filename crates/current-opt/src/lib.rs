@@ -1,8 +1,53 @@
-//! `current-opt`: under construction (see the project's open issues).
+//! `current-opt`: coil current allocation for magnetic microrobots.
+//!
+//! Every robot k has actuation rows `A_k` (force, field or torque per ampere of each coil) and a
+//! demand `d_k`; all robots share one coil set. The allocators here turn the stacked demand into
+//! one vector of coil currents that respects each coil's magnitude and slew bounds, and say how
+//! well they met it (core's [`magnav_core::AllocationOutcome`]):
+//!
+//! * [`MinPower`] (default): `min sum R I^2  s.t.  A I = d`, box; exact, by a dual semismooth
+//!   Newton method on the m x m dual (closed form when no bound is active).
+//!
+//! All allocators implement [`magnav_core::CurrentAllocator`] and share one matrix builder,
+//! [`StackedProblem`]. [`min_power_clarabel`] solves the identical QP with clarabel (the test
+//! oracle and bench baseline). The mathematics is in `docs/allocation.md`.
 //!
 //! ```
-//! let _ = current_opt::CRATE_NAME;
+//! use current_opt::MinPower;
+//! use magnav_core::{Actuation, AllocationOutcome, AllocationRequest, CoilLimits, CurrentAllocator,
+//!     RobotDemand, RowKind};
+//!
+//! // The 4-coil system: coils 1 and 3 on the x axis push +x with +I1 and with -I3.
+//! let mut a = Actuation::zeros(vec![RowKind::ForceX, RowKind::ForceY], 4);
+//! a.set(RowKind::ForceX, 0, 1.2e-6);
+//! a.set(RowKind::ForceX, 2, -1.2e-6);
+//! a.set(RowKind::ForceY, 1, 1.2e-6);
+//! a.set(RowKind::ForceY, 3, -1.2e-6);
+//! let robots = [RobotDemand {
+//!     actuation: a,
+//!     targets: vec![(RowKind::ForceX, 0.9e-6), (RowKind::ForceY, 0.0)],
+//! }];
+//! let limits = [CoilLimits::new(1.0, 3.0); 4];
+//! let request = AllocationRequest { robots: &robots, limits: &limits, previous_a: &[0.0; 4], dt_s: 0.01 };
+//! let out = MinPower::new().allocate(&request).unwrap();
+//! assert_eq!(out.outcome, AllocationOutcome::Exact);
+//! // Equal and opposite currents on the x pair, nothing on the y pair.
+//! assert!((out.currents_a[0] - 0.375).abs() < 1e-12);
+//! assert!((out.currents_a[2] + 0.375).abs() < 1e-12);
+//! assert!(out.currents_a[1].abs() < 1e-15 && out.currents_a[3].abs() < 1e-15);
 //! ```
 
-/// This crate's name, while its stage is being built.
-pub const CRATE_NAME: &str = "current-opt";
+mod dense;
+mod dual_newton;
+mod min_power;
+mod oracle;
+mod problem;
+mod report;
+
+pub use min_power::{InfeasiblePolicy, MinPower};
+pub use oracle::{
+    OracleAccuracy, OracleError, OracleSolution, OracleStatus, max_scale_clarabel, min_l1_clarabel,
+    min_power_clarabel,
+};
+pub use problem::StackedProblem;
+pub use report::{AllocationReport, BoundState};

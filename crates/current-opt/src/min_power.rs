@@ -1,0 +1,218 @@
+//! `MinPower`, the default allocator: min sum R I^2 s.t. A I = d and the per-tick box, solved exactly.
+
+use magnav_core::{AllocError, Allocation, AllocationOutcome, AllocationRequest, CurrentAllocator};
+use serde::{Deserialize, Serialize};
+
+use crate::dual_newton::{DualNewton, KernelProblem, KernelStatus};
+use crate::problem::StackedProblem;
+use crate::report::{AllocationReport, allocation_of, report_of};
+
+/// What an exact allocator returns when no admissible currents meet the demand.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum InfeasiblePolicy {
+    /// The currents in the box closest to the demand (row-normalised least squares), outcome
+    /// `LeastSquares { residual }`.
+    #[default]
+    LeastSquares,
+    /// The previous currents brought into the box, outcome `Infeasible`.
+    Hold,
+}
+
+/// The solver state shared by the allocators that need an exact min-power solve.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct MinPowerCore {
+    scale: Vec<f64>,
+    a_n: Vec<f64>,
+    d_n: Vec<f64>,
+    d_scaled: Vec<f64>,
+    zeros: Vec<f64>,
+    h_ls: Vec<f64>,
+    pub(crate) kernel: DualNewton,
+}
+
+impl MinPowerCore {
+    /// Prepares the row-normalised copy of `problem` (call once per problem).
+    pub(crate) fn prepare(&mut self, problem: &StackedProblem) {
+        problem.normalised_into(&mut self.scale, &mut self.a_n, &mut self.d_n);
+        self.zeros.clear();
+        self.zeros.resize(problem.n_coils, 0.0);
+    }
+
+    /// Exact min power for the demand `alpha d`; the currents are left in `self.kernel.x`.
+    pub(crate) fn solve_scaled(&mut self, problem: &StackedProblem, alpha: f64) -> KernelStatus {
+        self.d_scaled.clear();
+        self.d_scaled.extend(self.d_n.iter().map(|v| alpha * v));
+        self.kernel.solve(&KernelProblem {
+            m: problem.n_rows(),
+            n: problem.n_coils,
+            a: &self.a_n,
+            d: &self.d_scaled,
+            h: &problem.resistance_ohm,
+            c: &self.zeros,
+            lo: &problem.lower_a,
+            hi: &problem.upper_a,
+            sigma: 0.0,
+        })
+    }
+
+    /// The currents in the box nearest the demand in the row-normalised 2-norm, ties broken by
+    /// a tiny power term (which keeps the problem strictly convex, so the answer is unique).
+    pub(crate) fn solve_least_squares(&mut self, problem: &StackedProblem) -> KernelStatus {
+        let n = problem.n_coils.max(1);
+        let mean_r = problem.resistance_ohm.iter().sum::<f64>() / n as f64;
+        // Rows are unit-norm, so an average column has squared norm m / n; the power weight sits
+        // eight orders below it.
+        let weight = 1e-8 * (problem.n_rows().max(1) as f64 / n as f64) / mean_r;
+        self.h_ls.clear();
+        self.h_ls
+            .extend(problem.resistance_ohm.iter().map(|r| weight * r));
+        self.kernel.solve(&KernelProblem {
+            m: problem.n_rows(),
+            n: problem.n_coils,
+            a: &self.a_n,
+            d: &self.d_n,
+            h: &self.h_ls,
+            c: &self.zeros,
+            lo: &problem.lower_a,
+            hi: &problem.upper_a,
+            sigma: 1.0,
+        })
+    }
+
+    /// Lagrange multipliers of `A I = d` for the objective `sum R I^2` (W per unit of each row),
+    /// valid after a converged [`MinPowerCore::solve_scaled`].
+    pub(crate) fn multipliers(&self) -> Vec<f64> {
+        self.kernel
+            .lambda
+            .iter()
+            .zip(&self.scale)
+            .map(|(l, s)| 2.0 * l / s)
+            .collect()
+    }
+}
+
+/// Minimum dissipated power: `min sum_l R_l I_l^2  s.t.  A I = d,  lo <= I <= hi` (magnitude and slew).
+///
+/// Exact (to rounding) and fast: a dual semismooth Newton method on the m x m dual, which is the
+/// closed form `I = R^-1 A^T (A R^-1 A^T)^-1 d` when no bound is active. All robots' rows are
+/// one problem, so this is also the joint multi-robot allocator.
+///
+/// ```
+/// use current_opt::MinPower;
+/// use magnav_core::{Actuation, AllocationOutcome, AllocationRequest, CoilLimits, CurrentAllocator,
+///     RobotDemand, RowKind};
+///
+/// // One force row, two equal coils: the power-optimal split is half and half.
+/// let mut a = Actuation::zeros(vec![RowKind::ForceX], 2);
+/// a.set(RowKind::ForceX, 0, 1e-6);
+/// a.set(RowKind::ForceX, 1, 1e-6);
+/// let robots = [RobotDemand { actuation: a, targets: vec![(RowKind::ForceX, 1e-6)] }];
+/// let limits = [CoilLimits::new(1.0, 2.0); 2];
+/// let request = AllocationRequest { robots: &robots, limits: &limits, previous_a: &[0.0; 2], dt_s: 0.01 };
+/// let out = MinPower::new().allocate(&request).unwrap();
+/// assert_eq!(out.outcome, AllocationOutcome::Exact);
+/// assert!((out.currents_a[0] - 0.5).abs() < 1e-12 && (out.currents_a[1] - 0.5).abs() < 1e-12);
+/// ```
+#[derive(Debug, Clone, Default)]
+pub struct MinPower {
+    /// What to return when the demand is unreachable.
+    pub fallback: InfeasiblePolicy,
+    problem: StackedProblem,
+    core: MinPowerCore,
+}
+
+impl MinPower {
+    /// The default allocator (least-squares fallback).
+    #[must_use]
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// With a chosen behaviour for unreachable demands.
+    #[must_use]
+    pub fn with_fallback(fallback: InfeasiblePolicy) -> Self {
+        Self {
+            fallback,
+            ..Self::default()
+        }
+    }
+
+    /// Allocates and returns the diagnostics as well.
+    ///
+    /// # Errors
+    /// [`AllocError`] for non-finite or inconsistent input.
+    pub fn allocate_report(
+        &mut self,
+        request: &AllocationRequest<'_>,
+    ) -> Result<AllocationReport, AllocError> {
+        let allocation = self.allocate(request)?;
+        Ok(report_of(
+            &self.problem,
+            allocation,
+            self.core.kernel.iterations,
+        ))
+    }
+
+    /// Allocates for an already stacked problem (what the trait does after building it).
+    #[must_use]
+    pub fn allocate_problem(&mut self, problem: &StackedProblem) -> Allocation {
+        solve_min_power(&mut self.core, problem, self.fallback)
+    }
+
+    /// Lagrange multipliers of the last exact solve, one per stacked row: the marginal power
+    /// `d P / d d_r` (W/N for force rows) of the objective `P = sum R I^2`.
+    #[must_use]
+    pub fn multipliers(&self) -> Vec<f64> {
+        self.core.multipliers()
+    }
+
+    /// The stacked problem of the last request.
+    #[must_use]
+    pub fn last_problem(&self) -> &StackedProblem {
+        &self.problem
+    }
+}
+
+/// The min-power solve with its fallback, shared with the allocators that start from it.
+pub(crate) fn solve_min_power(
+    core: &mut MinPowerCore,
+    problem: &StackedProblem,
+    fallback: InfeasiblePolicy,
+) -> Allocation {
+    core.prepare(problem);
+    if core.solve_scaled(problem, 1.0) == KernelStatus::Converged {
+        return allocation_of(problem, core.kernel.x.clone(), AllocationOutcome::Exact);
+    }
+    match fallback {
+        InfeasiblePolicy::Hold => allocation_of(
+            problem,
+            problem.hold_currents(),
+            AllocationOutcome::Infeasible,
+        ),
+        InfeasiblePolicy::LeastSquares => least_squares_allocation(core, problem),
+    }
+}
+
+/// The least-squares fallback (always succeeds: the problem is strongly convex).
+pub(crate) fn least_squares_allocation(
+    core: &mut MinPowerCore,
+    problem: &StackedProblem,
+) -> Allocation {
+    // Strongly concave dual: the kernel always converges; a stall can only leave a near-optimal
+    // point, which is still inside the box.
+    let _ = core.solve_least_squares(problem);
+    let x = core.kernel.x.clone();
+    let residual = problem.residual_norm(&x);
+    allocation_of(problem, x, AllocationOutcome::LeastSquares { residual })
+}
+
+impl CurrentAllocator for MinPower {
+    fn allocate(&mut self, request: &AllocationRequest<'_>) -> Result<Allocation, AllocError> {
+        self.problem.fill_from_request(request)?;
+        Ok(solve_min_power(
+            &mut self.core,
+            &self.problem,
+            self.fallback,
+        ))
+    }
+}

@@ -1,0 +1,242 @@
+//! `MinPower` against clarabel, KKT conditions and the box on random problems.
+#![allow(clippy::unwrap_used, clippy::needless_range_loop)]
+
+mod common;
+
+use common::{Demand, random_case};
+use current_opt::{
+    InfeasiblePolicy, MinPower, OracleAccuracy, OracleStatus, StackedProblem, min_power_clarabel,
+};
+use magnav_core::{AllocError, AllocationOutcome, CurrentAllocator};
+use proptest::prelude::*;
+
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// KKT of `min sum R I^2 s.t. A I = d, lo <= I <= hi` with the reported multipliers.
+fn assert_kkt(problem: &StackedProblem, x: &[f64], mu: &[f64]) {
+    let n = problem.n_coils;
+    let scale = (0..n)
+        .map(|l| {
+            2.0 * problem.resistance_ohm[l] * problem.upper_a[l].abs().max(problem.lower_a[l].abs())
+        })
+        .fold(0.0f64, f64::max)
+        .max(1e-300);
+    for l in 0..n {
+        let at_mu: f64 = (0..problem.n_rows())
+            .map(|r| problem.row(r)[l] * mu[r])
+            .sum();
+        let grad = 2.0 * problem.resistance_ohm[l] * x[l] - at_mu;
+        let (lo, hi) = (problem.lower_a[l], problem.upper_a[l]);
+        let tol = 1e-7 * scale;
+        if lo == hi {
+            continue;
+        } else if x[l] <= lo {
+            assert!(grad >= -tol, "coil {l} at lower bound with gradient {grad}");
+        } else if x[l] >= hi {
+            assert!(grad <= tol, "coil {l} at upper bound with gradient {grad}");
+        } else {
+            assert!(grad.abs() <= tol, "free coil {l} with gradient {grad}");
+        }
+    }
+}
+
+fn check_against_clarabel(
+    seed: u64,
+    n: usize,
+    rows: usize,
+    robots: usize,
+    ill: bool,
+    slew: bool,
+    demand: Demand,
+) {
+    let case = random_case(seed, n, rows, robots, ill, slew, demand);
+    let request = case.request();
+    let problem = StackedProblem::from_request(&request).unwrap();
+    let mut alloc = MinPower::new();
+    let report = alloc.allocate_report(&request).unwrap();
+    let x = &report.allocation.currents_a;
+    assert!(problem.within_bounds(x), "currents leave the box");
+    assert_eq!(report.allocation.achieved.len(), robots);
+    // Tight tolerances sometimes stall clarabel on nearly dependent rows; then its defaults judge.
+    let oracle = min_power_clarabel(&problem, OracleAccuracy::Tight)
+        .or_else(|_| min_power_clarabel(&problem, OracleAccuracy::Default))
+        .unwrap();
+    match report.allocation.outcome {
+        AllocationOutcome::Exact => {
+            let d_scale = norm(&problem.d)
+                + (0..problem.n_rows())
+                    .map(|r| {
+                        problem
+                            .row(r)
+                            .iter()
+                            .zip(x)
+                            .map(|(a, i)| (a * i).abs())
+                            .sum::<f64>()
+                    })
+                    .sum::<f64>();
+            assert!(
+                problem.residual_norm(x) <= 1e-9 * d_scale.max(1e-300),
+                "Exact with residual {}",
+                problem.residual_norm(x)
+            );
+            assert_kkt(&problem, x, &alloc.multipliers());
+            assert_ne!(
+                oracle.status,
+                OracleStatus::Infeasible,
+                "clarabel calls an exact case infeasible"
+            );
+            let mu = alloc.multipliers();
+            let diff: Vec<f64> = x
+                .iter()
+                .zip(&oracle.currents_a)
+                .map(|(a, b)| a - b)
+                .collect();
+            // The optimum moves by cond(A)^2 times a residual: with nearly dependent rows clarabel
+            // buys power with a 1e-17 N residual, so there the currents agree only to cond * 1e-6
+            // and the power is compared after charging clarabel's residual at the multipliers.
+            let rel = if ill {
+                1e-6 * report.condition_number
+            } else {
+                1e-6
+            };
+            let x_max = problem.upper_a.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+            assert!(
+                norm(&diff) <= rel * norm(x).max(1e-3 * x_max),
+                "fast solver {x:?} vs clarabel {:?}",
+                oracle.currents_a
+            );
+            let residual_c = problem.apply(&oracle.currents_a);
+            let charge: f64 = (0..problem.n_rows())
+                .map(|r| (mu[r] * (residual_c[r] - problem.d[r])).abs())
+                .sum();
+            let (p_fast, p_ref) = (problem.power_w(x), problem.power_w(&oracle.currents_a));
+            assert!(
+                p_fast <= p_ref + charge + 1e-9 * p_ref + 1e-15,
+                "power {p_fast} above clarabel's {p_ref} + {charge}"
+            );
+        }
+        AllocationOutcome::LeastSquares { residual } => {
+            assert!(residual > 0.0);
+            assert_eq!(
+                oracle.status,
+                OracleStatus::Infeasible,
+                "fast solver gave up on a feasible case"
+            );
+        }
+        other => panic!("unexpected outcome {other:?}"),
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(96))]
+
+    #[test]
+    fn matches_clarabel_on_reachable_demands(seed in any::<u64>(), n in prop::sample::select(vec![4usize, 8, 16, 64]), rows in 1usize..=3, slew in any::<bool>()) {
+        check_against_clarabel(seed, n, rows, 1, false, slew, Demand::Reachable);
+    }
+
+    #[test]
+    fn matches_clarabel_on_ill_conditioned_rows(seed in any::<u64>(), n in prop::sample::select(vec![4usize, 8, 64]), slew in any::<bool>()) {
+        check_against_clarabel(seed, n, 3, 1, true, slew, Demand::Reachable);
+    }
+
+    #[test]
+    fn unreachable_and_huge_demands_fall_back_within_bounds(seed in any::<u64>(), n in prop::sample::select(vec![4usize, 16, 64]), huge in any::<bool>()) {
+        let demand = if huge { Demand::Huge } else { Demand::Unreachable };
+        check_against_clarabel(seed, n, 3, 1, false, true, demand);
+    }
+
+    #[test]
+    fn zero_demand_is_exact(seed in any::<u64>(), n in prop::sample::select(vec![4usize, 64]), slew in any::<bool>()) {
+        check_against_clarabel(seed, n, 3, 1, false, slew, Demand::Zero);
+    }
+
+    #[test]
+    fn joint_multi_robot_matches_clarabel(seed in any::<u64>(), robots in 2usize..=4) {
+        check_against_clarabel(seed, 64, 3, robots, false, false, Demand::Reachable);
+    }
+}
+
+#[test]
+fn no_bound_active_takes_one_newton_step() {
+    let case = random_case(7, 16, 3, 1, false, false, Demand::Zero);
+    let mut case = case;
+    // A small demand keeps every coil far from its bound: the closed form.
+    for robot in &mut case.robots {
+        let x0 = vec![1e-3; 16];
+        let f = robot.actuation.apply(&x0);
+        robot.targets = robot.actuation.kinds().iter().copied().zip(f).collect();
+    }
+    let report = MinPower::new().allocate_report(&case.request()).unwrap();
+    assert_eq!(report.allocation.outcome, AllocationOutcome::Exact);
+    assert_eq!(report.iterations, 1);
+}
+
+#[test]
+fn hold_policy_reports_infeasible_and_keeps_previous_currents_in_the_box() {
+    let case = random_case(11, 8, 3, 1, false, true, Demand::Unreachable);
+    let problem = StackedProblem::from_request(&case.request()).unwrap();
+    let out = MinPower::with_fallback(InfeasiblePolicy::Hold)
+        .allocate(&case.request())
+        .unwrap();
+    assert_eq!(out.outcome, AllocationOutcome::Infeasible);
+    assert_eq!(out.currents_a, problem.hold_currents());
+    assert!(
+        out.currents_a.iter().any(|i| *i != 0.0),
+        "never silent zeros"
+    );
+}
+
+#[test]
+fn non_finite_inputs_are_errors() {
+    let mut case = random_case(3, 4, 3, 1, false, false, Demand::Reachable);
+    case.robots[0].targets[1].1 = f64::NAN;
+    assert!(matches!(
+        MinPower::new().allocate(&case.request()),
+        Err(AllocError::NonFinite { .. })
+    ));
+    let mut case = random_case(3, 4, 3, 1, false, false, Demand::Reachable);
+    case.robots[0].actuation.row_mut(2)[1] = f64::INFINITY;
+    assert!(matches!(
+        MinPower::new().allocate(&case.request()),
+        Err(AllocError::NonFinite { .. })
+    ));
+    let mut case = random_case(3, 4, 3, 1, false, false, Demand::Reachable);
+    case.previous_a[0] = f64::NEG_INFINITY;
+    assert!(matches!(
+        MinPower::new().allocate(&case.request()),
+        Err(AllocError::NonFinite { .. })
+    ));
+    let mut case = random_case(3, 4, 3, 1, false, false, Demand::Reachable);
+    case.dt_s = f64::NAN;
+    assert!(matches!(
+        MinPower::new().allocate(&case.request()),
+        Err(AllocError::NonFinite { .. })
+    ));
+}
+
+#[test]
+fn shape_mismatches_are_errors() {
+    let mut case = random_case(5, 4, 3, 1, false, false, Demand::Reachable);
+    case.previous_a.pop();
+    assert!(matches!(
+        MinPower::new().allocate(&case.request()),
+        Err(AllocError::Shape { .. })
+    ));
+    let mut case = random_case(5, 4, 2, 1, false, false, Demand::Reachable);
+    case.robots[0]
+        .targets
+        .push((magnav_core::RowKind::FieldZ, 0.0));
+    assert!(matches!(
+        MinPower::new().allocate(&case.request()),
+        Err(AllocError::Shape { .. })
+    ));
+    let mut case = random_case(5, 4, 3, 1, false, false, Demand::Reachable);
+    case.limits[2].resistance_ohm = 0.0;
+    assert!(matches!(
+        MinPower::new().allocate(&case.request()),
+        Err(AllocError::Shape { .. })
+    ));
+}
