@@ -16,6 +16,8 @@ pub struct PlantModel {
     pub drag_n_s_per_m: f64,
     /// Kinetic friction at no vertical force, N.
     pub kinetic_friction_n: f64,
+    /// Static friction at no vertical force, N.
+    pub static_friction_n: f64,
 }
 
 impl PlantModel {
@@ -26,6 +28,7 @@ impl PlantModel {
             inertial_mass_kg: dynamics.inertial_mass_kg(),
             drag_n_s_per_m: dynamics.drag().stokes_n_s_per_m(),
             kinetic_friction_n: dynamics.config().friction.mu_kinetic * dynamics.normal_load_n(0.0),
+            static_friction_n: dynamics.config().friction.mu_static * dynamics.normal_load_n(0.0),
         }
     }
 }
@@ -116,6 +119,8 @@ pub fn suggest_config(
             drag_n_s_per_m: plant.drag_n_s_per_m,
             friction_n: plant.kinetic_friction_n,
             friction_min_error_m: 3.0 * sigma_measure_m,
+            // Just above mu_s N: the smallest force that breaks the robot loose.
+            breakaway_n: plant.static_friction_n * 1.02,
         },
         filter: MeasurementFilter::AlphaBeta(filter),
     };

@@ -19,7 +19,7 @@ pub struct PidGains {
 /// How the integral is kept from winding up while the output saturates.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum AntiWindup {
-    /// No protection (besides the integral bound): only for comparison in tests.
+    /// No protection at all, not even the integral bound: only for comparison in tests.
     None,
     /// Conditional integration: the integral does not move in the direction of the output
     /// while the output saturates here or the allocator reported it could not deliver.
@@ -50,6 +50,12 @@ pub struct FeedForward {
     pub friction_n: f64,
     /// Error below which a resting reference gets no friction feed-forward, m.
     pub friction_min_error_m: f64,
+    /// Static friction to break away with, N (0: none). Applied for one tick instead of
+    /// `friction_n` when the robot is believed to rest: at the start of a motion, when it lags
+    /// the moving reference by more than `friction_min_error_m` (it stuck), and for a resting
+    /// reference as pulse-and-coast steps while the error exceeds `friction_min_error_m`.
+    /// Without it a friction-dominated robot waits for the integral to exceed mu_s N.
+    pub breakaway_n: f64,
 }
 
 /// Everything that defines a PI/PID controller.
@@ -59,8 +65,8 @@ pub struct PidConfig {
     pub gains: PidGains,
     /// Control period T = 1 / (control rate), s; the integral is the sum of e T.
     pub control_period_s: f64,
-    /// Largest force magnitude the controller asks for, N (`f64::INFINITY`: unbounded). The
-    /// integral term is also bounded by it.
+    /// Largest force magnitude the controller asks for, N (`f64::INFINITY`: unbounded). With
+    /// anti-windup on, the integral term is also bounded by it.
     pub max_force_n: f64,
     /// Anti-windup scheme.
     pub anti_windup: AntiWindup,
@@ -131,6 +137,7 @@ impl PidConfig {
             self.feed_forward.drag_n_s_per_m,
         )?;
         finite_non_negative("feed_forward.friction_n", self.feed_forward.friction_n)?;
+        finite_non_negative("feed_forward.breakaway_n", self.feed_forward.breakaway_n)?;
         finite_non_negative(
             "feed_forward.friction_min_error_m",
             self.feed_forward.friction_min_error_m,
@@ -160,6 +167,10 @@ pub struct PidController {
     filter: Option<AlphaBetaFilter>,
     last_measured: Option<Vec2>,
     last_demand: Option<Vec2>,
+    /// The controller's belief that the robot slides (so kinetic, not static, friction applies).
+    believed_sliding: bool,
+    /// The previous tick applied the breakaway force.
+    pulsed: bool,
 }
 
 impl PidController {
@@ -179,6 +190,8 @@ impl PidController {
             filter,
             last_measured: None,
             last_demand: None,
+            believed_sliding: false,
+            pulsed: false,
         })
     }
 
@@ -201,6 +214,45 @@ impl PidController {
         } else {
             u
         }
+    }
+
+    /// Friction feed-forward with the stiction belief: kinetic friction along the reference
+    /// velocity while sliding, one tick of breakaway force when the robot is believed stuck.
+    fn friction_feed_forward(&mut self, e: Vec2, v_ref: Vec2) -> Vec2 {
+        let ff = self.config.feed_forward;
+        let pulse_allowed = ff.breakaway_n > ff.friction_n && !self.pulsed;
+        if v_ref.length() > 0.0 {
+            let dir = v_ref.normalize();
+            let stuck = !self.believed_sliding || e.dot(dir) > ff.friction_min_error_m;
+            self.believed_sliding = true;
+            if stuck && pulse_allowed {
+                self.pulsed = true;
+                return dir * ff.breakaway_n;
+            }
+            self.pulsed = false;
+            return dir * ff.friction_n;
+        }
+        let e_len = e.length();
+        if e_len <= ff.friction_min_error_m || e_len == 0.0 {
+            self.believed_sliding = false;
+            self.pulsed = false;
+            return Vec2::ZERO;
+        }
+        let dir = e / e_len;
+        if ff.breakaway_n > ff.friction_n {
+            // Pulse and coast: after a breakaway tick friction brakes the robot for one tick,
+            // so each step is one bounded throw instead of a run-away slide.
+            if self.pulsed {
+                self.pulsed = false;
+                self.believed_sliding = false;
+                return Vec2::ZERO;
+            }
+            self.pulsed = true;
+            self.believed_sliding = true;
+            return dir * ff.breakaway_n;
+        }
+        self.believed_sliding = true;
+        dir * ff.friction_n
     }
 
     fn bound_integral(&mut self) {
@@ -250,13 +302,7 @@ impl Controller for PidController {
         self.last_measured = Some(input.measured_p_world);
 
         let e = input.reference_p_world - p_hat;
-        let ff_friction = if input.reference_v_world.length() > 0.0 {
-            input.reference_v_world.normalize() * c.feed_forward.friction_n
-        } else if e.length() > c.feed_forward.friction_min_error_m && e.length() > 0.0 {
-            e.normalize() * c.feed_forward.friction_n
-        } else {
-            Vec2::ZERO
-        };
+        let ff_friction = self.friction_feed_forward(e, input.reference_v_world);
         let ff = input.reference_v_world * c.feed_forward.drag_n_s_per_m + ff_friction;
         let fixed =
             c.gains.kp_n_per_m * e + c.gains.kd_n_s_per_m * (input.reference_v_world - v_hat) + ff;
@@ -297,7 +343,9 @@ impl Controller for PidController {
                 }
             }
         }
-        self.bound_integral();
+        if c.anti_windup != AntiWindup::None {
+            self.bound_integral();
+        }
         let force_world = self.saturate(fixed + self.integral_n);
         self.last_demand = Some(force_world);
         Ok(ControlOutput { force_world })
@@ -307,6 +355,8 @@ impl Controller for PidController {
         self.integral_n = Vec2::ZERO;
         self.last_measured = None;
         self.last_demand = None;
+        self.believed_sliding = false;
+        self.pulsed = false;
         if let Some(f) = &mut self.filter {
             f.reset();
         }
