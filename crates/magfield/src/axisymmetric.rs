@@ -83,11 +83,11 @@ impl Filament {
         let d_r = big_r - r;
         let s_r = big_r + r;
         let z2 = z * z;
-        let alpha2 = d_r.mul_add(d_r, z2);
+        let alpha2 = d_r * d_r + z2;
         if alpha2 <= self.wire_dist2 {
             return None;
         }
-        let beta2 = s_r.mul_add(s_r, z2);
+        let beta2 = s_r * s_r + z2;
         let inv_beta2 = 1.0 / beta2;
         let m = 4.0 * big_r * r * inv_beta2;
         // 1 - m as alpha^2 / beta^2: exact near the wire, where 1.0 - m would lose every digit.
@@ -97,12 +97,12 @@ impl Filament {
         let inv_beta5 = inv_beta2 * inv_beta2 / beta;
         let k5 = self.kappa * inv_beta5;
         let q = k5 * z * ell.f1;
-        let s = k5 * (ell.f1 - z2 * inv_beta2 * 5.0f64.mul_add(ell.f1, 2.0 * m * ell.df1));
+        let s = k5 * (ell.f1 - z2 * inv_beta2 * (5.0 * ell.f1 + 2.0 * m * ell.df1));
         let dm_dr_scaled = 4.0 * big_r * (big_r * big_r - r * r + z2) * inv_beta2;
         let q_r = k5 * z * inv_beta2 * (dm_dr_scaled * ell.df1 - 5.0 * s_r * ell.f1);
         // B_z = mu0 N I / (2 pi beta) [K + (R^2 - r^2 - z^2)/alpha^2 E], rewritten as
         // m D + 2 R (R - r) E / alpha^2 so that the axis (m -> 0) has no cancellation.
-        let bz = self.bz_scale / beta * m.mul_add(ell.d, 2.0 * big_r * d_r * ell.e / alpha2);
+        let bz = self.bz_scale / beta * (m * ell.d + 2.0 * big_r * d_r * ell.e / alpha2);
         Some(AxialParts { q, q_r, s, bz })
     }
 }

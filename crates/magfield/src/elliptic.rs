@@ -63,8 +63,11 @@ fn agm(m: f64, m1: f64) -> (f64, f64) {
     (k, k * (1.0 - sum))
 }
 
+// Plain multiply-add, not `f64::mul_add`: without a target-cpu that has FMA the latter is a
+// software libm call, which made the series branch four times slower than the AGM.
+#[inline]
 fn horner(coeffs: &[f64], x: f64) -> f64 {
-    coeffs.iter().rev().fold(0.0, |acc, c| acc.mul_add(x, *c))
+    coeffs.iter().rev().fold(0.0, |acc, c| acc * x + c)
 }
 
 /// The elliptic functions of one loop evaluation.

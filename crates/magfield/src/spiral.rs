@@ -171,7 +171,7 @@ impl PlanarSpiral {
             return Err(non_finite_point());
         }
         let p = self.frame.coil_from_world(p_world);
-        let r = p.x.mul_add(p.x, p.y * p.y).sqrt();
+        let r = (p.x * p.x + p.y * p.y).sqrt();
         // The filaments share the frame: sum the four axisymmetric scalars, convert once.
         let mut sum = AxialParts::default();
         for f in &self.filaments {

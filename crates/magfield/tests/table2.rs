@@ -4,9 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use magfield::{
-    CircularLoop, Coil, CoilSet, Magnet, MagnetPose, Material, PlanarSpiral, actuation,
-};
+use magfield::{CircularLoop, Coil, CoilSet, Magnet, MagnetPose, Material, actuation};
 use magnav_core::{FieldModel, Vec3};
 
 struct Case {

@@ -1,0 +1,73 @@
+//! (a) B + gradient of one loop at one generic point; (b) actuation of one 300 um NdFeB cuboid
+//! over the 64-coil array (8 x 8 seed microcoils, pitch 500 um) at z = 275 um, with the same-run
+//! baselines (point dipole, one spiral per node) that say where the time goes.
+#![allow(missing_docs, clippy::unwrap_used)]
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use magfield::{CircularLoop, CoilSet, Magnet, MagnetPose, Material, PlanarSpiral, actuation};
+use magnav_core::{FieldModel, Vec3};
+
+fn loop_field(c: &mut Criterion) {
+    let z_loop = CircularLoop::new(Vec3::ZERO, Vec3::Z, 1e-3, 10.0).unwrap();
+    let tilted = CircularLoop::new(
+        Vec3::new(1e-4, 0.0, 0.0),
+        Vec3::new(0.3, 0.2, 1.0),
+        1e-3,
+        10.0,
+    )
+    .unwrap();
+    let p = Vec3::new(0.4e-3, 0.3e-3, 0.5e-3);
+    c.bench_function("loop_b_grad_generic_point_axis_z", |b| {
+        b.iter(|| z_loop.field_per_ampere(black_box(p)).unwrap())
+    });
+    c.bench_function("loop_b_grad_generic_point_tilted_axis", |b| {
+        b.iter(|| tilted.field_per_ampere(black_box(p)).unwrap())
+    });
+    let near_axis = Vec3::new(1e-6, 0.0, 0.5e-3);
+    c.bench_function("loop_b_grad_near_axis_series_branch", |b| {
+        b.iter(|| z_loop.field_per_ampere(black_box(near_axis)).unwrap())
+    });
+    let spiral = PlanarSpiral::seed_microcoil(Vec3::ZERO).unwrap();
+    let q = Vec3::new(200e-6, 100e-6, 275e-6);
+    c.bench_function("spiral_10_turns_b_grad", |b| {
+        b.iter(|| spiral.field_per_ampere(black_box(q)).unwrap())
+    });
+}
+
+fn robot_actuation(c: &mut Criterion) {
+    let radii: Vec<f64> = (0..10).map(|i| (150.0 - 14.0 * i as f64) * 1e-6).collect();
+    let set = CoilSet::spiral_array(8, 8, 500e-6, Vec3::ZERO, &radii).unwrap();
+    let hard = Material::Hard {
+        magnetization_body_a_per_m: Vec3::new(0.0, 0.0, -1.0e6),
+    };
+    let pose = MagnetPose::new(Vec3::new(0.0, 0.0, 275e-6), 0.0);
+    let mut cuboid = Magnet::cuboid(Vec3::new(300e-6, 300e-6, 250e-6), hard).unwrap();
+    let order = cuboid.calibrate_order(&set, &pose, 1e-6).unwrap();
+    println!(
+        "calibrated cuboid order for tol 1e-6: {order} ({} nodes)",
+        order.pow(3)
+    );
+    let dipole = Magnet::point_dipole(cuboid.volume_m3(), hard).unwrap();
+    let mut buf = Vec::new();
+    c.bench_function("coilset64_unit_fields_one_point", |b| {
+        b.iter(|| set.unit_fields(black_box(pose.p_world), &mut buf).unwrap())
+    });
+    c.bench_function("actuation64_point_dipole", |b| {
+        b.iter(|| actuation(&set, &dipole, black_box(&pose)).unwrap())
+    });
+    for n in [2usize, 3] {
+        let m = cuboid.clone().with_order(n).unwrap();
+        c.bench_function(&format!("actuation64_cuboid_order{n}"), |b| {
+            b.iter(|| actuation(&set, &m, black_box(&pose)).unwrap())
+        });
+    }
+    c.bench_function(
+        &format!("actuation64_cuboid_calibrated_order{order}"),
+        |b| b.iter(|| actuation(&set, &cuboid, black_box(&pose)).unwrap()),
+    );
+}
+
+criterion_group!(benches, loop_field, robot_actuation);
+criterion_main!(benches);
