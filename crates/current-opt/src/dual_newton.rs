@@ -82,6 +82,8 @@ pub(crate) struct DualNewton {
     gram: Vec<f64>,
     /// Newton steps taken by the last solve.
     pub iterations: usize,
+    /// Sum of the magnitudes of the terms of the last accepted dual value.
+    g_magnitude: f64,
 }
 
 impl DualNewton {
@@ -138,7 +140,7 @@ impl DualNewton {
 
         let mut best_r = f64::INFINITY;
         let mut stagnant = 0usize;
-        let mut g = evaluate(
+        let (mut g, g_mag) = evaluate(
             p,
             &self.at,
             &self.lambda,
@@ -146,6 +148,7 @@ impl DualNewton {
             &mut self.x,
             &mut self.r,
         );
+        self.g_magnitude = g_mag;
         loop {
             let x_norm = self.x.iter().map(|v| v * v).sum::<f64>().sqrt();
             let tol = REL_TOL * (d_norm + x_norm) + self.rounding_floor(p) + 1e-300;
@@ -166,7 +169,8 @@ impl DualNewton {
                 self.polish(p, eps);
                 return KernelStatus::Converged;
             }
-            if p.sigma == 0.0 && g > p_max + p_max_margin {
+            // The margin covers rounding of g, whose terms cancel when the multipliers are large.
+            if p.sigma == 0.0 && g > p_max + p_max_margin + 1e-10 * self.g_magnitude {
                 return KernelStatus::Infeasible;
             }
             if self.iterations >= MAX_ITERATIONS {
@@ -190,7 +194,7 @@ impl DualNewton {
                 {
                     *tl = l + t * s;
                 }
-                let g_trial = evaluate(
+                let (g_trial, g_trial_mag) = evaluate(
                     p,
                     &self.at,
                     &self.trial_lambda,
@@ -200,6 +204,7 @@ impl DualNewton {
                 );
                 if g_trial >= g + ARMIJO * t * slope {
                     g = g_trial;
+                    self.g_magnitude = g_trial_mag;
                     accepted = true;
                     break;
                 }
@@ -346,10 +351,11 @@ fn evaluate(
     z: &mut [f64],
     x: &mut [f64],
     r: &mut [f64],
-) -> f64 {
+) -> (f64, f64) {
     let m = p.m;
     r.copy_from_slice(p.d);
     let mut g = 0.0;
+    let mut magnitude = 0.0;
     for i in 0..p.n {
         let col = &at[i * m..(i + 1) * m];
         let atl: f64 = col.iter().zip(lambda).map(|(a, l)| a * l).sum();
@@ -359,6 +365,7 @@ fn evaluate(
         z[i] = zi;
         x[i] = xi;
         g += 0.5 * p.h[i] * xi * xi - lin * xi;
+        magnitude += 0.5 * p.h[i] * xi * xi + (lin * xi).abs();
         for (rv, a) in r.iter_mut().zip(col) {
             *rv -= a * xi;
         }
@@ -367,9 +374,13 @@ fn evaluate(
     for ((rv, l), dv) in r.iter_mut().zip(lambda).zip(p.d) {
         *rv -= p.sigma * l;
         g += l * dv;
+        magnitude += (l * dv).abs();
         lam_sq += l * l;
     }
-    g - 0.5 * p.sigma * lam_sq
+    (
+        g - 0.5 * p.sigma * lam_sq,
+        magnitude + 0.5 * p.sigma * lam_sq,
+    )
 }
 
 #[cfg(test)]

@@ -6,7 +6,16 @@
 //! well they met it (core's [`magnav_core::AllocationOutcome`]):
 //!
 //! * [`MinPower`] (default): `min sum R I^2  s.t.  A I = d`, box; exact, by a dual semismooth
-//!   Newton method on the m x m dual (closed form when no bound is active).
+//!   Newton method on the m x m dual (closed form when no bound is active). All robots' rows
+//!   are one problem, so it is also the joint multi-robot allocator; known robot-robot forces
+//!   enter through [`subtract_feed_forward`].
+//! * [`Regularised`]: `min |W(A I - d)|^2 + lambda sum R I^2 + mu |I - I_prev|^2`, box; always
+//!   answers, reports the residual.
+//! * [`DirectionPreserving`]: the largest `alpha <= 1` with `A I = alpha d` reachable, then min
+//!   power at that alpha: a saturated robot slows down instead of drifting sideways.
+//! * [`SparseL1`]: `min sum |I|` (the seed's Eq. 11 posed properly), an LP with clarabel.
+//! * [`FourAdjacent`]: the seed's heuristic (nearest four coils per robot, the rest off), kept
+//!   for comparison.
 //!
 //! All allocators implement [`magnav_core::CurrentAllocator`] and share one matrix builder,
 //! [`StackedProblem`]. [`min_power_clarabel`] solves the identical QP with clarabel (the test
@@ -37,12 +46,25 @@
 //! assert!(out.currents_a[1].abs() < 1e-15 && out.currents_a[3].abs() < 1e-15);
 //! ```
 
+mod config;
 mod dense;
+mod direction;
 mod dual_newton;
+mod feed_forward;
+mod four_adjacent;
 mod min_power;
 mod oracle;
 mod problem;
+mod regularised;
 mod report;
+mod sparse_l1;
+
+pub use config::{ConfigError, RowWeights};
+pub use direction::DirectionPreserving;
+pub use feed_forward::subtract_feed_forward;
+pub use four_adjacent::FourAdjacent;
+pub use regularised::Regularised;
+pub use sparse_l1::SparseL1;
 
 pub use min_power::{InfeasiblePolicy, MinPower};
 pub use oracle::{

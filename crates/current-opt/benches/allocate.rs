@@ -1,0 +1,210 @@
+//! MinPower against clarabel on the identical QP, and the joint multi-robot allocation.
+#![allow(missing_docs, clippy::unwrap_used)]
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use current_opt::{MinPower, OracleAccuracy, StackedProblem, min_power_clarabel};
+use magnav_core::{
+    Actuation, AllocationOutcome, AllocationRequest, CoilLimits, CurrentAllocator, RobotDemand,
+    RowKind, Vec2, Vec3,
+};
+
+const KINDS: [RowKind; 3] = [RowKind::ForceX, RowKind::ForceY, RowKind::ForceZ];
+
+/// Force per ampere on a down-pointing magnet above a coil modelled as a vertical dipole.
+fn dipole_force_per_ampere(coil: Vec2, robot: Vec3) -> Vec3 {
+    let (m_coil, m_robot) = (3e-7, 1.1e-6);
+    let bz = |p: Vec3| {
+        let r = p - Vec3::new(coil.x, coil.y, 0.0);
+        let d = r.length();
+        1e-7 * m_coil * (3.0 * r.z * r.z / d.powi(5) - 1.0 / d.powi(3))
+    };
+    let h = 1e-7;
+    let g = |e: Vec3| (bz(robot + e * h) - bz(robot - e * h)) / (2.0 * h);
+    -m_robot * Vec3::new(g(Vec3::X), g(Vec3::Y), g(Vec3::Z))
+}
+
+fn array_robot(p: Vec2, force: Vec3) -> RobotDemand {
+    let pitch = 500e-6;
+    let mut a = Actuation::zeros(KINDS.to_vec(), 64);
+    for l in 0..64 {
+        let c = Vec2::new(
+            ((l % 8) as f64 - 3.5) * pitch,
+            ((l / 8) as f64 - 3.5) * pitch,
+        );
+        let f = dipole_force_per_ampere(c, Vec3::new(p.x, p.y, 275e-6));
+        a.set(RowKind::ForceX, l, f.x);
+        a.set(RowKind::ForceY, l, f.y);
+        a.set(RowKind::ForceZ, l, f.z);
+    }
+    RobotDemand {
+        actuation: a,
+        targets: KINDS
+            .iter()
+            .copied()
+            .zip([force.x, force.y, force.z])
+            .collect(),
+    }
+}
+
+/// The 4-coil system: x pair, y pair, all four pull down a little; slightly asymmetric coils.
+fn four_coil_robot(force: Vec3) -> RobotDemand {
+    let g = 1.2e-6;
+    let mut a = Actuation::zeros(KINDS.to_vec(), 4);
+    let rows = [
+        [g, 0.03 * g, -0.97 * g, -0.02 * g],
+        [0.02 * g, 1.05 * g, 0.01 * g, -g],
+        [-0.1 * g, -0.12 * g, -0.09 * g, -0.11 * g],
+    ];
+    for (r, row) in rows.iter().enumerate() {
+        a.row_mut(r).copy_from_slice(row);
+    }
+    RobotDemand {
+        actuation: a,
+        targets: KINDS
+            .iter()
+            .copied()
+            .zip([force.x, force.y, force.z])
+            .collect(),
+    }
+}
+
+struct Setup {
+    robots: Vec<RobotDemand>,
+    limits: Vec<CoilLimits>,
+    previous: Vec<f64>,
+}
+
+impl Setup {
+    fn new(robots: Vec<RobotDemand>) -> Self {
+        let n = robots[0].actuation.n_coils();
+        let limits = (0..n)
+            .map(|l| CoilLimits {
+                max_current_a: 1.0,
+                resistance_ohm: 1.0 + 0.01 * l as f64,
+                max_slew_a_per_s: Some(200.0),
+            })
+            .collect();
+        Self {
+            robots,
+            limits,
+            previous: vec![0.0; n],
+        }
+    }
+
+    fn request(&self) -> AllocationRequest<'_> {
+        AllocationRequest {
+            robots: &self.robots,
+            limits: &self.limits,
+            previous_a: &self.previous,
+            dt_s: 0.01,
+        }
+    }
+}
+
+fn compare(c: &mut Criterion, name: &str, setup: &Setup, expect_active: bool) {
+    let request = setup.request();
+    let mut alloc = MinPower::new();
+    let report = alloc.allocate_report(&request).unwrap();
+    assert_eq!(
+        report.allocation.outcome,
+        AllocationOutcome::Exact,
+        "{name}"
+    );
+    let active = report
+        .bounds
+        .iter()
+        .any(|b| *b != current_opt::BoundState::Free);
+    assert_eq!(active, expect_active, "{name}: bounds active");
+    let problem = StackedProblem::from_request(&request).unwrap();
+    c.bench_function(&format!("min_power/{name}"), |b| {
+        b.iter(|| black_box(alloc.allocate(black_box(&request)).unwrap()));
+    });
+    c.bench_function(&format!("clarabel/{name}"), |b| {
+        b.iter(|| {
+            black_box(min_power_clarabel(black_box(&problem), OracleAccuracy::Default).unwrap())
+        });
+    });
+}
+
+fn benches(c: &mut Criterion) {
+    compare(
+        c,
+        "4coil_free",
+        &Setup::new(vec![four_coil_robot(Vec3::new(0.9e-6, 0.2e-6, -0.05e-6))]),
+        false,
+    );
+    compare(
+        c,
+        "4coil_bounds",
+        &Setup::new(vec![four_coil_robot(Vec3::new(1.6e-6, 0.3e-6, -0.2e-6))]),
+        true,
+    );
+    compare(
+        c,
+        "64coil_free",
+        &Setup::new(vec![array_robot(
+            Vec2::ZERO,
+            Vec3::new(0.3e-6, 0.1e-6, -0.2e-6),
+        )]),
+        false,
+    );
+    compare(
+        c,
+        "64coil_bounds",
+        &Setup::new(vec![array_robot(
+            Vec2::ZERO,
+            Vec3::new(1.2e-6, 0.3e-6, -0.5e-6),
+        )]),
+        true,
+    );
+
+    let spots3 = [
+        Vec2::new(-1.0e-3, -0.5e-3),
+        Vec2::new(0.5e-3, 0.0),
+        Vec2::new(1.25e-3, 1.25e-3),
+    ];
+    let three = Setup::new(
+        spots3
+            .iter()
+            .map(|p| array_robot(*p, Vec3::new(0.3e-6, -0.1e-6, -0.2e-6)))
+            .collect(),
+    );
+    let spots10: Vec<Vec2> = (0..10)
+        .map(|k| {
+            Vec2::new(
+                ((k % 4) as f64 - 1.5) * 1.0e-3 + 0.25e-3,
+                ((k / 4) as f64 - 1.0) * 1.0e-3 + 0.25e-3,
+            )
+        })
+        .collect();
+    let ten = Setup::new(
+        spots10
+            .iter()
+            .map(|p| array_robot(*p, Vec3::new(0.2e-6, 0.1e-6, -0.2e-6)))
+            .collect(),
+    );
+    for (name, setup) in [("joint_3robots", &three), ("joint_10robots", &ten)] {
+        let request = setup.request();
+        let mut alloc = MinPower::new();
+        let report = alloc.allocate_report(&request).unwrap();
+        assert_eq!(
+            report.allocation.outcome,
+            AllocationOutcome::Exact,
+            "{name}"
+        );
+        let problem = StackedProblem::from_request(&request).unwrap();
+        c.bench_function(&format!("min_power/{name}"), |b| {
+            b.iter(|| black_box(alloc.allocate(black_box(&request)).unwrap()));
+        });
+        c.bench_function(&format!("clarabel/{name}"), |b| {
+            b.iter(|| {
+                black_box(min_power_clarabel(black_box(&problem), OracleAccuracy::Default).unwrap())
+            });
+        });
+    }
+}
+
+criterion_group!(allocate, benches);
+criterion_main!(allocate);

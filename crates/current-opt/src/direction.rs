@@ -1,0 +1,157 @@
+//! `DirectionPreserving`: scale the demand down rather than bend it.
+
+use magnav_core::{AllocError, Allocation, AllocationOutcome, AllocationRequest, CurrentAllocator};
+
+use crate::dual_newton::KernelStatus;
+use crate::min_power::{MinPowerCore, least_squares_allocation};
+use crate::oracle::{OracleAccuracy, OracleStatus, max_scale_clarabel};
+use crate::problem::StackedProblem;
+use crate::report::{AllocationReport, allocation_of, report_of};
+
+/// Relative width at which the bisection on alpha stops.
+const BISECTION_REL: f64 = 1e-9;
+
+/// `max alpha in [0, 1]  s.t.  A I = alpha d`, box; then min power at that alpha.
+///
+/// A saturated robot slows down along its demanded direction instead of drifting sideways into an
+/// obstacle. With several robots all demands share one alpha (each keeps its direction). Outcome
+/// `Exact` when alpha = 1 is reachable, `Scaled { alpha }` otherwise, and the least-squares
+/// fallback (`LeastSquares`) when not even alpha = 0 is (slew bounds can exclude `A I = 0`).
+#[derive(Debug, Clone, Default)]
+pub struct DirectionPreserving {
+    problem: StackedProblem,
+    core: MinPowerCore,
+    iterations: usize,
+}
+
+impl DirectionPreserving {
+    /// A new allocator.
+    #[must_use]
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Allocates and returns the diagnostics as well.
+    ///
+    /// # Errors
+    /// [`AllocError`] for non-finite or inconsistent input.
+    pub fn allocate_report(
+        &mut self,
+        request: &AllocationRequest<'_>,
+    ) -> Result<AllocationReport, AllocError> {
+        let allocation = self.allocate(request)?;
+        Ok(report_of(&self.problem, allocation, self.iterations))
+    }
+
+    /// Allocates for an already stacked problem.
+    #[must_use]
+    pub fn allocate_problem(&mut self, problem: &StackedProblem) -> Allocation {
+        self.core.prepare(problem);
+        if self.core.solve_scaled(problem, 1.0) == KernelStatus::Converged {
+            self.iterations = self.core.kernel.iterations;
+            return allocation_of(
+                problem,
+                self.core.kernel.x.clone(),
+                AllocationOutcome::Exact,
+            );
+        }
+        let lp = match max_scale_clarabel(problem, OracleAccuracy::Tight)
+            .or_else(|_| max_scale_clarabel(problem, OracleAccuracy::Default))
+        {
+            Ok(lp) if lp.status != OracleStatus::Infeasible => lp,
+            _ => {
+                self.iterations = 0;
+                return least_squares_allocation(&mut self.core, problem);
+            }
+        };
+        self.iterations = lp.iterations as usize;
+        let alpha_lp = lp.extra.first().copied().unwrap_or(0.0).clamp(0.0, 1.0);
+        // clarabel's alpha is accurate to its tolerance only and may sit just outside the
+        // reachable set: find a certified alpha below it, then bisect between the two with the
+        // exact solver (convergence certifies reachability).
+        let Some((mut lo, mut hi)) = self.bracket(problem, alpha_lp) else {
+            return least_squares_allocation(&mut self.core, problem);
+        };
+        // The bracket's last probe may have been the unreachable end.
+        let mut lo_is_last = false;
+        for _ in 0..40 {
+            if hi - lo <= BISECTION_REL * hi {
+                break;
+            }
+            let mid = 0.5 * (lo + hi);
+            if certified(&mut self.core, problem, mid) {
+                lo = mid;
+                lo_is_last = true;
+            } else {
+                hi = mid;
+                lo_is_last = false;
+            }
+        }
+        if !lo_is_last && !certified(&mut self.core, problem, lo) {
+            return least_squares_allocation(&mut self.core, problem);
+        }
+        allocation_of(
+            problem,
+            self.core.kernel.x.clone(),
+            AllocationOutcome::Scaled { alpha: lo },
+        )
+    }
+}
+
+/// True when the exact solver meets `A I = alpha d` at `alpha` to a tight residual (near the
+/// edge of the reachable set its stagnation exit can be looser than the direction needs).
+fn certified(core: &mut MinPowerCore, problem: &StackedProblem, alpha: f64) -> bool {
+    if core.solve_scaled(problem, alpha) != KernelStatus::Converged {
+        return false;
+    }
+    let x = &core.kernel.x;
+    let (mut err, mut scale) = (0.0f64, 0.0f64);
+    for r in 0..problem.n_rows() {
+        let row = problem.row(r);
+        let f: f64 = row.iter().zip(x).map(|(a, i)| a * i).sum();
+        err += (f - alpha * problem.d[r]).powi(2);
+        scale += (alpha * problem.d[r]).abs()
+            + row.iter().zip(x).map(|(a, i)| (a * i).abs()).sum::<f64>();
+    }
+    err.sqrt() <= 1e-10 * scale
+}
+
+impl DirectionPreserving {
+    /// A certified reachable alpha and an unreachable one (or 1, known unreachable) around
+    /// clarabel's estimate, by probing multiplicatively away from it.
+    fn bracket(&mut self, problem: &StackedProblem, alpha_lp: f64) -> Option<(f64, f64)> {
+        let reachable = |core: &mut MinPowerCore, alpha: f64| certified(core, problem, alpha);
+        let start = alpha_lp * (1.0 - 1e-9);
+        if reachable(&mut self.core, start) {
+            let mut lo = start;
+            for up in [1e-6, 1e-3, 1e-1] {
+                let alpha = (alpha_lp * (1.0 + up)).min(1.0);
+                if alpha >= 1.0 || !reachable(&mut self.core, alpha) {
+                    return Some((lo, alpha.min(1.0)));
+                }
+                lo = alpha;
+            }
+            Some((lo, 1.0))
+        } else {
+            let mut hi = start;
+            for down in [1e-6, 1e-3, 1e-1, 1.0] {
+                let alpha = alpha_lp * (1.0 - down);
+                if reachable(&mut self.core, alpha) {
+                    return Some((alpha, hi));
+                }
+                hi = alpha;
+            }
+            None
+        }
+    }
+}
+
+impl CurrentAllocator for DirectionPreserving {
+    fn allocate(&mut self, request: &AllocationRequest<'_>) -> Result<Allocation, AllocError> {
+        self.problem.fill_from_request(request)?;
+        let problem = std::mem::take(&mut self.problem);
+        let out = self.allocate_problem(&problem);
+        self.problem = problem;
+        Ok(out)
+    }
+}
