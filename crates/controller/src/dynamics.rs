@@ -13,6 +13,13 @@ use crate::material::Fluid;
 /// Stop events handled within one substep before the rest of it is integrated without them
 /// (more than two only happen in 2-D when friction turns the velocity within one substep).
 const MAX_STOP_EVENTS: u32 = 8;
+/// Largest turn of the velocity (sine of the angle) over one chunk of a substep with the
+/// friction direction held.
+const MAX_TURN_RAD: f64 = 0.01;
+/// Largest relative speed change over one chunk with a speed-dependent drag held.
+const MAX_SPEED_CHANGE: f64 = 0.02;
+/// Smallest chunk as a fraction of the substep (bounds the work of one substep at ~2^12 chunks).
+const MIN_CHUNK_FRACTION: f64 = 1.0 / 4096.0;
 
 /// How a substep is integrated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -315,12 +322,11 @@ impl RobotDynamics {
         let fr = &self.config.friction;
         let (f_s, f_k) = (fr.mu_static * n_load, fr.mu_kinetic * n_load);
         let m = self.inertial_mass_kg;
-        // Drag of a speed-dependent law is frozen at the substep's start: exact for Stokes,
-        // first order in h for the others.
-        let gamma = self.record_drag(v.length(), report);
+        self.record_drag(v.length(), report);
         let mut remaining = h;
+        let mut chunk = h;
         let mut events = 0;
-        loop {
+        while remaining > 0.0 {
             let speed = v.length();
             let d = if speed <= fr.stick_speed_m_s {
                 let f_abs = force.length();
@@ -332,25 +338,59 @@ impl RobotDynamics {
             } else {
                 v / speed
             };
+            // Drag of a speed-dependent law and the friction direction are held over a chunk.
+            let gamma = self.drag.translational(speed).gamma_n_s_per_m;
             let f_net = force - f_k * d;
             let u0 = v.dot(d);
             let a = f_net.dot(d);
-            if a < 0.0 && events < MAX_STOP_EVENTS {
-                let t_stop = stop_time(u0, -a, gamma, m);
-                if t_stop < remaining {
-                    let (p1, v1) = advance(p, v, f_net, gamma, m, t_stop);
-                    p = p1;
-                    // The along-d component is zero at the event by construction; drop its
-                    // round-off so the stiction test sees only the genuine cross-track speed.
-                    v = v1 - v1.dot(d) * d;
-                    remaining -= t_stop;
-                    events += 1;
-                    report.stop_events += 1;
-                    continue;
-                }
+            let len = chunk.min(remaining);
+            let t_stop = if a < 0.0 && events < MAX_STOP_EVENTS {
+                Some(stop_time(u0, -a, gamma, m)).filter(|t| *t < len)
+            } else {
+                None
+            };
+            let t_adv = t_stop.unwrap_or(len);
+            let (p1, v1) = advance(p, v, f_net, gamma, m, t_adv);
+            // The along-d component is zero at a stop event by construction; drop its
+            // round-off so the stiction test sees only the genuine cross-track speed.
+            let v1 = if t_stop.is_some() {
+                v1 - v1.dot(d) * d
+            } else {
+                v1
+            };
+            // Holding d and gamma is exact only while the velocity keeps its direction and
+            // speed: where it turns (2-D friction) or changes speed a lot (nonlinear drag),
+            // halve the chunk, so the error is bounded by the turn, not by the substep.
+            let turned = f_k > 0.0
+                && v1.length() > fr.stick_speed_m_s
+                && v1.normalize().perp_dot(d).abs() > MAX_TURN_RAD;
+            let speed_changed = !matches!(self.drag.law(), crate::drag::Drag::Stokes)
+                && (v1.length() - speed).abs() > MAX_SPEED_CHANGE * speed.max(v1.length());
+            if (turned || speed_changed) && t_adv > h * MIN_CHUNK_FRACTION {
+                chunk = 0.5 * t_adv;
+                continue;
             }
-            return advance(p, v, f_net, gamma, m, remaining);
+            if t_stop.is_some() {
+                events += 1;
+                report.stop_events += 1;
+                p = p1;
+                v = v1;
+            } else if v1.length() > fr.stick_speed_m_s {
+                // Corrector: hold the mid-chunk friction direction and drag instead of the
+                // starting ones (second order in the chunk).
+                let d_mid = (d + v1.normalize()).normalize_or(d);
+                let gamma_mid = self
+                    .drag
+                    .translational(0.5 * (speed + v1.length()))
+                    .gamma_n_s_per_m;
+                (p, v) = advance(p, v, force - f_k * d_mid, gamma_mid, m, t_adv);
+            } else {
+                p = p1;
+                v = v1;
+            }
+            remaining -= t_adv;
         }
+        (p, v)
     }
 
     fn translate_overdamped(
