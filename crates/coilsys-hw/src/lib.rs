@@ -31,9 +31,13 @@
 mod channel_map;
 mod coil_system;
 pub mod conductor;
+mod emulator;
+pub mod protocol;
+mod recording;
 mod safety;
 mod sim_driver;
 mod sim_tracker;
+mod tcp_driver;
 mod thermal;
 
 pub use channel_map::{ChannelMap, ChannelMapError};
@@ -41,4 +45,7 @@ pub use coil_system::{CoilChannel, CoilSystem, SpiralTrack, SystemError, Workspa
 pub use safety::{SafetyConfig, SafetyEvent, SafetyEventKind, SafetyGuard, TripCause};
 pub use sim_driver::{SimDriver, SimDriverConfig, first_order_step};
 pub use sim_tracker::{SimTracker, TrackerConfig};
+pub use emulator::{EmulatorConfig, EmulatorHandle, EmulatorSnapshot, FaultConfig, spawn_emulator};
+pub use recording::{RecordingDriver, ReplayDriver, SessionEntry, read_session};
+pub use tcp_driver::{LinkStats, TcpDriver, TcpDriverConfig};
 pub use thermal::ThermalModel;
