@@ -198,7 +198,10 @@ impl<'a> Search<'a> {
     fn run(mut self) -> SearchReport {
         let t0 = Instant::now();
         let n = self.instance.agents();
-        let unreachable = (0..n).any(|i| self.dist.get(i, self.instance.starts[i]) == UNREACHABLE);
+        let (grid, rule) = (&self.instance.grid, &self.config.rule);
+        let unreachable = (0..n).any(|i| self.dist.get(i, self.instance.starts[i]) == UNREACHABLE)
+            || rule.config_conflict(grid, 0, &self.instance.starts).is_some()
+            || rule.config_conflict(grid, 0, &self.instance.goals).is_some();
         let mut report = SearchReport {
             outcome: Outcome::Timeout,
             nodes: 0,

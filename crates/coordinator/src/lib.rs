@@ -16,7 +16,7 @@
 //! use magnav_core::Cell;
 //!
 //! // Two robots must pass each other in a corridor with one side pocket.
-//! let grid = Grid::from_rows(&["....", ".@@."])?;
+//! let grid = Grid::from_rows(&["....", "@.@@"])?;
 //! let instance = Instance::new(grid, &[Cell::new(0, 0), Cell::new(3, 0)], &[Cell::new(3, 0), Cell::new(0, 0)])?;
 //! let report = solve(&instance, Solver::Lacam, &SolveConfig::default());
 //! let Outcome::Solved(plan) = report.outcome else { panic!("solvable") };

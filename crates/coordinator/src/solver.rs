@@ -71,6 +71,20 @@ impl Default for SolveConfig {
 #[must_use]
 pub fn solve(instance: &Instance, solver: Solver, config: &SolveConfig) -> SearchReport {
     let dist = DistanceTable::new(&instance.grid, &instance.goals);
+    let rule = &config.rule;
+    if rule.config_conflict(&instance.grid, 0, &instance.starts).is_some()
+        || rule.config_conflict(&instance.grid, 0, &instance.goals).is_some()
+    {
+        // Starts or goals already break the rule: no plan can be valid.
+        return SearchReport {
+            outcome: Outcome::Unsolvable,
+            nodes: 0,
+            runtime_s: 0.0,
+            first_solution_s: None,
+            first_cost: None,
+            proved_optimal: false,
+        };
+    }
     let mut report = match solver {
         Solver::Lacam | Solver::LacamStar => {
             let lc = LacamConfig {
