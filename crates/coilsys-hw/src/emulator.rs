@@ -382,7 +382,10 @@ fn serve(mut stream: TcpStream, shared: &Shared) {
                 return;
             }
             replies += 1;
-            if faults.disconnect_after_replies.is_some_and(|n| replies >= n) {
+            if faults
+                .disconnect_after_replies
+                .is_some_and(|n| replies >= n)
+            {
                 return;
             }
         }

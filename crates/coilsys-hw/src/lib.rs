@@ -42,10 +42,10 @@ mod thermal;
 
 pub use channel_map::{ChannelMap, ChannelMapError};
 pub use coil_system::{CoilChannel, CoilSystem, SpiralTrack, SystemError, Workspace};
+pub use emulator::{EmulatorConfig, EmulatorHandle, EmulatorSnapshot, FaultConfig, spawn_emulator};
+pub use recording::{RecordingDriver, ReplayDriver, SessionEntry, read_session};
 pub use safety::{SafetyConfig, SafetyEvent, SafetyEventKind, SafetyGuard, TripCause};
 pub use sim_driver::{SimDriver, SimDriverConfig, first_order_step};
 pub use sim_tracker::{SimTracker, TrackerConfig};
-pub use emulator::{EmulatorConfig, EmulatorHandle, EmulatorSnapshot, FaultConfig, spawn_emulator};
-pub use recording::{RecordingDriver, ReplayDriver, SessionEntry, read_session};
 pub use tcp_driver::{LinkStats, TcpDriver, TcpDriverConfig};
 pub use thermal::ThermalModel;

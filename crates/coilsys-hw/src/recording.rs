@@ -160,8 +160,8 @@ pub fn read_session(input: impl Read) -> Result<Vec<SessionEntry>, HardwareError
     let mut entries = Vec::new();
     for (line, record) in reader.records().enumerate() {
         let record = record.map_err(io_err)?;
-        let entry = parse_record(&record)
-            .map_err(|what| io_err(format!("record {}: {what}", line + 1)))?;
+        let entry =
+            parse_record(&record).map_err(|what| io_err(format!("record {}: {what}", line + 1)))?;
         entries.push(entry);
     }
     Ok(entries)
@@ -175,7 +175,10 @@ struct Fields<'a> {
 
 impl<'a> Fields<'a> {
     fn next(&mut self, what: &str) -> Result<&'a str, String> {
-        let f = self.record.get(self.at).ok_or_else(|| format!("missing {what}"))?;
+        let f = self
+            .record
+            .get(self.at)
+            .ok_or_else(|| format!("missing {what}"))?;
         self.at += 1;
         Ok(f)
     }

@@ -367,6 +367,24 @@ impl<D: CoilDriver> SafetyGuard<D> {
         }
     }
 
+    /// Trips when a coil is at or above its T_max; true when it did just now.
+    fn check_thermal(&mut self, t_s: f64) -> bool {
+        let hot = self
+            .config
+            .thermal
+            .iter()
+            .zip(&self.temperature_c)
+            .position(|(m, &t)| t >= m.max_c || t.is_nan());
+        match hot {
+            Some(coil) if self.trip.is_none() => {
+                let t = self.temperature_c[coil];
+                self.trip_now(t_s, TripCause::Thermal { coil }, t);
+                true
+            }
+            _ => false,
+        }
+    }
+
     /// Advances the temperature estimates to `t_s` and checks every trip condition.
     fn supervise(&mut self, t_s: f64) {
         let start = *self.start_t.get_or_insert(t_s);
@@ -381,16 +399,7 @@ impl<D: CoilDriver> SafetyGuard<D> {
             }
         }
         self.last_t = Some(self.last_t.map_or(t_s, |t| t.max(t_s)));
-        let hot = self
-            .config
-            .thermal
-            .iter()
-            .zip(&self.temperature_c)
-            .position(|(m, &t)| t >= m.max_c || t.is_nan());
-        if let Some(coil) = hot {
-            let t = self.temperature_c[coil];
-            self.trip_now(t_s, TripCause::Thermal { coil }, t);
-        }
+        self.check_thermal(t_s);
         if let Some(last) = self.last_command_t {
             let silent = t_s - last;
             if silent > self.config.heartbeat_timeout_s {
@@ -423,6 +432,13 @@ impl<D: CoilDriver> SafetyGuard<D> {
                 if r > *t {
                     *t = r;
                 }
+            }
+            // A reported over-temperature must not wait for the next tick to cut the current.
+            if self.check_thermal(t_s) {
+                let zeros = vec![0.0; self.sent_a.len()];
+                let again = self.inner.apply(t_s, &zeros);
+                self.sent_a = zeros;
+                return again;
             }
         }
         Ok(status)

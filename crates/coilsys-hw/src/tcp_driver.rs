@@ -9,8 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::channel_map::ChannelMap;
 use crate::protocol::{
-    DeviceStats, DeviceStatus, LineBuffer, NakReason, Reply, Request, decode_reply,
-    encode_request,
+    DeviceStats, DeviceStatus, LineBuffer, NakReason, Reply, Request, decode_reply, encode_request,
 };
 
 /// How to reach a device and how hard to try.
@@ -258,7 +257,9 @@ impl TcpDriver {
             match read_reply(conn, seq, deadline, &mut self.stats) {
                 Ok(Reply::Nak(NakReason::Checksum)) => last = link("device saw a damaged frame"),
                 Ok(Reply::Nak(NakReason::Stale)) => {
-                    return Err(link(format!("device refused sequence number {seq} as stale")));
+                    return Err(link(format!(
+                        "device refused sequence number {seq} as stale"
+                    )));
                 }
                 Ok(Reply::Nak(r)) => return Err(HardwareError::Fault(format!("refused: {r:?}"))),
                 Ok(reply) => return Ok(reply),
