@@ -19,7 +19,8 @@ pub struct TcpDriverConfig {
     pub addr: SocketAddr,
     /// Coil index <-> device channel.
     pub channel_map: ChannelMap,
-    /// How long to wait for each reply before retransmitting, s.
+    /// How long to wait for each reply before retransmitting, s. Keep several retries within
+    /// the device's watchdog timeout, or the device disables itself while the host retries.
     pub reply_timeout_s: f64,
     /// Transmissions of one frame (first try included) before giving up.
     pub max_attempts: u32,
@@ -28,7 +29,7 @@ pub struct TcpDriverConfig {
 }
 
 impl TcpDriverConfig {
-    /// `n` channels in coil order at `addr`, 50 ms reply timeout, 20 attempts, a session
+    /// `n` channels in coil order at `addr`, 20 ms reply timeout, 20 attempts, a session
     /// identifier from the clock and the process id.
     #[must_use]
     pub fn new(addr: SocketAddr, n: usize) -> Self {
@@ -38,7 +39,7 @@ impl TcpDriverConfig {
         Self {
             addr,
             channel_map: ChannelMap::identity(n),
-            reply_timeout_s: 0.05,
+            reply_timeout_s: 0.02,
             max_attempts: 20,
             session: nanos ^ (u64::from(std::process::id()) << 32),
         }
