@@ -253,9 +253,8 @@ pub fn spawn_emulator(
     config: EmulatorConfig,
 ) -> std::io::Result<EmulatorHandle> {
     let invalid = |e: String| std::io::Error::new(std::io::ErrorKind::InvalidInput, e);
-    if !(config.watchdog_timeout_s.is_finite() && config.watchdog_timeout_s > 0.0)
-        || !(config.tick_s.is_finite() && config.tick_s > 0.0)
-    {
+    let positive = |v: f64| v.is_finite() && v > 0.0;
+    if !positive(config.watchdog_timeout_s) || !positive(config.tick_s) {
         return Err(invalid("watchdog timeout and tick must be > 0".into()));
     }
     let n = config.n_channels;

@@ -185,6 +185,14 @@ fn seal(body: &str) -> String {
 fn unseal(line: &str) -> Result<&str, ProtocolError> {
     let line = line.trim_end_matches(['\n', '\r']);
     let (body, crc) = line.rsplit_once('*').ok_or(ProtocolError::Checksum)?;
+    // Exactly the form we write: a damaged trailer is damage even if it parses to the same value.
+    if crc.len() != 8
+        || !crc
+            .bytes()
+            .all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b))
+    {
+        return Err(ProtocolError::Checksum);
+    }
     let crc = u32::from_str_radix(crc, 16).map_err(|_| ProtocolError::Checksum)?;
     if crc != crc32(body.as_bytes()) {
         return Err(ProtocolError::Checksum);
@@ -468,6 +476,21 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn regression_uppercase_checksum_digits_are_rejected() {
+        // Bug: the trailer was parsed case-insensitively, so flipping bit 5 of a hex letter
+        // (a -> A) went unnoticed. Found by the round-trip property test.
+        let body = "5 HB";
+        let crc = format!("{:08x}", crc32(body.as_bytes()));
+        assert!(
+            crc.bytes().any(|b| b.is_ascii_alphabetic()),
+            "pick a body with a letter: {crc}"
+        );
+        assert!(decode_request(&format!("{body}*{crc}")).is_ok());
+        assert!(decode_request(&format!("{body}*{}", crc.to_uppercase())).is_err());
+        assert!(decode_request(&format!("{body}*+{}", &crc[1..])).is_err());
     }
 
     #[test]
