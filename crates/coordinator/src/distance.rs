@@ -35,12 +35,6 @@ impl DistanceField {
         Self { goal, dist }
     }
 
-    /// A field from its parts (used by the incremental oracle).
-    #[must_use]
-    pub(crate) fn from_parts(goal: Vertex, dist: Vec<u32>) -> Self {
-        Self { goal, dist }
-    }
-
     /// The goal.
     #[must_use]
     pub fn goal(&self) -> Vertex {

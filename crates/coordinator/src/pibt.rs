@@ -121,18 +121,22 @@ impl<'a> Pibt<'a> {
         if k != NO_AGENT && k as usize != i && self.next[k as usize] == from[i] {
             return false;
         }
-        if self.rule.min_separation > 1 && !self.separated(i, u) {
+        if self.rule.min_separation > 1 && !self.separated(i, u, &self.occ_next) {
+            return false;
+        }
+        if self.rule.bans_trailing() && u != from[i] && !self.separated(i, u, &self.occ_now) {
             return false;
         }
         !(self.rule.forbid_rotations && self.closes_rotation(i, u, from))
     }
 
-    fn separated(&self, i: usize, u: Vertex) -> bool {
+    /// No agent but `i` within the separation of `u` in the occupancy `occ`.
+    fn separated(&self, i: usize, u: Vertex, occ: &[u32]) -> bool {
         let r = self.rule.min_separation - 1;
         let (g, c) = (self.grid, self.grid.cell(u));
         for y in c.y.saturating_sub(r)..=(c.y + r).min(g.height() - 1) {
             for x in c.x.saturating_sub(r)..=(c.x + r).min(g.width() - 1) {
-                let j = self.occ_next[(y * g.width() + x) as usize];
+                let j = occ[(y * g.width() + x) as usize];
                 if j != NO_AGENT && j as usize != i {
                     return false;
                 }

@@ -105,6 +105,22 @@ fn clear(instance: &Instance, config: &SolveConfig, res: &Reservations, t: usize
             }
         }
     }
+    if rule.bans_trailing() {
+        // Neither trail a planned robot (enter where one stood) nor be trailed by one (stand
+        // where one enters next): the ban is symmetric in time and we plan after them.
+        for y in c.y.saturating_sub(r)..=(c.y + r).min(grid.height() - 1) {
+            for x in c.x.saturating_sub(r)..=(c.x + r).min(grid.width() - 1) {
+                let w = y * grid.width() + x;
+                if u != v && res.at(t - 1, w) != FREE {
+                    return false;
+                }
+                let k = res.at(t + 1, w);
+                if k != FREE && res.at(t, w) != k {
+                    return false;
+                }
+            }
+        }
+    }
     let j = res.at(t - 1, v);
     if j != FREE && u != v {
         // Swap with j, or (under the rotation ban) following j: both are refused.

@@ -13,7 +13,9 @@ pub struct ConflictRule {
     pub min_separation: u32,
     /// Also forbid rotations (a cycle of robots each entering the cell the next one leaves). A
     /// plan that will be executed under delays needs this: a rotation is safe only when every robot
-    /// moves at exactly the same instant.
+    /// moves at exactly the same instant. Under a separation of 2 or more, the same-step waits of
+    /// the executor can also form a cycle through robots' neighbourhoods, so this then forbids
+    /// every move into the zone another robot held one step before ([`Conflict::Trailing`]).
     pub forbid_rotations: bool,
 }
 
@@ -54,6 +56,16 @@ pub enum Conflict {
         /// Second agent.
         b: usize,
     },
+    /// Agent `a` moves at `t -> t + 1` into a cell within the separation of where `b` was at `t`
+    /// (only when rotations are banned and the separation is 2 or more).
+    Trailing {
+        /// Time step of the departure.
+        t: usize,
+        /// The moving agent.
+        a: usize,
+        /// The agent it trails.
+        b: usize,
+    },
     /// Agents on a rotation cycle between `t` and `t + 1` (one of them named).
     Rotation {
         /// Time step of the departure.
@@ -75,6 +87,12 @@ impl ConflictRule {
         min_separation: 1,
         forbid_rotations: true,
     };
+
+    /// True when moves into the zone another robot held one step before are banned.
+    #[must_use]
+    pub fn bans_trailing(&self) -> bool {
+        self.forbid_rotations && self.min_separation >= 2
+    }
 
     /// True when two robots at `a` and `b` (distinct agents) are too close.
     #[must_use]
@@ -118,6 +136,23 @@ impl ConflictRule {
             let j = occ_from[v as usize];
             if u != v && j != NONE && j != i && to[j] == u {
                 return Some(Conflict::Swap { t, a: i, b: j });
+            }
+        }
+        if self.bans_trailing() {
+            let r = self.min_separation - 1;
+            for (i, (&u, &v)) in from.iter().zip(to).enumerate() {
+                if u == v {
+                    continue;
+                }
+                let c = grid.cell(v);
+                for y in c.y.saturating_sub(r)..=(c.y + r).min(grid.height() - 1) {
+                    for x in c.x.saturating_sub(r)..=(c.x + r).min(grid.width() - 1) {
+                        let j = occ_from[(y * grid.width() + x) as usize];
+                        if j != NONE && j != i {
+                            return Some(Conflict::Trailing { t, a: i, b: j });
+                        }
+                    }
+                }
             }
         }
         if self.forbid_rotations {

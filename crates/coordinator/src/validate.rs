@@ -94,6 +94,13 @@ pub fn validate(instance: &Instance, plan: &Plan, rule: &ConflictRule) -> Result
                 if from[i] != to[i] && from[i] == to[j] && from[j] == to[i] {
                     return Err(Violation::Conflict(Conflict::Swap { t, a: i, b: j }));
                 }
+                if rule.bans_trailing() {
+                    for (a, b) in [(i, j), (j, i)] {
+                        if from[a] != to[a] && rule.too_close(grid, to[a], from[b]) {
+                            return Err(Violation::Conflict(Conflict::Trailing { t, a, b }));
+                        }
+                    }
+                }
             }
         }
         if rule.forbid_rotations
