@@ -38,7 +38,7 @@ pub fn cost_to_cells(cost: Cost) -> f64 {
 ///
 /// The larger multiplier counts, which keeps every edge symmetric (D* Lite treats predecessors and
 /// successors alike) and never below its base cost (the heuristic stays consistent).
-#[inline]
+#[inline(always)]
 #[must_use]
 pub fn step_cost(base: Cost, m_a: u32, m_b: u32) -> Cost {
     let m = m_a.max(m_b);
@@ -50,7 +50,7 @@ pub fn step_cost(base: Cost, m_a: u32, m_b: u32) -> Cost {
 }
 
 /// Octile distance in fixed point (the exact cost on an empty 8-connected grid).
-#[inline]
+#[inline(always)]
 #[must_use]
 pub fn octile(dx: u32, dy: u32) -> Cost {
     let (lo, hi) = if dx < dy { (dx, dy) } else { (dy, dx) };
@@ -58,7 +58,7 @@ pub fn octile(dx: u32, dy: u32) -> Cost {
 }
 
 /// Manhattan distance in fixed point (the exact cost on an empty 4-connected grid).
-#[inline]
+#[inline(always)]
 #[must_use]
 pub fn manhattan(dx: u32, dy: u32) -> Cost {
     STRAIGHT * (u64::from(dx) + u64::from(dy))

@@ -178,7 +178,7 @@ impl DStarLite {
 
     // ---- internals ----
 
-    #[inline]
+    #[inline(always)]
     fn g_at(&self, i: usize) -> Cost {
         let n = self.nodes[i];
         if n.generation == self.generation {
@@ -188,7 +188,7 @@ impl DStarLite {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn rhs_at(&self, i: usize) -> Cost {
         let n = self.nodes[i];
         if n.generation == self.generation {
@@ -198,7 +198,7 @@ impl DStarLite {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn node_mut(&mut self, i: usize) -> &mut Node {
         let generation = self.generation;
         let n = &mut self.nodes[i];
@@ -212,7 +212,7 @@ impl DStarLite {
         n
     }
 
-    #[inline]
+    #[inline(always)]
     fn key(&self, i: usize) -> Key {
         let m = self.g_at(i).min(self.rhs_at(i));
         Key(
@@ -232,7 +232,7 @@ impl DStarLite {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn update_vertex(&mut self, i: usize) {
         if self.g_at(i) != self.rhs_at(i) {
             let k = self.key(i);
@@ -243,7 +243,7 @@ impl DStarLite {
     }
 
     /// min over successors of c(i, s') + g(s').
-    #[inline]
+    #[inline(always)]
     fn lookahead(&self, i: usize) -> Cost {
         let mut best = INF;
         self.grid.for_each_neighbour(i, |v, c| {
@@ -301,13 +301,13 @@ impl DStarLite {
                 self.node_mut(u).g = rhs_u;
                 self.queue.remove(u);
                 for &(s, c) in &preds {
-                    if s != self.goal {
-                        let cand = c.saturating_add(rhs_u);
-                        if cand < self.rhs_at(s) {
-                            self.node_mut(s).rhs = cand;
-                        }
+                    let cand = c.saturating_add(rhs_u);
+                    // UpdateVertex on an unchanged vertex would only refresh a stale key, which
+                    // the stored-key check does lazily anyway: skip it.
+                    if s != self.goal && cand < self.rhs_at(s) {
+                        self.node_mut(s).rhs = cand;
+                        self.update_vertex(s);
                     }
-                    self.update_vertex(s);
                 }
             } else {
                 let g_old = g_u;
@@ -316,8 +316,8 @@ impl DStarLite {
                     if s != self.goal && self.rhs_at(s) == c.saturating_add(g_old) {
                         let r = self.lookahead(s);
                         self.node_mut(s).rhs = r;
+                        self.update_vertex(s);
                     }
-                    self.update_vertex(s);
                 }
                 // rhs(u) does not depend on g(u) (no self loops): only its queue entry changes.
                 self.update_vertex(u);

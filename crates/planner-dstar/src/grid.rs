@@ -86,6 +86,9 @@ pub struct OccupancyGrid {
     connectivity: Connectivity,
     /// Padded row-major multipliers; [`BLOCKED`] for obstacles and the border.
     multipliers: Vec<u32>,
+    /// ceil(2^64 / stride): flat index -> row by multiply and shift instead of a division (the
+    /// heuristic runs once per relaxed edge, and a hardware divide there costs ~30% of a search).
+    row_magic: u64,
 }
 
 impl OccupancyGrid {
@@ -115,6 +118,7 @@ impl OccupancyGrid {
             origin_world,
             connectivity,
             multipliers: vec![BLOCKED; padded],
+            row_magic: row_magic(width as usize + 2),
         };
         for y in 0..height {
             for x in 0..width {
@@ -308,7 +312,7 @@ impl OccupancyGrid {
     }
 
     /// Admissible, consistent heuristic between two cells for this grid's connectivity.
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn heuristic(&self, a: Cell, b: Cell) -> Cost {
         let dx = a.x.abs_diff(b.x);
@@ -327,38 +331,47 @@ impl OccupancyGrid {
     }
 
     /// Padded row stride.
-    #[inline]
+    #[inline(always)]
     fn stride(&self) -> usize {
         self.width as usize + 2
     }
 
     /// Flat index of an in-grid cell.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn index_unchecked(&self, cell: Cell) -> usize {
         (cell.y as usize + 1) * self.stride() + cell.x as usize + 1
     }
 
     /// The cell of a flat index that belongs to the grid interior.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn cell_of(&self, i: usize) -> Cell {
         let s = self.stride();
         Cell::new((i % s - 1) as u32, (i / s - 1) as u32)
     }
 
     /// True when the flat index is an interior (real) cell.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn is_interior(&self, i: usize) -> bool {
         let s = self.stride();
         let (x, y) = (i % s, i / s);
         x >= 1 && x <= self.width as usize && y >= 1 && y <= self.height as usize
     }
 
+    /// Padded (column, row) of a flat index.
+    #[inline(always)]
+    fn padded_xy(&self, i: usize) -> (u32, u32) {
+        // Exact for every i < 2^32 (Granlund-Montgomery with a 64-bit shift); see `row_magic`.
+        let y = ((i as u128 * u128::from(self.row_magic)) >> 64) as usize;
+        ((i - y * self.stride()) as u32, y as u32)
+    }
+
     /// Heuristic between flat indices.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn heuristic_idx(&self, a: usize, b: usize) -> Cost {
-        let s = self.stride();
-        let dx = ((a % s) as u32).abs_diff((b % s) as u32);
-        let dy = ((a / s) as u32).abs_diff((b / s) as u32);
+        let (ax, ay) = self.padded_xy(a);
+        let (bx, by) = self.padded_xy(b);
+        let dx = ax.abs_diff(bx);
+        let dy = ay.abs_diff(by);
         match self.connectivity {
             Connectivity::Eight => crate::cost::octile(dx, dy),
             Connectivity::Four => crate::cost::manhattan(dx, dy),
@@ -366,14 +379,14 @@ impl OccupancyGrid {
     }
 
     /// Flat-index offset of a direction.
-    #[inline]
+    #[inline(always)]
     fn offset(&self, dir: usize) -> isize {
         let (dx, dy) = DELTAS[dir];
         dy as isize * self.stride() as isize + dx as isize
     }
 
     /// Cost of the move from flat index `u` in direction `dir`, [`INF`] if illegal.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn step(&self, u: usize, dir: usize) -> Cost {
         let m = &self.multipliers;
         let mu = m[u];
@@ -395,7 +408,7 @@ impl OccupancyGrid {
     }
 
     /// Calls `f(v, cost)` for every legal move out of flat index `u` (none if `u` is blocked).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn for_each_neighbour(&self, u: usize, mut f: impl FnMut(usize, Cost)) {
         let m = &self.multipliers;
         let mu = m[u];
@@ -446,10 +459,35 @@ impl OccupancyGrid {
     }
 }
 
+/// ceil(2^64 / stride) for `stride >= 3` (a padded grid is at least 3 wide).
+fn row_magic(stride: usize) -> u64 {
+    let s = stride as u128;
+    (((1u128 << 64) + s - 1) / s) as u64
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
+
+    #[test]
+    fn magic_row_division_is_exact() {
+        for stride in [3usize, 4, 5, 7, 51, 67, 258, 514, 1000, 4097, (1 << 24) + 2] {
+            let g = OccupancyGrid {
+                width: stride as u32 - 2,
+                height: 1,
+                cell_size_m: 1.0,
+                origin_world: Vec2::ZERO,
+                connectivity: Connectivity::Eight,
+                multipliers: Vec::new(),
+                row_magic: row_magic(stride),
+            };
+            let max = (1usize << 32) - 1;
+            for i in (0..200_000).chain(max - 200_000..=max).chain((0..max).step_by(stride * 7919 + 1)) {
+                assert_eq!(g.padded_xy(i), ((i % stride) as u32, (i / stride) as u32), "stride {stride} i {i}");
+            }
+        }
+    }
 
     fn grid(rows: &[&str], conn: Connectivity) -> OccupancyGrid {
         let h = rows.len() as u32;

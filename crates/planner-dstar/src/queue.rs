@@ -58,19 +58,19 @@ impl IndexedHeap {
     }
 
     /// The smallest key ([`Key::INFINITE`] when empty).
-    #[inline]
+    #[inline(always)]
     pub fn top_key(&self) -> Key {
         self.entries.first().map_or(Key::INFINITE, |e| e.key)
     }
 
     /// The node with the smallest key, and that key.
-    #[inline]
+    #[inline(always)]
     pub fn top(&self) -> Option<(usize, Key)> {
         self.entries.first().map(|e| (e.node as usize, e.key))
     }
 
     /// Inserts `node` or changes its key.
-    #[inline]
+    #[inline(always)]
     pub fn push_or_update(&mut self, node: usize, key: Key) {
         let p = self.pos[node];
         if p == ABSENT {
@@ -94,7 +94,7 @@ impl IndexedHeap {
     }
 
     /// Removes and returns the top node.
-    #[inline]
+    #[inline(always)]
     pub fn pop(&mut self) -> Option<(usize, Key)> {
         let top = self.top()?;
         self.remove(top.0);
@@ -102,7 +102,7 @@ impl IndexedHeap {
     }
 
     /// Removes `node` if queued.
-    #[inline]
+    #[inline(always)]
     pub fn remove(&mut self, node: usize) {
         let p = self.pos[node];
         if p == ABSENT {
@@ -127,7 +127,7 @@ impl IndexedHeap {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn sift_up(&mut self, mut i: usize) {
         let e = self.entries[i];
         while i > 0 {
@@ -144,7 +144,7 @@ impl IndexedHeap {
         self.pos[e.node as usize] = i as u32;
     }
 
-    #[inline]
+    #[inline(always)]
     fn sift_down(&mut self, mut i: usize) {
         let e = self.entries[i];
         let n = self.entries.len();
