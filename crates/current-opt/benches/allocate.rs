@@ -128,6 +128,28 @@ fn compare(c: &mut Criterion, name: &str, setup: &Setup, expect_active: bool) {
     });
 }
 
+/// The smallest force along a fixed direction (growing by 10 %) that saturates some coil while
+/// staying reachable: a realistic "bounds active" case for the array.
+fn bounded_array_setup() -> Setup {
+    let mut scale = 1e-6;
+    for _ in 0..200 {
+        let setup = Setup::new(vec![array_robot(
+            Vec2::ZERO,
+            Vec3::new(1.0, 0.25, -0.4) * scale,
+        )]);
+        let report = MinPower::new().allocate_report(&setup.request()).unwrap();
+        let active = report
+            .bounds
+            .iter()
+            .any(|b| *b != current_opt::BoundState::Free);
+        if active && report.allocation.outcome == AllocationOutcome::Exact {
+            return setup;
+        }
+        scale *= 1.1;
+    }
+    panic!("no reachable force saturates a coil");
+}
+
 fn benches(c: &mut Criterion) {
     compare(
         c,
@@ -150,15 +172,7 @@ fn benches(c: &mut Criterion) {
         )]),
         false,
     );
-    compare(
-        c,
-        "64coil_bounds",
-        &Setup::new(vec![array_robot(
-            Vec2::ZERO,
-            Vec3::new(1.2e-6, 0.3e-6, -0.5e-6),
-        )]),
-        true,
-    );
+    compare(c, "64coil_bounds", &bounded_array_setup(), true);
 
     let spots3 = [
         Vec2::new(-1.0e-3, -0.5e-3),
@@ -182,7 +196,7 @@ fn benches(c: &mut Criterion) {
     let ten = Setup::new(
         spots10
             .iter()
-            .map(|p| array_robot(*p, Vec3::new(0.2e-6, 0.1e-6, -0.2e-6)))
+            .map(|p| array_robot(*p, Vec3::new(0.05e-6, 0.02e-6, -0.05e-6)))
             .collect(),
     );
     for (name, setup) in [("joint_3robots", &three), ("joint_10robots", &ten)] {
