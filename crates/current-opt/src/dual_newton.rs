@@ -154,10 +154,7 @@ impl DualNewton {
             let tol = REL_TOL * (d_norm + x_norm) + self.rounding_floor(p) + 1e-300;
             let r_max = self.r.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
             if r_max <= tol {
-                // Polish only when the rounding floor, not the relative tolerance, was met.
-                if r_max > REL_TOL * (d_norm + x_norm) {
-                    self.polish(p, eps);
-                }
+                self.polish(p, eps);
                 return KernelStatus::Converged;
             }
             // At the rounding floor (nearly dependent rows) Newton steps stop reducing the
