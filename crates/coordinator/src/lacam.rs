@@ -200,8 +200,12 @@ impl<'a> Search<'a> {
         let n = self.instance.agents();
         let (grid, rule) = (&self.instance.grid, &self.config.rule);
         let unreachable = (0..n).any(|i| self.dist.get(i, self.instance.starts[i]) == UNREACHABLE)
-            || rule.config_conflict(grid, 0, &self.instance.starts).is_some()
-            || rule.config_conflict(grid, 0, &self.instance.goals).is_some();
+            || rule
+                .config_conflict(grid, 0, &self.instance.starts)
+                .is_some()
+            || rule
+                .config_conflict(grid, 0, &self.instance.goals)
+                .is_some();
         let mut report = SearchReport {
             outcome: Outcome::Timeout,
             nodes: 0,
@@ -269,10 +273,7 @@ impl<'a> Search<'a> {
             fixed.extend(low.who.iter().zip(&low.at).map(|(&i, &v)| (i as usize, v)));
             order_buf.clear();
             order_buf.extend(self.nodes[top].order.iter().map(|&i| i as usize));
-            let Some(next) = self
-                .pibt
-                .step(&self.nodes[top].config, &order_buf, &fixed)
-            else {
+            let Some(next) = self.pibt.step(&self.nodes[top].config, &order_buf, &fixed) else {
                 continue;
             };
             if let Some(&known) = self.explored.get(&next) {
@@ -284,9 +285,9 @@ impl<'a> Search<'a> {
                 } else {
                     known
                 };
-                let better = self
-                    .goal
-                    .is_none_or(|gn| self.nodes[insert].g + self.nodes[insert].h < self.nodes[gn].g);
+                let better = self.goal.is_none_or(|gn| {
+                    self.nodes[insert].g + self.nodes[insert].h < self.nodes[gn].g
+                });
                 if better {
                     self.open.push_front(insert);
                 }
@@ -322,7 +323,8 @@ impl<'a> Search<'a> {
         while let Some(a) = queue.pop_front() {
             for k in 0..self.nodes[a].neighbours.len() {
                 let b = self.nodes[a].neighbours[k];
-                let g = self.nodes[a].g + self.edge_cost(&self.nodes[a].config, &self.nodes[b].config);
+                let g =
+                    self.nodes[a].g + self.edge_cost(&self.nodes[a].config, &self.nodes[b].config);
                 if g < self.nodes[b].g {
                     self.nodes[b].g = g;
                     self.nodes[b].parent = Some(a);

@@ -65,7 +65,11 @@ impl Plan {
     ///
     /// # Errors
     /// Any error of the writer.
-    pub fn write_movingai<W: Write + ?Sized>(&self, grid: &Grid, out: &mut W) -> std::io::Result<()> {
+    pub fn write_movingai<W: Write + ?Sized>(
+        &self,
+        grid: &Grid,
+        out: &mut W,
+    ) -> std::io::Result<()> {
         for i in 0..self.agents() {
             write!(out, "{i}:")?;
             for c in &self.configs {

@@ -92,7 +92,14 @@ pub fn solve_with(instance: &Instance, dist: &DistanceTable, config: &SolveConfi
 }
 
 /// Is agent `i` at `v` at time `t` (coming from `u`) clear of every reserved agent?
-fn clear(instance: &Instance, config: &SolveConfig, res: &Reservations, t: usize, u: Vertex, v: Vertex) -> bool {
+fn clear(
+    instance: &Instance,
+    config: &SolveConfig,
+    res: &Reservations,
+    t: usize,
+    u: Vertex,
+    v: Vertex,
+) -> bool {
     let grid = &instance.grid;
     let rule = &config.rule;
     let r = rule.min_separation.saturating_sub(1);
@@ -152,7 +159,11 @@ fn space_time_astar(
         .map_or(0, |t| t + 1);
     let mut parent: HashMap<(Vertex, usize), (Vertex, usize)> = HashMap::new();
     let mut heap = BinaryHeap::new();
-    heap.push(Reverse((dist.get(agent, start) as usize, Reverse(0usize), start)));
+    heap.push(Reverse((
+        dist.get(agent, start) as usize,
+        Reverse(0usize),
+        start,
+    )));
     parent.insert((start, 0), (start, usize::MAX));
     while let Some(Reverse((_, Reverse(t), u))) = heap.pop() {
         *expansions += 1;

@@ -72,8 +72,12 @@ impl Default for SolveConfig {
 pub fn solve(instance: &Instance, solver: Solver, config: &SolveConfig) -> SearchReport {
     let dist = DistanceTable::new(&instance.grid, &instance.goals);
     let rule = &config.rule;
-    if rule.config_conflict(&instance.grid, 0, &instance.starts).is_some()
-        || rule.config_conflict(&instance.grid, 0, &instance.goals).is_some()
+    if rule
+        .config_conflict(&instance.grid, 0, &instance.starts)
+        .is_some()
+        || rule
+            .config_conflict(&instance.grid, 0, &instance.goals)
+            .is_some()
     {
         // Starts or goals already break the rule: no plan can be valid.
         return SearchReport {

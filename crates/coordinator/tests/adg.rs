@@ -5,7 +5,9 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use coordinator::adg::{Adg, Repair, repair};
-use coordinator::{ConflictRule, CoordError, Grid, Instance, Outcome, Plan, SolveConfig, Solver, solve, validate};
+use coordinator::{
+    ConflictRule, CoordError, Grid, Instance, Outcome, Plan, SolveConfig, Solver, solve, validate,
+};
 use magnav_core::Cell;
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
@@ -30,7 +32,11 @@ fn execute(grid: &Grid, adg: &Adg, rule: &ConflictRule, seed: u64, max_ticks: u3
     let limit = 100 + 10 * max_ticks as usize * (0..n).map(|a| adg.moves(a)).sum::<usize>().max(1);
     for tick in 0..limit {
         if adg.finished(&completed) {
-            return Run { ticks: tick, collisions, arrived: true };
+            return Run {
+                ticks: tick,
+                collisions,
+                arrived: true,
+            };
         }
         let starters: Vec<usize> = (0..n)
             .filter(|&a| remaining[a] == 0 && adg.may_advance(a, &completed))
@@ -83,7 +89,11 @@ fn execute(grid: &Grid, adg: &Adg, rule: &ConflictRule, seed: u64, max_ticks: u3
             }
         }
     }
-    Run { ticks: limit, collisions, arrived: false }
+    Run {
+        ticks: limit,
+        collisions,
+        arrived: false,
+    }
 }
 
 fn data() -> PathBuf {
@@ -91,7 +101,11 @@ fn data() -> PathBuf {
 }
 
 fn executable_plan(inst: &Instance, rule: ConflictRule) -> Plan {
-    let cfg = SolveConfig { time_limit: Duration::from_secs(10), rule, seed: 1 };
+    let cfg = SolveConfig {
+        time_limit: Duration::from_secs(10),
+        rule,
+        seed: 1,
+    };
     let Outcome::Solved(plan) = solve(inst, Solver::Lacam, &cfg).outcome else {
         panic!("solvable");
     };
@@ -135,11 +149,15 @@ fn without_the_dependencies_delayed_robots_collide() {
     let plan = executable_plan(&inst, ConflictRule::EXECUTABLE);
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     // Each robot is late by a random whole number of steps, held for the whole run.
-    let lag: Vec<usize> = (0..inst.agents()).map(|_| rng.random_range(0..3usize)).collect();
+    let lag: Vec<usize> = (0..inst.agents())
+        .map(|_| rng.random_range(0..3usize))
+        .collect();
     let at = |a: usize, t: usize| plan.configs[t.saturating_sub(lag[a]).min(plan.makespan())][a];
     let collided = (0..plan.makespan() + 3).any(|t| {
         let config: Vec<u32> = (0..inst.agents()).map(|a| at(a, t)).collect();
-        ConflictRule::STANDARD.config_conflict(&inst.grid, t, &config).is_some()
+        ConflictRule::STANDARD
+            .config_conflict(&inst.grid, t, &config)
+            .is_some()
     });
     assert!(collided);
 }
@@ -147,10 +165,17 @@ fn without_the_dependencies_delayed_robots_collide() {
 #[test]
 fn separation_two_is_kept_during_delayed_execution() {
     let grid = Grid::from_passable(16, 16, vec![true; 256]).unwrap();
-    let rule = ConflictRule { min_separation: 2, forbid_rotations: true };
+    let rule = ConflictRule {
+        min_separation: 2,
+        forbid_rotations: true,
+    };
     // Twelve robots on every other cell of two rows cross to the opposite rows.
-    let starts: Vec<Cell> = (0..6).flat_map(|k| [Cell::new(2 * k + 2, 2), Cell::new(2 * k + 2, 13)]).collect();
-    let goals: Vec<Cell> = (0..6).flat_map(|k| [Cell::new(2 * k + 3, 13), Cell::new(2 * k + 3, 2)]).collect();
+    let starts: Vec<Cell> = (0..6)
+        .flat_map(|k| [Cell::new(2 * k + 2, 2), Cell::new(2 * k + 2, 13)])
+        .collect();
+    let goals: Vec<Cell> = (0..6)
+        .flat_map(|k| [Cell::new(2 * k + 3, 13), Cell::new(2 * k + 3, 2)])
+        .collect();
     let inst = Instance::new(grid.clone(), &starts, &goals).unwrap();
     let plan = executable_plan(&inst, rule);
     let adg = Adg::new(&grid, &plan, &rule).unwrap();
@@ -164,7 +189,9 @@ fn separation_two_is_kept_during_delayed_execution() {
 #[test]
 fn a_rotation_is_refused_as_a_dependency_cycle() {
     let grid = Grid::from_passable(2, 2, vec![true; 4]).unwrap();
-    let plan = Plan { configs: vec![vec![0, 1, 3, 2], vec![1, 3, 2, 0]] };
+    let plan = Plan {
+        configs: vec![vec![0, 1, 3, 2], vec![1, 3, 2, 0]],
+    };
     assert!(matches!(
         Adg::new(&grid, &plan, &ConflictRule::STANDARD),
         Err(CoordError::DependencyCycle { .. })
@@ -175,7 +202,9 @@ fn a_rotation_is_refused_as_a_dependency_cycle() {
 fn following_robot_waits_for_the_leader_to_leave() {
     let grid = Grid::from_passable(4, 1, vec![true; 4]).unwrap();
     // Robot 1 leads from cell 1 to 2; robot 0 follows from 0 into 1 in the same step.
-    let plan = Plan { configs: vec![vec![0, 1], vec![1, 2]] };
+    let plan = Plan {
+        configs: vec![vec![0, 1], vec![1, 2]],
+    };
     let adg = Adg::new(&grid, &plan, &ConflictRule::STANDARD).unwrap();
     assert!(!adg.may_advance(0, &[0, 0]));
     assert!(adg.may_advance(1, &[0, 0]));
@@ -188,7 +217,10 @@ fn following_robot_waits_for_the_leader_to_leave() {
 #[test]
 fn repair_replans_around_a_new_obstacle_or_holds() {
     let mut grid = Grid::from_rows(&["....", "...."]).unwrap();
-    let cfg = SolveConfig { time_limit: Duration::from_secs(2), ..SolveConfig::default() };
+    let cfg = SolveConfig {
+        time_limit: Duration::from_secs(2),
+        ..SolveConfig::default()
+    };
     // Committed: robots at (0,0) and (3,1), goals swapped corners; block (1,0).
     let v = |g: &Grid, x, y| g.vertex(Cell::new(x, y)).unwrap();
     let committed = [v(&grid, 0, 0), v(&grid, 3, 1)];
@@ -196,7 +228,12 @@ fn repair_replans_around_a_new_obstacle_or_holds() {
     grid.set_free(v(&grid, 1, 0), false);
     match repair(&grid, &committed, &goals, &cfg).unwrap() {
         Repair::Replanned { plan, adg } => {
-            let inst = Instance::new(grid.clone(), &[Cell::new(0, 0), Cell::new(3, 1)], &[Cell::new(3, 1), Cell::new(0, 0)]).unwrap();
+            let inst = Instance::new(
+                grid.clone(),
+                &[Cell::new(0, 0), Cell::new(3, 1)],
+                &[Cell::new(3, 1), Cell::new(0, 0)],
+            )
+            .unwrap();
             validate(&inst, &plan, &ConflictRule::EXECUTABLE).unwrap();
             assert_eq!(adg.agents(), 2);
         }
@@ -204,7 +241,10 @@ fn repair_replans_around_a_new_obstacle_or_holds() {
     }
     // Block (1,1) too: the two halves are cut apart, no plan exists, robots hold.
     grid.set_free(v(&grid, 1, 1), false);
-    assert!(matches!(repair(&grid, &committed, &goals, &cfg).unwrap(), Repair::Hold { .. }));
+    assert!(matches!(
+        repair(&grid, &committed, &goals, &cfg).unwrap(),
+        Repair::Hold { .. }
+    ));
 }
 
 proptest! {
@@ -247,7 +287,9 @@ fn regression_separation_two_plan_has_acyclic_dependencies() {
     let (seed, n) = (9u64, 11usize);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut pick = |n: usize| {
-        let mut cells: Vec<Cell> = (0..36u32).map(|k| Cell::new(k % 6 * 2, k / 6 * 2)).collect();
+        let mut cells: Vec<Cell> = (0..36u32)
+            .map(|k| Cell::new(k % 6 * 2, k / 6 * 2))
+            .collect();
         (0..n)
             .map(|_| {
                 let j = rng.random_range(0..cells.len());
@@ -258,8 +300,15 @@ fn regression_separation_two_plan_has_acyclic_dependencies() {
     let starts = pick(n);
     let goals = pick(n);
     let inst = Instance::new(grid.clone(), &starts, &goals).unwrap();
-    let rule = ConflictRule { min_separation: 2, forbid_rotations: true };
-    let cfg = SolveConfig { time_limit: Duration::from_secs(5), rule, seed };
+    let rule = ConflictRule {
+        min_separation: 2,
+        forbid_rotations: true,
+    };
+    let cfg = SolveConfig {
+        time_limit: Duration::from_secs(5),
+        rule,
+        seed,
+    };
     let Outcome::Solved(plan) = solve(&inst, Solver::Lacam, &cfg).outcome else {
         panic!("solvable");
     };

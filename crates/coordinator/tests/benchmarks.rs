@@ -35,7 +35,9 @@ fn sweep(map: &str, step: usize) -> usize {
     let map_path = data().join(format!("maps/{map}.map"));
     let mut solved = 0;
     for scen in scenarios(map) {
-        let all = planner_dstar::movingai::load_scenarios(&scen).unwrap().len();
+        let all = planner_dstar::movingai::load_scenarios(&scen)
+            .unwrap()
+            .len();
         for n in counts(all, step) {
             let inst = Instance::load(&map_path, &scen, n).unwrap();
             let cfg = SolveConfig {
@@ -49,7 +51,10 @@ fn sweep(map: &str, step: usize) -> usize {
             validate(&inst, &plan, &ConflictRule::STANDARD).unwrap();
             // Sum of costs is at least the sum of 4-connected individual shortest paths.
             let lb: usize = (0..n)
-                .map(|i| coordinator::DistanceField::bfs(&inst.grid, inst.goals[i]).get(inst.starts[i]) as usize)
+                .map(|i| {
+                    coordinator::DistanceField::bfs(&inst.grid, inst.goals[i]).get(inst.starts[i])
+                        as usize
+                })
                 .sum();
             assert!(plan.sum_of_costs() >= lb);
             solved += 1;
@@ -89,9 +94,16 @@ fn all_461_agents_within_1_2x_of_lacam3() {
     .unwrap();
     assert!(s.solved);
     // lacam3's first solution on this instance has sum of costs 21,943.
-    assert!(s.sum_of_costs as f64 <= 1.2 * 21_943.0, "{}", s.sum_of_costs);
+    assert!(
+        s.sum_of_costs as f64 <= 1.2 * 21_943.0,
+        "{}",
+        s.sum_of_costs
+    );
     let line = String::from_utf8(line).unwrap();
-    assert!(line.starts_with("solved=true agents=461 sum_of_costs="), "{line}");
+    assert!(
+        line.starts_with("solved=true agents=461 sum_of_costs="),
+        "{line}"
+    );
     // The plan file parses back into a plan the validator accepts.
     let text = String::from_utf8(plan_text).unwrap();
     let inst = Instance::load(&map, &scen, 461).unwrap();
@@ -104,16 +116,24 @@ fn all_461_agents_within_1_2x_of_lacam3() {
             cells
                 .split_whitespace()
                 .map(|c| {
-                    let (x, y) = c.trim_matches(|ch| ch == '(' || ch == ')').split_once(',').unwrap();
+                    let (x, y) = c
+                        .trim_matches(|ch| ch == '(' || ch == ')')
+                        .split_once(',')
+                        .unwrap();
                     inst.grid
-                        .vertex(magnav_core::Cell::new(x.parse().unwrap(), y.parse().unwrap()))
+                        .vertex(magnav_core::Cell::new(
+                            x.parse().unwrap(),
+                            y.parse().unwrap(),
+                        ))
                         .unwrap()
                 })
                 .collect()
         })
         .collect();
     assert_eq!(paths.len(), 461);
-    let configs = (0..paths[0].len()).map(|t| paths.iter().map(|p| p[t]).collect()).collect();
+    let configs = (0..paths[0].len())
+        .map(|t| paths.iter().map(|p| p[t]).collect())
+        .collect();
     let plan = coordinator::Plan { configs };
     validate(&inst, &plan, &ConflictRule::STANDARD).unwrap();
     assert_eq!(plan.sum_of_costs(), s.sum_of_costs);

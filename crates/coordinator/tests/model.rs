@@ -27,7 +27,10 @@ fn grid_neighbours_skip_obstacles_and_borders() {
     assert!(g.neighbours(v(&g, 0, 1)).is_empty());
     assert_eq!(g.free_count(), 3);
     assert!(g.is_step(v(&g, 1, 0), v(&g, 1, 1)));
-    assert!(!g.is_step(v(&g, 0, 0), v(&g, 1, 1)), "diagonal is not a move");
+    assert!(
+        !g.is_step(v(&g, 0, 0), v(&g, 1, 1)),
+        "diagonal is not a move"
+    );
 }
 
 #[test]
@@ -57,7 +60,14 @@ fn validator_accepts_a_following_move_and_names_each_violation() {
     validate(&inst, &ok, &ConflictRule::EXECUTABLE).unwrap();
     // ... but robots side by side are too close under separation 2.
     assert!(matches!(
-        validate(&inst, &ok, &ConflictRule { min_separation: 2, forbid_rotations: false }),
+        validate(
+            &inst,
+            &ok,
+            &ConflictRule {
+                min_separation: 2,
+                forbid_rotations: false
+            }
+        ),
         Err(Violation::Conflict(Conflict::Separation { t: 0, .. }))
     ));
     let jump = Plan {
@@ -103,7 +113,11 @@ fn validator_accepts_a_following_move_and_names_each_violation() {
 fn rotation_of_four_is_allowed_by_default_and_banned_for_execution() {
     let g = open(2, 2);
     let (a, b, c, d) = (v(&g, 0, 0), v(&g, 1, 0), v(&g, 1, 1), v(&g, 0, 1));
-    let inst = instance(&g, &[(0, 0), (1, 0), (1, 1), (0, 1)], &[(1, 0), (1, 1), (0, 1), (0, 0)]);
+    let inst = instance(
+        &g,
+        &[(0, 0), (1, 0), (1, 1), (0, 1)],
+        &[(1, 0), (1, 1), (0, 1), (0, 0)],
+    );
     let plan = Plan {
         configs: vec![vec![a, b, c, d], vec![b, c, d, a]],
     };

@@ -79,7 +79,12 @@ fn lacam_proves_a_corridor_swap_unsolvable() {
 fn every_solver_passes_two_robots_through_a_pocket() {
     let grid = Grid::from_rows(&["....", "@.@@"]).unwrap();
     let inst = Instance::new(grid, &cells(&[(0, 0), (3, 0)]), &cells(&[(3, 0), (0, 0)])).unwrap();
-    for solver in [Solver::Lacam, Solver::LacamStar, Solver::Pibt, Solver::Prioritized] {
+    for solver in [
+        Solver::Lacam,
+        Solver::LacamStar,
+        Solver::Pibt,
+        Solver::Prioritized,
+    ] {
         let r = solve(&inst, solver, &config(ConflictRule::STANDARD));
         match r.outcome {
             Outcome::Solved(plan) => validate(&inst, &plan, &ConflictRule::STANDARD).unwrap(),
@@ -127,7 +132,9 @@ fn arb_instance() -> impl Strategy<Value = Instance> {
             };
             let passable: Vec<bool> = (0..w * h).map(|_| rnd(100) < 80).collect();
             let grid = Grid::from_passable(w, h, passable).ok()?;
-            let free: Vec<u32> = (0..grid.len() as u32).filter(|&v| grid.is_free(v)).collect();
+            let free: Vec<u32> = (0..grid.len() as u32)
+                .filter(|&v| grid.is_free(v))
+                .collect();
             if free.len() < n {
                 return None;
             }
@@ -183,9 +190,21 @@ proptest! {
 fn regression_starts_breaking_separation_are_unsolvable() {
     let grid = Grid::from_rows(&["....", "...."]).unwrap();
     let inst = Instance::new(grid, &cells(&[(0, 0), (1, 1)]), &cells(&[(3, 0), (0, 1)])).unwrap();
-    let rule = ConflictRule { min_separation: 2, forbid_rotations: false };
-    for solver in [Solver::Lacam, Solver::LacamStar, Solver::Pibt, Solver::Prioritized] {
-        assert_eq!(solve(&inst, solver, &config(rule)).outcome, Outcome::Unsolvable, "{solver:?}");
+    let rule = ConflictRule {
+        min_separation: 2,
+        forbid_rotations: false,
+    };
+    for solver in [
+        Solver::Lacam,
+        Solver::LacamStar,
+        Solver::Pibt,
+        Solver::Prioritized,
+    ] {
+        assert_eq!(
+            solve(&inst, solver, &config(rule)).outcome,
+            Outcome::Unsolvable,
+            "{solver:?}"
+        );
     }
     assert!(!joint_reachable(&inst, &rule));
 }
