@@ -18,8 +18,11 @@ const MAX_STOP_EVENTS: u32 = 8;
 const MAX_TURN_RAD: f64 = 0.01;
 /// Largest relative speed change over one chunk with a speed-dependent drag held.
 const MAX_SPEED_CHANGE: f64 = 0.02;
-/// Smallest chunk as a fraction of the substep (bounds the work of one substep at ~2^12 chunks).
-const MIN_CHUNK_FRACTION: f64 = 1.0 / 4096.0;
+/// Smallest chunk as a fraction of the inertial time m/gamma (a physical scale, so that the
+/// result hardly depends on how the step is cut into substeps) ...
+const MIN_CHUNK_OF_TAU: f64 = 1e-4;
+/// ... and of the substep (bounds the work of one substep).
+const MIN_CHUNK_OF_SUBSTEP: f64 = 1.0 / 4096.0;
 
 /// How a substep is integrated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -325,6 +328,7 @@ impl RobotDynamics {
         self.record_drag(v.length(), report);
         let mut remaining = h;
         let mut chunk = h;
+        let min_chunk = (MIN_CHUNK_OF_TAU * self.inertial_time_s()).min(MIN_CHUNK_OF_SUBSTEP * h);
         let mut events = 0;
         while remaining > 0.0 {
             let speed = v.length();
@@ -363,10 +367,15 @@ impl RobotDynamics {
             // halve the chunk, so the error is bounded by the turn, not by the substep.
             let turned = f_k > 0.0
                 && v1.length() > fr.stick_speed_m_s
-                && v1.normalize().perp_dot(d).abs() > MAX_TURN_RAD;
+                && if t_stop.is_some() {
+                    // At a stop the left-over cross-track speed is the turn's trace.
+                    v1.length() > MAX_TURN_RAD * speed
+                } else {
+                    v1.normalize().perp_dot(d).abs() > MAX_TURN_RAD
+                };
             let speed_changed = !matches!(self.drag.law(), crate::drag::Drag::Stokes)
                 && (v1.length() - speed).abs() > MAX_SPEED_CHANGE * speed.max(v1.length());
-            if (turned || speed_changed) && t_adv > h * MIN_CHUNK_FRACTION {
+            if (turned || speed_changed) && t_adv > min_chunk {
                 chunk = 0.5 * t_adv;
                 continue;
             }
@@ -389,6 +398,8 @@ impl RobotDynamics {
                 v = v1;
             }
             remaining -= t_adv;
+            // Where the velocity has settled the chunk may grow back.
+            chunk = (2.0 * chunk).min(h);
         }
         (p, v)
     }

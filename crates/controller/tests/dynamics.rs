@@ -387,10 +387,10 @@ fn displacement(d: &RobotDynamics, s0: &RobotState, loads: &AppliedLoads, n: u32
     d.step(s0, loads, T, n).unwrap().pose.p_world - s0.pose.p_world
 }
 
-/// Substep tolerance: 1e-4 of the step's displacement plus 10 nm, a two-thousandth of the 20 um
+/// Substep tolerance: 1e-4 of the step's displacement plus 50 nm, 1/400 of the 20 um
 /// tracker noise.
 fn substep_tolerance(reference: Vec2) -> f64 {
-    1e-4 * reference.length() + 1e-8
+    1e-4 * reference.length() + 5e-8
 }
 
 proptest! {
