@@ -71,13 +71,27 @@ fn substeps(c: &mut Criterion) {
             black_box((s.pose.p_world + s.v_world * h, s.v_world + a * h))
         });
     });
-    c.bench_function("dynamics/exact_substep_stokes_friction", |b| {
+    // A robot already sliding along its force: the common case in a tracking run.
+    let straight = RobotState {
+        v_world: loads.force_xy().normalize() * 2e-3,
+        ..RobotState::default()
+    };
+    c.bench_function("dynamics/exact_substep_straight_sliding", |b| {
         b.iter(|| {
             let mut r = StepReport::default();
-            black_box(stokes.substep(black_box(&state), &loads, black_box(1e-3), &mut r))
+            black_box(stokes.substep(black_box(&straight), &loads, black_box(1e-3), &mut r))
         });
     });
-    c.bench_function("dynamics/exact_substep_paper_mode", |b| {
+    c.bench_function(
+        "dynamics/exact_substep_stokes_friction (turning, worst case)",
+        |b| {
+            b.iter(|| {
+                let mut r = StepReport::default();
+                black_box(stokes.substep(black_box(&state), &loads, black_box(1e-3), &mut r))
+            });
+        },
+    );
+    c.bench_function("dynamics/exact_substep_paper_mode (accelerating)", |b| {
         b.iter(|| {
             let mut r = StepReport::default();
             black_box(paper.substep(black_box(&state), &loads, black_box(1e-3), &mut r))
