@@ -1,12 +1,16 @@
 //! (a) B + gradient of one loop at one generic point; (b) actuation of one 300 um NdFeB cuboid
 //! over the 64-coil array (8 x 8 seed microcoils, pitch 500 um) at z = 275 um, with the same-run
-//! baselines (point dipole, one spiral per node) that say where the time goes.
+//! baselines (point dipole, one spiral per node) that say where the time goes, and the
+//! error-controlled `actuation` against the brute-force `actuation_volume` in the same run.
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use magfield::{CircularLoop, CoilSet, Magnet, MagnetPose, Material, PlanarSpiral, actuation};
+use magfield::{
+    CircularLoop, CoilSet, Magnet, MagnetPose, Material, PlanarSpiral, actuation,
+    actuation_volume, wrench,
+};
 use magnav_core::{FieldModel, Vec3};
 
 fn loop_field(c: &mut Criterion) {
@@ -54,19 +58,34 @@ fn robot_actuation(c: &mut Criterion) {
     c.bench_function("coilset64_unit_fields_one_point", |b| {
         b.iter(|| set.unit_fields(black_box(pose.p_world), &mut buf).unwrap())
     });
-    c.bench_function("actuation64_point_dipole", |b| {
-        b.iter(|| actuation(&set, &dipole, black_box(&pose)).unwrap())
+    // Brute-force baselines (every coil exactly at every node of the volume rule).
+    c.bench_function("actuation64_volume_point_dipole", |b| {
+        b.iter(|| actuation_volume(&set, &dipole, black_box(&pose)).unwrap())
     });
     for n in [2usize, 3] {
         let m = cuboid.clone().with_order(n).unwrap();
-        c.bench_function(&format!("actuation64_cuboid_order{n}"), |b| {
-            b.iter(|| actuation(&set, &m, black_box(&pose)).unwrap())
+        c.bench_function(&format!("actuation64_volume_cuboid_order{n}"), |b| {
+            b.iter(|| actuation_volume(&set, &m, black_box(&pose)).unwrap())
         });
     }
     c.bench_function(
-        &format!("actuation64_cuboid_calibrated_order{order}"),
-        |b| b.iter(|| actuation(&set, &cuboid, black_box(&pose)).unwrap()),
+        &format!("actuation64_volume_cuboid_calibrated_order{order}"),
+        |b| b.iter(|| actuation_volume(&set, &cuboid, black_box(&pose)).unwrap()),
     );
+    // The error-controlled path, at the calibrated tolerance (1e-6) and looser ones.
+    c.bench_function("actuation64_fast_point_dipole_tol1e-6", |b| {
+        b.iter(|| actuation(&set, &dipole, black_box(&pose)).unwrap())
+    });
+    for tol in [1e-6, 1e-4, 1e-3] {
+        let m = cuboid.clone().with_tolerance(tol).unwrap();
+        c.bench_function(&format!("actuation64_fast_cuboid_tol{tol:e}"), |b| {
+            b.iter(|| actuation(&set, &m, black_box(&pose)).unwrap())
+        });
+    }
+    let currents: Vec<f64> = (0..64).map(|i| 0.1 * ((i as f64) * 0.7).sin()).collect();
+    c.bench_function("wrench64_fast_cuboid_tol1e-6_all_coils_driven", |b| {
+        b.iter(|| wrench(&set, &currents, &cuboid, black_box(&pose)).unwrap())
+    });
 }
 
 criterion_group!(benches, loop_field, robot_actuation);

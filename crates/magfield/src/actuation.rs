@@ -4,6 +4,8 @@
 use magnav_core::{Actuation, FieldError, FieldModel, FieldSample, Mat3, RowKind, Vec3};
 use serde::{Deserialize, Serialize};
 
+use crate::adaptive::columns;
+use crate::coil_set::CoilSet;
 use crate::magnet::{Body, Magnet, MagnetPose};
 use crate::quadrature::MAX_ORDER;
 
@@ -31,17 +33,51 @@ fn node_wrench(s: &FieldSample, m: Vec3, offset: Vec3) -> (Vec3, Vec3) {
     (f, m.cross(s.b) + offset.cross(f))
 }
 
+/// Packs per-coil force, field and torque columns into the nine [`RowKind::ALL`] rows.
+fn pack(columns: impl ExactSizeIterator<Item = (Vec3, Vec3, Vec3)>) -> Actuation {
+    let mut a = Actuation::zeros(RowKind::ALL.to_vec(), columns.len());
+    for (c, (force, field, torque)) in columns.enumerate() {
+        for (r, v) in [force, field, torque].iter().enumerate() {
+            for axis in 0..3 {
+                a.row_mut(3 * r + axis)[c] = v[axis];
+            }
+        }
+    }
+    a
+}
+
 /// The linear map from coil currents to force, field and torque on one magnet, per ampere.
 ///
 /// Nine rows in [`RowKind::ALL`] order (force N/A, field at the centroid T/A, torque about the
-/// centroid N m/A), one column per coil. The force and torque are integrated over the magnet's
-/// quadrature nodes (one node for a point dipole); the magnetisation is
+/// centroid N m/A), one column per coil; the magnetisation is
 /// [`Magnet::actuation_magnetization_world`] (saturated along the heading for a soft magnet).
+///
+/// Error-controlled: every column's force is within [`Magnet::tolerance`] times the largest
+/// column force of the exact volume integral (torque and field likewise against their largest
+/// columns). A cuboid is integrated over its charged faces, each coil by the cheapest of its
+/// dipole, its two-moment equivalent filament or all its turns that meets the tolerance, with a
+/// rule order per coil and face from the distance (`docs/physics.md`, "Fast actuation").
+/// [`actuation_volume`] is the brute-force reference at the magnet's fixed volume order.
 ///
 /// # Errors
 /// [`FieldError::OnWire`] when a node or the centroid lies on a filament,
 /// [`FieldError::NonFinite`] for a non-finite pose.
-pub fn actuation<F: FieldModel + ?Sized>(
+pub fn actuation(
+    coils: &CoilSet,
+    magnet: &Magnet,
+    pose: &MagnetPose,
+) -> Result<Actuation, FieldError> {
+    let m = magnet.actuation_magnetization_world(pose);
+    let cols = columns(coils, magnet, pose, m, |_| true)?;
+    Ok(pack(cols.iter().map(|c| (c.force, c.field, c.torque))))
+}
+
+/// The brute-force [`actuation`]: every coil evaluated exactly at every node of the magnet's
+/// volume rule ([`Magnet::order`]; one node for a point dipole), for any [`FieldModel`].
+///
+/// # Errors
+/// As [`actuation`].
+pub fn actuation_volume<F: FieldModel + ?Sized>(
     coils: &F,
     magnet: &Magnet,
     pose: &MagnetPose,
@@ -71,14 +107,13 @@ pub fn actuation<F: FieldModel + ?Sized>(
         coils.unit_fields(pose.p_world, &mut buf)?;
         field.iter_mut().zip(&buf).for_each(|(b, s)| *b = s.b);
     }
-    let mut a = Actuation::zeros(RowKind::ALL.to_vec(), n);
-    for (r, values) in [force, field, torque].iter().enumerate() {
-        for axis in 0..3 {
-            let row = a.row_mut(3 * r + axis);
-            row.iter_mut().zip(values).for_each(|(x, v)| *x = v[axis]);
-        }
-    }
-    Ok(a)
+    Ok(pack(
+        force
+            .into_iter()
+            .zip(field)
+            .zip(torque)
+            .map(|((f, b), t)| (f, b, t)),
+    ))
 }
 
 /// The total field (all coils, given currents) at `p_world`, reusing `buf`.
@@ -95,24 +130,68 @@ fn total_field<F: FieldModel + ?Sized>(
         .fold(ZERO_SAMPLE, |acc, (s, i)| acc.add(&s.scaled(*i))))
 }
 
-/// The force and torque the currents `currents_a` exert on the magnet at `pose`.
-///
-/// Unlike [`actuation`], a soft magnet's magnetisation follows the actual field at its centroid
-/// ([`Magnet::magnetization_world`]), so this is the simulator's (nonlinear) truth.
-///
-/// # Errors
-/// As [`actuation`]; [`FieldError::NonFinite`] for a non-finite current.
-pub fn wrench<F: FieldModel + ?Sized>(
-    coils: &F,
-    currents_a: &[f64],
-    magnet: &Magnet,
-    pose: &MagnetPose,
-) -> Result<Wrench, FieldError> {
+fn check_currents(currents_a: &[f64]) -> Result<(), FieldError> {
     if currents_a.iter().any(|i| !i.is_finite()) {
         return Err(FieldError::NonFinite {
             what: "coil current".into(),
         });
     }
+    Ok(())
+}
+
+/// The force and torque the currents `currents_a` exert on the magnet at `pose` (coil i carries
+/// `currents_a[i]`; coils past the end of the slice carry none).
+///
+/// Unlike [`actuation`], a soft magnet's magnetisation follows the actual field at its centroid
+/// ([`Magnet::magnetization_world`]), so this is the simulator's (nonlinear) truth. Error-controlled
+/// like [`actuation`]: the force is within [`Magnet::tolerance`] times the largest column force
+/// times the sum of |current| (torque likewise); coils without current cost nothing.
+/// [`wrench_volume`] is the brute-force reference.
+///
+/// # Errors
+/// As [`actuation`]; [`FieldError::NonFinite`] for a non-finite current.
+pub fn wrench(
+    coils: &CoilSet,
+    currents_a: &[f64],
+    magnet: &Magnet,
+    pose: &MagnetPose,
+) -> Result<Wrench, FieldError> {
+    check_currents(currents_a)?;
+    let current = |i: usize| currents_a.get(i).copied().unwrap_or(0.0);
+    // Force and torque are linear in M and M's direction does not depend on the currents, so the
+    // columns at the actuation magnetisation, rescaled once the centroid field is known, suffice.
+    let m_act = magnet.actuation_magnetization_world(pose);
+    let cols = columns(coils, magnet, pose, m_act, |i| current(i) != 0.0)?;
+    let mut w = Wrench::default();
+    let mut b_center = Vec3::ZERO;
+    for (i, c) in cols.iter().enumerate() {
+        let amps = current(i);
+        w.force_world_n += amps * c.force;
+        w.torque_world_nm += amps * c.torque;
+        b_center += amps * c.field;
+    }
+    let m = magnet.magnetization_world(pose, b_center);
+    let scale = match m_act.length_squared() {
+        0.0 => 0.0,
+        norm2 => m.dot(m_act) / norm2,
+    };
+    w.force_world_n *= scale;
+    w.torque_world_nm *= scale;
+    Ok(w)
+}
+
+/// The brute-force [`wrench`]: the total field at every node of the magnet's volume rule, for
+/// any [`FieldModel`].
+///
+/// # Errors
+/// As [`wrench`].
+pub fn wrench_volume<F: FieldModel + ?Sized>(
+    coils: &F,
+    currents_a: &[f64],
+    magnet: &Magnet,
+    pose: &MagnetPose,
+) -> Result<Wrench, FieldError> {
+    check_currents(currents_a)?;
     let mut buf = Vec::with_capacity(coils.n_coils());
     let b_center = total_field(coils, pose.p_world, currents_a, &mut buf)?.b;
     let m = magnet.magnetization_world(pose, b_center);
@@ -127,10 +206,13 @@ pub fn wrench<F: FieldModel + ?Sized>(
 }
 
 impl Magnet {
-    /// Picks the cuboid's quadrature order for `coils` at `pose` and keeps it (a point dipole
-    /// stays at order 1): the order rises from 1 until no coil's force per ampere changes by more
-    /// than `tol` times the largest one. Calibrate at the closest approach to the coils the
-    /// scenario allows (the lowest height): farther poses converge faster.
+    /// Picks the cuboid's volume-rule order for `coils` at `pose` and keeps it (a point dipole
+    /// stays at order 1), and makes `tol` the magnet's [`Magnet::tolerance`]: the order rises
+    /// from 1 until no coil's force per ampere ([`actuation_volume`]) changes by more than `tol`
+    /// times the largest one. Calibrate at the closest approach to the coils the scenario allows
+    /// (the lowest height): farther poses converge faster. The volume order serves the
+    /// brute-force paths and [`crate::magnet_interaction`]; [`actuation`] and [`wrench`] choose
+    /// their rules per coil and pose from the tolerance.
     ///
     /// Returns the chosen order ([`MAX_ORDER`] if `tol` was never met).
     ///
@@ -147,11 +229,14 @@ impl Magnet {
                 what: format!("quadrature tolerance {tol}"),
             });
         }
+        if tol < 1.0 {
+            self.set_tolerance(tol)?;
+        }
         if matches!(self.body(), Body::PointDipole { .. }) {
             return Ok(1);
         }
         let forces = |m: &Magnet| -> Result<Vec<Vec3>, FieldError> {
-            let a = actuation(coils, m, pose)?;
+            let a = actuation_volume(coils, m, pose)?;
             Ok((0..a.n_coils()).map(|c| a.force_per_ampere(c)).collect())
         };
         let mut trial = self.clone().with_order(1)?;

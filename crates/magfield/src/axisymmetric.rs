@@ -18,6 +18,7 @@ pub const ON_WIRE_RELATIVE_DISTANCE: f64 = 1e-9;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Filament {
     radius: f64,
+    turns: f64,
     // 8 mu0 N R^2 / pi and mu0 N / (2 pi): the prefactors of Q and B_z per ampere.
     kappa: f64,
     bz_scale: f64,
@@ -70,6 +71,7 @@ impl Filament {
         let d = ON_WIRE_RELATIVE_DISTANCE * radius;
         Self {
             radius,
+            turns,
             kappa: 8.0 * MU0 * turns * radius * radius / pi,
             bz_scale: MU0 * turns / (2.0 * pi),
             wire_dist2: d * d,
@@ -104,5 +106,36 @@ impl Filament {
         // m D + 2 R (R - r) E / alpha^2 so that the axis (m -> 0) has no cancellation.
         let bz = self.bz_scale / beta * (m * ell.d + 2.0 * big_r * d_r * ell.e / alpha2);
         Some(AxialParts { q, q_r, s, bz })
+    }
+
+    /// Q = B_r / r and B_z only (no gradient), or `None` on the wire: the face quadrature of a
+    /// magnet needs B alone, and skipping the derivative terms saves about a fifth of the work.
+    #[inline]
+    pub(crate) fn field_parts(&self, r: f64, z: f64) -> Option<(f64, f64)> {
+        let big_r = self.radius;
+        let d_r = big_r - r;
+        let s_r = big_r + r;
+        let alpha2 = d_r * d_r + z * z;
+        if alpha2 <= self.wire_dist2 {
+            return None;
+        }
+        let beta2 = s_r * s_r + z * z;
+        let inv_beta2 = 1.0 / beta2;
+        let m = 4.0 * big_r * r * inv_beta2;
+        let (e, d, f1) = EllipticParts::field_only(m, alpha2 * inv_beta2);
+        let beta = beta2.sqrt();
+        let q = self.kappa * inv_beta2 * inv_beta2 / beta * z * f1;
+        let bz = self.bz_scale / beta * (m * d + 2.0 * big_r * d_r * e / alpha2);
+        Some((q, bz))
+    }
+
+    /// Radius, m.
+    pub(crate) fn radius(&self) -> f64 {
+        self.radius
+    }
+
+    /// Turns (signed).
+    pub(crate) fn turns(&self) -> f64 {
+        self.turns
     }
 }

@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::axisymmetric::Filament;
 use crate::frame::CoilFrame;
+use crate::multipole::Multipole;
 
 /// A circular loop of `turns` co-located turns: radius R, centre and unit axis in the world.
 ///
@@ -18,6 +19,8 @@ pub struct CircularLoop {
     turns: f64,
     #[serde(skip)]
     filament: Filament,
+    #[serde(skip)]
+    multipole: Multipole,
 }
 
 /// The plain-data description of a [`CircularLoop`] (what scenario files hold).
@@ -74,11 +77,13 @@ impl CircularLoop {
                 what: format!("loop radius {radius_m} m is not positive"),
             });
         }
+        let filament = Filament::new(radius_m, turns);
         Ok(Self {
             frame,
             radius_m,
             turns,
-            filament: Filament::new(radius_m, turns),
+            multipole: Multipole::new(std::slice::from_ref(&filament)),
+            filament,
         })
     }
 
@@ -98,6 +103,14 @@ impl CircularLoop {
     #[must_use]
     pub fn turns(&self) -> f64 {
         self.turns
+    }
+
+    pub(crate) fn filaments(&self) -> &[Filament] {
+        std::slice::from_ref(&self.filament)
+    }
+
+    pub(crate) fn multipole(&self) -> &Multipole {
+        &self.multipole
     }
 
     /// Magnetic moment per ampere, A m^2 / A: N pi R^2 along the axis.

@@ -4,7 +4,10 @@ use magnav_core::{FieldError, FieldModel, FieldSample, Vec3};
 use serde::{Deserialize, Serialize};
 
 use crate::actuation::ZERO_SAMPLE;
+use crate::axisymmetric::Filament;
 use crate::circular_loop::{CircularLoop, on_wire};
+use crate::frame::CoilFrame;
+use crate::multipole::Multipole;
 use crate::spiral::PlanarSpiral;
 
 /// One independently driven coil.
@@ -18,7 +21,11 @@ pub enum Coil {
 
 impl Coil {
     /// B and gradient per ampere at `p_world`; an on-wire error names coil `index`.
-    fn field_indexed(&self, p_world: Vec3, index: usize) -> Result<FieldSample, FieldError> {
+    pub(crate) fn field_indexed(
+        &self,
+        p_world: Vec3,
+        index: usize,
+    ) -> Result<FieldSample, FieldError> {
         match self {
             Coil::Loop(l) => l.field_per_ampere(p_world).map_err(|e| match e {
                 FieldError::OnWire { .. } => on_wire(index, p_world),
@@ -34,6 +41,14 @@ impl Coil {
     /// As [`CircularLoop::field_per_ampere`].
     pub fn field_per_ampere(&self, p_world: Vec3) -> Result<FieldSample, FieldError> {
         self.field_indexed(p_world, 0)
+    }
+
+    /// The shared frame, the filaments and the multipole data of either kind of coil.
+    pub(crate) fn axial(&self) -> (&CoilFrame, &[Filament], &Multipole) {
+        match self {
+            Coil::Loop(l) => (l.frame(), l.filaments(), l.multipole()),
+            Coil::Spiral(s) => (s.frame(), s.filaments(), s.multipole()),
+        }
     }
 
     /// Centre, world frame, m.

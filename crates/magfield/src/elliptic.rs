@@ -102,6 +102,22 @@ impl EllipticParts {
         let df1 = (0.75 * d + m * f1) / (m1 * m) - 2.0 * f1 / m;
         Self { e, d, f1, df1 }
     }
+
+    /// E, (K - E)/m and F1 only: what B (without its gradient) needs. Same branches as `new`.
+    #[inline]
+    pub(crate) fn field_only(m: f64, m1: f64) -> (f64, f64, f64) {
+        if m < SERIES_BRANCH_M {
+            return (
+                horner(&E_SERIES, m),
+                horner(&D_SERIES, m),
+                horner(&F1_SERIES, m),
+            );
+        }
+        let (k, e) = agm(m, m1);
+        let d = (k - e) / m;
+        let f1 = ((2.0 - m) * e - 2.0 * m1 * k) / (2.0 * m1 * m * m);
+        (e, d, f1)
+    }
 }
 
 #[cfg(test)]

@@ -76,6 +76,16 @@ impl CoilFrame {
         }
     }
 
+    /// A coil-frame vector in the world frame.
+    #[inline]
+    pub(crate) fn vector_to_world(self, v_coil: Vec3) -> Vec3 {
+        if self.axis_is_z {
+            v_coil
+        } else {
+            self.world_from_coil * v_coil
+        }
+    }
+
     /// A coil-frame field and gradient in the world frame (G_world = R G R^T).
     #[inline]
     pub(crate) fn field_to_world(self, b_coil: Vec3, grad_coil: Mat3) -> (Vec3, Mat3) {

@@ -37,12 +37,17 @@ pub use coil_set::{Coil, CoilSet};
 pub use frame::CoilFrame;
 pub use spiral::{PlanarSpiral, SpiralSpec};
 mod actuation;
+mod adaptive;
 mod dipole;
 mod interaction;
 mod magnet;
+mod multipole;
 pub mod quadrature;
 
-pub use actuation::{Wrench, actuation, wrench};
+pub use actuation::{Wrench, actuation, actuation_volume, wrench, wrench_volume};
+pub use adaptive::SCALE_SAFETY;
 pub use dipole::{dipole_dipole_force, dipole_dipole_torque, dipole_field};
 pub use interaction::{MagnetState, magnet_interaction};
-pub use magnet::{Body, DEFAULT_CUBOID_ORDER, Magnet, MagnetPose, MagnetSpec, Material};
+pub use magnet::{
+    Body, DEFAULT_CUBOID_ORDER, DEFAULT_TOLERANCE, Magnet, MagnetPose, MagnetSpec, Material,
+};

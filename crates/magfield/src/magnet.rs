@@ -42,7 +42,7 @@ impl MagnetPose {
         Vec3::new(self.heading_rad.cos(), self.heading_rad.sin(), 0.0)
     }
 
-    fn check(&self) -> Result<(), FieldError> {
+    pub(crate) fn check(&self) -> Result<(), FieldError> {
         if self.p_world.is_finite() && self.heading_rad.is_finite() {
             Ok(())
         } else {
@@ -126,13 +126,19 @@ impl Body {
 /// Quadrature order a cuboid starts with before [`Magnet::calibrate_order`] picks one.
 pub const DEFAULT_CUBOID_ORDER: usize = 4;
 
-/// A magnet: body, material and the quadrature rule over its body.
+/// The tolerance a new magnet's [`crate::actuation`] and [`crate::wrench`] meet (relative to the
+/// largest column, see [`Magnet::with_tolerance`]).
+pub const DEFAULT_TOLERANCE: f64 = 1e-6;
+
+/// A magnet: body, material, the tolerance of the error-controlled actuation and the fixed
+/// volume rule of the brute-force paths.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "MagnetSpec", into = "MagnetSpec")]
 pub struct Magnet {
     body: Body,
     material: Material,
     order: usize,
+    tolerance: f64,
     nodes: Vec<QuadNode>,
 }
 
@@ -143,14 +149,24 @@ pub struct MagnetSpec {
     pub body: Body,
     /// Material.
     pub material: Material,
-    /// Gauss-Legendre order per axis (1 for a point dipole).
+    /// Gauss-Legendre order per axis of the volume rule (1 for a point dipole).
     pub order: usize,
+    /// Relative tolerance of [`crate::actuation`] and [`crate::wrench`] (default
+    /// [`DEFAULT_TOLERANCE`] when absent).
+    #[serde(default = "default_tolerance")]
+    pub tolerance: f64,
+}
+
+fn default_tolerance() -> f64 {
+    DEFAULT_TOLERANCE
 }
 
 impl TryFrom<MagnetSpec> for Magnet {
     type Error = FieldError;
     fn try_from(s: MagnetSpec) -> Result<Self, FieldError> {
-        Self::new(s.body, s.material)?.with_order(s.order)
+        Self::new(s.body, s.material)?
+            .with_order(s.order)?
+            .with_tolerance(s.tolerance)
     }
 }
 
@@ -160,6 +176,7 @@ impl From<Magnet> for MagnetSpec {
             body: m.body,
             material: m.material,
             order: m.order,
+            tolerance: m.tolerance,
         }
     }
 }
@@ -188,6 +205,7 @@ impl Magnet {
             body,
             material,
             order: 1,
+            tolerance: DEFAULT_TOLERANCE,
             nodes: Vec::new(),
         };
         m.set_order(order)?;
@@ -245,6 +263,39 @@ impl Magnet {
         Ok(())
     }
 
+    /// This magnet with relative tolerance `tol` for [`crate::actuation`] and [`crate::wrench`]:
+    /// every coil's force column is within `tol` times the largest column force of the exact
+    /// volume integral, and likewise its torque and centroid field (an a-priori estimate with a
+    /// safety factor, checked against the converged volume rule by the tests).
+    ///
+    /// # Errors
+    /// As [`Magnet::set_tolerance`].
+    pub fn with_tolerance(mut self, tol: f64) -> Result<Self, FieldError> {
+        self.set_tolerance(tol)?;
+        Ok(self)
+    }
+
+    /// Sets the relative tolerance (see [`Magnet::with_tolerance`]).
+    ///
+    /// # Errors
+    /// [`FieldError::InvalidGeometry`] unless 0 < `tol` < 1 (tighter than about 1e-12 the
+    /// field itself is not that accurate, and the rules stop at [`MAX_ORDER`]).
+    pub fn set_tolerance(&mut self, tol: f64) -> Result<(), FieldError> {
+        if !(tol > 0.0 && tol < 1.0) {
+            return Err(FieldError::InvalidGeometry {
+                what: format!("actuation tolerance {tol} not in (0, 1)"),
+            });
+        }
+        self.tolerance = tol;
+        Ok(())
+    }
+
+    /// The relative tolerance of [`crate::actuation`] and [`crate::wrench`].
+    #[must_use]
+    pub fn tolerance(&self) -> f64 {
+        self.tolerance
+    }
+
     /// The shape.
     #[must_use]
     pub fn body(&self) -> &Body {
@@ -263,7 +314,8 @@ impl Magnet {
         self.body.volume_m3()
     }
 
-    /// Quadrature order per axis.
+    /// Order per axis of the volume rule ([`Magnet::nodes`]) that the brute-force paths
+    /// ([`crate::actuation_volume`], [`crate::wrench_volume`]) and [`crate::magnet_interaction`] use.
     #[must_use]
     pub fn order(&self) -> usize {
         self.order

@@ -49,6 +49,13 @@ pub fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
     out
 }
 
+/// The Gauss-Legendre rules of orders 0..=MAX_ORDER, computed once (they depend on nothing else).
+pub(crate) fn cached_rule(n: usize) -> &'static [(f64, f64)] {
+    static RULES: std::sync::OnceLock<Vec<Vec<(f64, f64)>>> = std::sync::OnceLock::new();
+    let rules = RULES.get_or_init(|| (0..=MAX_ORDER).map(gauss_legendre).collect());
+    &rules[n.min(MAX_ORDER)]
+}
+
 /// The tensor-product rule of order `n` per axis over a cuboid of edge lengths `size_body_m`.
 pub(crate) fn cuboid_nodes(size_body_m: Vec3, n: usize) -> Vec<QuadNode> {
     let rule = gauss_legendre(n);

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::axisymmetric::{AxialParts, Filament};
 use crate::circular_loop::{non_finite_point, on_wire};
 use crate::frame::CoilFrame;
+use crate::multipole::Multipole;
 
 /// A planar spiral approximated by concentric one-turn circular filaments sharing one centre
 /// and axis, all carrying the coil's current in the same sense.
@@ -19,6 +20,8 @@ pub struct PlanarSpiral {
     radii_m: Vec<f64>,
     #[serde(skip)]
     filaments: Vec<Filament>,
+    #[serde(skip)]
+    multipole: Multipole,
 }
 
 /// The plain-data description of a [`PlanarSpiral`].
@@ -118,10 +121,12 @@ impl PlanarSpiral {
                 });
             }
         }
+        let filaments: Vec<Filament> = radii_m.iter().map(|&r| Filament::new(r, 1.0)).collect();
         Ok(Self {
             frame,
             radii_m: radii_m.to_vec(),
-            filaments: radii_m.iter().map(|&r| Filament::new(r, 1.0)).collect(),
+            multipole: Multipole::new(&filaments),
+            filaments,
         })
     }
 
@@ -152,6 +157,14 @@ impl PlanarSpiral {
             .map(|r| std::f64::consts::PI * r * r)
             .sum();
         self.frame.axis_world() * area
+    }
+
+    pub(crate) fn filaments(&self) -> &[Filament] {
+        &self.filaments
+    }
+
+    pub(crate) fn multipole(&self) -> &Multipole {
+        &self.multipole
     }
 
     /// B and its gradient per ampere at `p_world` (sum over the filaments).

@@ -3,7 +3,8 @@
 
 use magfield::{
     CircularLoop, Coil, CoilSet, Magnet, MagnetPose, MagnetState, Material, PlanarSpiral,
-    actuation, dipole_dipole_force, dipole_dipole_torque, dipole_field, magnet_interaction, wrench,
+    actuation, actuation_volume, dipole_dipole_force, dipole_dipole_torque, dipole_field,
+    magnet_interaction, wrench, wrench_volume,
 };
 use magnav_core::{FieldModel, Vec3, units::MU0};
 use proptest::prelude::*;
@@ -59,7 +60,8 @@ proptest! {
         } else {
             Magnet::point_dipole(1e-11, hard(m)).unwrap()
         };
-        let f = wrench(&set, &currents, &magnet, &pose).unwrap().force_world_n;
+        // The energy is summed over the volume rule's nodes: its gradient is that rule's force.
+        let f = wrench_volume(&set, &currents, &magnet, &pose).unwrap().force_world_n;
         let h = 1e-8;
         let mut g = Vec3::ZERO;
         for (k, e) in [Vec3::X, Vec3::Y, Vec3::Z].iter().enumerate() {
@@ -69,8 +71,12 @@ proptest! {
         }
         prop_assert!((f - g).length() <= 1e-5 * f.length().max(1e-15), "F {f:?} vs -grad U {g:?}");
         // Hard magnets are linear: the actuation map applied to the currents is the wrench.
-        let a = actuation(&set, &magnet, &pose).unwrap().apply(&currents);
+        let a = actuation_volume(&set, &magnet, &pose).unwrap().apply(&currents);
         prop_assert!((Vec3::new(a[0], a[1], a[2]) - f).length() <= 1e-12 * f.length());
+        // The same linearity holds for the error-controlled pair.
+        let fast = wrench(&set, &currents, &magnet, &pose).unwrap().force_world_n;
+        let a = actuation(&set, &magnet, &pose).unwrap().apply(&currents);
+        prop_assert!((Vec3::new(a[0], a[1], a[2]) - fast).length() <= 1e-12 * fast.length());
     }
 
     #[test]
@@ -236,7 +242,7 @@ fn calibrated_order_meets_its_tolerance() {
     assert!(loose < tight, "{loose} vs {tight}");
     assert_eq!(c.order(), tight);
     let a = actuation(&set, &c, &pose).unwrap();
-    let reference = actuation(&set, &c.clone().with_order(14).unwrap(), &pose).unwrap();
+    let reference = actuation_volume(&set, &c.clone().with_order(14).unwrap(), &pose).unwrap();
     for i in 0..4 {
         let d = (a.force_per_ampere(i) - reference.force_per_ampere(i)).length();
         assert!(

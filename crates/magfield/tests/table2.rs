@@ -4,7 +4,9 @@
 
 use std::collections::BTreeMap;
 
-use magfield::{CircularLoop, Coil, CoilSet, Magnet, MagnetPose, Material, actuation};
+use magfield::{
+    CircularLoop, Coil, CoilSet, Magnet, MagnetPose, Material, actuation, actuation_volume,
+};
 use magnav_core::{FieldModel, Vec3};
 
 struct Case {
@@ -127,7 +129,9 @@ fn cuboid_force_differs_from_the_point_dipole_on_the_64_coil_case() {
     let order = cuboid.calibrate_order(&set, &pose, 1e-6).unwrap();
     let f_cub = actuation(&set, &cuboid, &pose).unwrap().force(&currents);
     let finer = cuboid.clone().with_order(order + 2).unwrap();
-    let f_fine = actuation(&set, &finer, &pose).unwrap().force(&currents);
+    let f_fine = actuation_volume(&set, &finer, &pose)
+        .unwrap()
+        .force(&currents);
     println!(
         "64-coil Table 2: dipole Fx = {:.4e} N, cuboid (order {order}) Fx = {:.4e} N, ratio {:.4}, \
          order {} Fx = {:.6e}",

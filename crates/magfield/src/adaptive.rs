@@ -1,0 +1,359 @@
+//! Error-controlled actuation columns: for every coil, the cheapest source model and surface rule
+//! that keep its force, torque and field within the magnet's tolerance.
+//!
+//! A uniformly magnetised body needs B only on its surface: F = sum over faces of (M.n) times the
+//! integral of B, and the torque about the centroid is the same with r x B (divergence theorem on
+//! (M.grad) B and on (M.grad)(r x B) = M x B + r x (M.grad) B). Faces with M.n = 0 drop out, so a
+//! magnet magnetised along one body axis needs two faces, each a 2D Gauss-Legendre rule.
+//!
+//! Each coil is represented, cheapest first, by its point dipole, by one filament with its dipole
+//! and l = 3 moments, or exactly (every turn), the first whose multipole remainder bound
+//! ([`Multipole::remainder`]) meets half the error allowance. Each face rule's order per axis
+//! comes from the Gauss-Legendre estimate K rho^(-2n): the source's singularities (its wires, or
+//! the dipole's centre) lie at least delta from the face, so along a face edge of half-length a
+//! the integrand is analytic inside the Bernstein ellipse of rho = t + sqrt(1 + t^2), t = delta / a
+//! (its points are all within a sinh(eta) = delta of the edge), and K = |M.n| A B_max bounds the
+//! face's share with |B| <= mu0 sum |N_i| R_i / (2 delta^2) (Biot-Savart).
+//!
+//! The allowance is the tolerance times the largest column's force, torque and field, estimated
+//! from the exact field at the centroid for coils near the magnet and the dipole's elsewhere,
+//! divided by [`SCALE_SAFETY`].
+
+use magnav_core::{FieldError, FieldSample, Vec3, units::MU0};
+
+use crate::axisymmetric::{AxialParts, Filament};
+use crate::circular_loop::on_wire;
+use crate::coil_set::CoilSet;
+use crate::dipole::dipole_field;
+use crate::frame::CoilFrame;
+use crate::magnet::{Body, Magnet, MagnetPose};
+use crate::multipole::dipole_b;
+use crate::quadrature::{MAX_ORDER, cached_rule};
+
+/// The largest-column scales are divided by this before they set the allowance: they come from a
+/// point-dipole estimate, which can over-state the near field's force by a factor of two or so.
+pub const SCALE_SAFETY: f64 = 4.0;
+
+/// One coil's column: force (N/A), torque about the centroid (N m/A) and centroid field (T/A).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct Column {
+    pub force: Vec3,
+    pub torque: Vec3,
+    pub field: Vec3,
+}
+
+/// How a coil's field is evaluated.
+#[derive(Debug, Clone, Copy)]
+enum Source<'a> {
+    /// Sum over these filaments (all the coil's, or its one equivalent filament).
+    Filaments(&'a [Filament]),
+    /// A point dipole of this world moment per ampere at the coil centre.
+    Dipole(Vec3),
+}
+
+/// One face of the cuboid that carries magnetic charge (M.n != 0).
+#[derive(Debug, Clone, Copy)]
+struct Face {
+    center_world: Vec3,
+    axes_world: [Vec3; 2],
+    half_m: [f64; 2],
+    /// (M.n) times the face area, A m.
+    charge: f64,
+}
+
+fn cuboid_faces(half_body_m: Vec3, pose: &MagnetPose, m_world: Vec3) -> Vec<Face> {
+    let rot = pose.world_from_body();
+    let m_body = rot.transpose() * m_world;
+    let axes = [rot.x_axis, rot.y_axis, rot.z_axis];
+    let mut faces = Vec::with_capacity(6);
+    for k in 0..3 {
+        if m_body[k] == 0.0 {
+            continue;
+        }
+        let (i, j) = ((k + 1) % 3, (k + 2) % 3);
+        let area = 4.0 * half_body_m[i] * half_body_m[j];
+        for sign in [1.0, -1.0] {
+            faces.push(Face {
+                center_world: pose.p_world + sign * half_body_m[k] * axes[k],
+                axes_world: [axes[i], axes[j]],
+                half_m: [half_body_m[i], half_body_m[j]],
+                charge: sign * m_body[k] * area,
+            });
+        }
+    }
+    faces
+}
+
+/// A lower bound on the distance from `face` to the circles of radii in [r_lo, r_hi] about the
+/// axis of `frame` in its plane: the face's axial gap and radial gap, whichever is larger in
+/// quadrature. Zero when they may touch.
+fn face_distance(face: &Face, frame: &CoilFrame, r_lo: f64, r_hi: f64) -> f64 {
+    let axis = frame.axis_world();
+    let d = face.center_world - frame.center_world();
+    let along = d.dot(axis);
+    let perp = (d - along * axis).length();
+    let (mut ext_along, mut ext_perp) = (0.0, 0.0);
+    for (e, h) in face.axes_world.iter().zip(face.half_m) {
+        let c = e.dot(axis);
+        ext_along += h * c.abs();
+        ext_perp += h * (1.0 - c * c).max(0.0).sqrt();
+    }
+    let z_gap = (along.abs() - ext_along).max(0.0);
+    let radial_gap = ((perp - ext_perp).max(0.0) - r_hi)
+        .max(r_lo - (perp + ext_perp))
+        .max(0.0);
+    z_gap.hypot(radial_gap)
+}
+
+/// The estimate K rho^(-2n) misses the constant of the Bernstein bound, which matters for the
+/// lowest orders (the midpoint rule on a 1/r^3 integrand errs by about 8 (a / 2 delta)^2 K); the
+/// estimate is multiplied by `QUAD_SAFETY / n`.
+const QUAD_SAFETY: f64 = 16.0;
+
+/// The smallest Gauss-Legendre order n with `k` (QUAD_SAFETY / n) rho^(-2n) <= `allow` along an
+/// edge of half-length `half_m` whose integrand's singularities are at least `delta_m` away.
+fn rule_order(k: f64, allow: f64, delta_m: f64, half_m: f64) -> usize {
+    // NaN inputs fall through to the safe ends: order 1 only for a zero (or NaN) weight.
+    if k.is_nan() || k <= 0.0 || allow == f64::INFINITY {
+        return 1;
+    }
+    if delta_m.is_nan() || delta_m <= 0.0 || allow.is_nan() || allow <= 0.0 {
+        return MAX_ORDER;
+    }
+    let t = delta_m / half_m;
+    let ln_rho = (t + (1.0 + t * t).sqrt()).ln();
+    let first = ((k / allow).ln() / (2.0 * ln_rho)).ceil();
+    if first.is_nan() || first >= MAX_ORDER as f64 {
+        return MAX_ORDER;
+    }
+    let mut n = (first as usize).max(1);
+    while n < MAX_ORDER && k * QUAD_SAFETY / n as f64 * (-2.0 * n as f64 * ln_rho).exp() > allow {
+        n += 1;
+    }
+    n
+}
+
+/// B per ampere of `source` at `p_world`.
+#[inline]
+fn source_b(
+    source: Source<'_>,
+    frame: &CoilFrame,
+    p_world: Vec3,
+    coil: usize,
+) -> Result<Vec3, FieldError> {
+    match source {
+        Source::Dipole(moment) => Ok(dipole_b(moment, p_world - frame.center_world())),
+        Source::Filaments(filaments) => {
+            // The filaments share one frame: transform the point once, sum the two scalars.
+            let p = frame.coil_from_world(p_world);
+            let r = (p.x * p.x + p.y * p.y).sqrt();
+            let (mut q, mut bz) = (0.0, 0.0);
+            for f in filaments {
+                let (fq, fbz) = f
+                    .field_parts(r, p.z)
+                    .ok_or_else(|| on_wire(coil, p_world))?;
+                q += fq;
+                bz += fbz;
+            }
+            Ok(frame.vector_to_world(Vec3::new(p.x * q, p.y * q, bz)))
+        }
+    }
+}
+
+/// B and gradient per ampere of `source` at `p_world`.
+fn source_sample(
+    source: Source<'_>,
+    frame: &CoilFrame,
+    p_world: Vec3,
+    coil: usize,
+) -> Result<FieldSample, FieldError> {
+    match source {
+        Source::Dipole(moment) => dipole_field(moment, p_world - frame.center_world()),
+        Source::Filaments(filaments) => {
+            let p = frame.coil_from_world(p_world);
+            let r = (p.x * p.x + p.y * p.y).sqrt();
+            let mut sum = AxialParts::default();
+            for f in filaments {
+                sum.accumulate(&f.parts(r, p.z).ok_or_else(|| on_wire(coil, p_world))?);
+            }
+            let (b, grad) = sum.cartesian(p.x, p.y, r);
+            let (b, grad) = frame.field_to_world(b, grad);
+            Ok(FieldSample { b, grad })
+        }
+    }
+}
+
+/// The error allowances (absolute) for every column's force, torque and field.
+#[derive(Debug, Clone, Copy)]
+struct Allowance {
+    force: f64,
+    torque: f64,
+    field: f64,
+}
+
+fn allowance(scale: f64, tol: f64) -> f64 {
+    if scale > 0.0 {
+        tol * scale / SCALE_SAFETY
+    } else {
+        // Every column is zero (no magnetisation): there is nothing to be relative to.
+        f64::INFINITY
+    }
+}
+
+/// The columns of the coils `wanted` (others stay zero) for magnetisation `m_world` (A/m), each
+/// within the magnet's tolerance times the largest column (force, torque and field separately).
+pub(crate) fn columns(
+    coils: &CoilSet,
+    magnet: &Magnet,
+    pose: &MagnetPose,
+    m_world: Vec3,
+    wanted: impl Fn(usize) -> bool,
+) -> Result<Vec<Column>, FieldError> {
+    pose.check()?;
+    if !m_world.is_finite() {
+        return Err(FieldError::NonFinite {
+            what: "magnetisation".into(),
+        });
+    }
+    let p = pose.p_world;
+    let moment = m_world * magnet.volume_m3();
+    let (faces, rho_mag) = match *magnet.body() {
+        Body::Cuboid { size_body_m } => (
+            cuboid_faces(0.5 * size_body_m, pose, m_world),
+            (0.5 * size_body_m).length(),
+        ),
+        Body::PointDipole { .. } => (Vec::new(), 0.0),
+    };
+
+    // Scales: the exact centroid field of coils that may be in the near field, the dipole's else.
+    let mut near = vec![None; coils.len()];
+    let (mut f_scale, mut t_scale, mut b_scale) = (0.0_f64, 0.0_f64, 0.0_f64);
+    for (i, coil) in coils.coils().iter().enumerate() {
+        let (frame, _, mp) = coil.axial();
+        let r = p - frame.center_world();
+        let s = if r.length() < 2.0 * (mp.r_max + rho_mag) {
+            let s = coil.field_indexed(p, i)?;
+            near[i] = Some(s);
+            s
+        } else {
+            dipole_field(coil.moment_per_ampere(), r)?
+        };
+        f_scale = f_scale.max((s.grad * moment).length());
+        t_scale = t_scale.max(moment.cross(s.b).length());
+        b_scale = b_scale.max(s.b.length());
+    }
+    let tol = magnet.tolerance();
+    let allow = Allowance {
+        force: allowance(f_scale, tol),
+        torque: allowance(t_scale, tol),
+        field: allowance(b_scale, tol),
+    };
+
+    let mut out = vec![Column::default(); coils.len()];
+    for (i, coil) in coils.coils().iter().enumerate() {
+        if !wanted(i) {
+            continue;
+        }
+        let (frame, filaments, mp) = coil.axial();
+        let d = (p - frame.center_world()).length();
+        // Half the allowance for the source model, half for the surface rule.
+        // Half the allowance for the source model, half for the surface rule. The model's force
+        // error is the volume integral of (M.grad) of its field error (the divergence theorem
+        // holds for both fields), so the gradient bound applies and the faces' near-cancellation
+        // costs nothing.
+        let model_fits = |k0: u32| {
+            let (Some((eb, eg)), Some((eb_c, _))) =
+                (mp.remainder(d - rho_mag, k0), mp.remainder(d, k0))
+            else {
+                return false;
+            };
+            let e_f = moment.length() * eg;
+            let e_t = moment.length() * (eb + rho_mag * eg);
+            e_f <= 0.5 * allow.force && e_t <= 0.5 * allow.torque && eb_c <= 0.5 * allow.field
+        };
+        let coil_moment = coil.moment_per_ampere();
+        let (source, r_lo, r_hi, s1, exact) = if model_fits(1) {
+            (Source::Dipole(coil_moment), 0.0, 0.0, 0.0, false)
+        } else if let Some(eq) = mp.equivalent.as_ref().filter(|_| model_fits(2)) {
+            let a = eq.radius();
+            let s1 = eq.turns().abs() * a;
+            (Source::Filaments(std::slice::from_ref(eq)), a, a, s1, false)
+        } else {
+            (
+                Source::Filaments(filaments),
+                mp.r_min,
+                mp.r_max,
+                mp.s1,
+                true,
+            )
+        };
+        // |B| near a face: Biot-Savart at the wire distance, or, farther out, the dipole's plus
+        // the multipole remainder at the distance from the centre.
+        let b_max = |face: &Face, delta: f64| {
+            let dipole =
+                |r: f64| MU0 * coil_moment.length() / (2.0 * std::f64::consts::PI * r.powi(3));
+            match source {
+                Source::Dipole(_) => dipole(delta),
+                Source::Filaments(_) => {
+                    let near = MU0 * s1 / (2.0 * delta * delta);
+                    let r = (face.center_world - frame.center_world()).length()
+                        - face.half_m[0].hypot(face.half_m[1]);
+                    mp.remainder(r, 1)
+                        .map_or(near, |(eb, _)| near.min(dipole(r) + eb))
+                }
+            }
+        };
+        let known = if exact { near[i] } else { None };
+        let col = &mut out[i];
+        if faces.is_empty() {
+            let s = match known {
+                Some(s) => s,
+                None => source_sample(source, frame, p, i)?,
+            };
+            col.field = s.b;
+            col.force = s.grad * moment;
+            col.torque = moment.cross(s.b);
+            continue;
+        }
+        col.field = match known {
+            Some(s) => s.b,
+            None => source_b(source, frame, p, i)?,
+        };
+        let per_axis = 0.25 * allow.force.min(allow.torque / rho_mag) / faces.len() as f64;
+        for face in &faces {
+            let delta = face_distance(face, frame, r_lo, r_hi);
+            let k = face.charge.abs() * b_max(face, delta);
+            let n0 = rule_order(k, per_axis, delta, face.half_m[0]);
+            let n1 = rule_order(k, per_axis, delta, face.half_m[1]);
+            let [e0, e1] = face.axes_world;
+            let [h0, h1] = face.half_m;
+            for &(u, wu) in cached_rule(n0) {
+                let row = face.center_world + (u * h0) * e0;
+                for &(v, wv) in cached_rule(n1) {
+                    let node = row + (v * h1) * e1;
+                    let b = source_b(source, frame, node, i)? * (0.25 * wu * wv * face.charge);
+                    col.force += b;
+                    col.torque += (node - p).cross(b);
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn orders_rise_as_the_source_nears_and_the_tolerance_tightens() {
+        let far = rule_order(1.0, 1e-6, 1e-3, 150e-6);
+        let near = rule_order(1.0, 1e-6, 150e-6, 150e-6);
+        let loose = rule_order(1.0, 1e-3, 150e-6, 150e-6);
+        assert!(far < near && loose < near, "{far} {near} {loose}");
+        // delta = a: rho = 1 + sqrt 2, so 1e-6 needs 16 / n 2.414^(-2n) <= 1e-6: n = 9.
+        assert_eq!(near, 9);
+        assert_eq!(rule_order(1.0, 1e-6, 0.0, 1.0), MAX_ORDER);
+        assert_eq!(rule_order(0.0, 1e-6, 1e-6, 1.0), 1);
+    }
+}

@@ -1,0 +1,215 @@
+//! The error-controlled `actuation` and `wrench` against the converged brute-force volume rule
+//! (`actuation_volume` / `wrench_volume` at order 14, where the Gauss-Legendre error of the
+//! closest tested pose is below 1e-9 of the largest column).
+#![allow(clippy::unwrap_used)]
+
+use magfield::{
+    CoilSet, Magnet, MagnetPose, MagnetSpec, Material, actuation, actuation_volume, wrench,
+    wrench_volume,
+};
+use magnav_core::{Actuation, Vec3};
+use proptest::prelude::*;
+
+const REFERENCE_ORDER: usize = 14;
+
+fn seed_radii() -> Vec<f64> {
+    (0..10)
+        .map(|i| (150.0 - 14.0 * f64::from(i)) * 1e-6)
+        .collect()
+}
+
+fn array(n: usize) -> CoilSet {
+    CoilSet::spiral_array(n, n, 500e-6, Vec3::ZERO, &seed_radii()).unwrap()
+}
+
+fn hard(m: Vec3) -> Material {
+    Material::Hard {
+        magnetization_body_a_per_m: m,
+    }
+}
+
+fn soft() -> Material {
+    Material::Soft {
+        chi_eff: 100.0,
+        saturation_a_per_m: 4.85e5,
+    }
+}
+
+fn seed_robot(m: Vec3) -> Magnet {
+    Magnet::cuboid(Vec3::new(300e-6, 300e-6, 250e-6), hard(m)).unwrap()
+}
+
+fn nickel_film() -> Magnet {
+    Magnet::cuboid(Vec3::new(450e-6, 150e-6, 0.5e-6), soft()).unwrap()
+}
+
+fn column(a: &Actuation, group: usize, c: usize) -> Vec3 {
+    Vec3::new(
+        a.row(3 * group)[c],
+        a.row(3 * group + 1)[c],
+        a.row(3 * group + 2)[c],
+    )
+}
+
+fn largest_column(a: &Actuation, group: usize) -> f64 {
+    (0..a.n_coils())
+        .map(|c| column(a, group, c).length())
+        .fold(0.0, f64::max)
+}
+
+/// Worst column error of each row group (force, field, torque) over that group's largest column.
+fn relative_errors(fast: &Actuation, reference: &Actuation) -> [f64; 3] {
+    let mut out = [0.0; 3];
+    for (g, o) in out.iter_mut().enumerate() {
+        let err = (0..reference.n_coils())
+            .map(|c| (column(fast, g, c) - column(reference, g, c)).length())
+            .fold(0.0, f64::max);
+        *o = err / largest_column(reference, g);
+    }
+    out
+}
+
+fn reference(set: &CoilSet, magnet: &Magnet, pose: &MagnetPose) -> Actuation {
+    let brute = magnet.clone().with_order(REFERENCE_ORDER).unwrap();
+    actuation_volume(set, &brute, pose).unwrap()
+}
+
+fn unit_vec() -> impl Strategy<Value = Vec3> {
+    (0.0..std::f64::consts::TAU, -1.0f64..1.0).prop_map(|(phi, c)| {
+        let s = (1.0 - c * c).sqrt();
+        Vec3::new(s * phi.cos(), s * phi.sin(), c)
+    })
+}
+
+/// A centroid anywhere over the 4 x 4 array, or within 30 um of a coil's axis (right over it).
+fn centroid(z_lo: f64) -> impl Strategy<Value = Vec3> {
+    let anywhere = (-1.2e-3f64..1.2e-3, -1.2e-3f64..1.2e-3);
+    let over_coil =
+        (0usize..4, 0usize..4, -30e-6f64..30e-6, -30e-6f64..30e-6).prop_map(|(ix, iy, dx, dy)| {
+            (
+                (ix as f64 - 1.5) * 500e-6 + dx,
+                (iy as f64 - 1.5) * 500e-6 + dy,
+            )
+        });
+    (prop_oneof![anywhere, over_coil], z_lo..800e-6).prop_map(|((x, y), z)| Vec3::new(x, y, z))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    #[test]
+    fn hard_cuboid_actuation_meets_its_tolerance(
+        p in centroid(250e-6), heading in -3.2f64..3.2, dir in unit_vec(),
+        tol in prop::sample::select(vec![1e-3, 1e-5, 1e-7])
+    ) {
+        let set = array(4);
+        let magnet = seed_robot(dir * 1e6).with_tolerance(tol).unwrap();
+        let pose = MagnetPose::new(p, heading);
+        let errs = relative_errors(&actuation(&set, &magnet, &pose).unwrap(), &reference(&set, &magnet, &pose));
+        prop_assert!(errs.iter().all(|e| *e <= tol), "tol {tol:e}: force/field/torque errors {errs:?}");
+    }
+
+    #[test]
+    fn soft_film_actuation_meets_its_tolerance(
+        p in centroid(200e-6), heading in -3.2f64..3.2,
+        tol in prop::sample::select(vec![1e-3, 1e-5, 1e-7])
+    ) {
+        let set = array(4);
+        let magnet = nickel_film().with_tolerance(tol).unwrap();
+        let pose = MagnetPose::new(p, heading);
+        let errs = relative_errors(&actuation(&set, &magnet, &pose).unwrap(), &reference(&set, &magnet, &pose));
+        prop_assert!(errs.iter().all(|e| *e <= tol), "tol {tol:e}: force/field/torque errors {errs:?}");
+    }
+
+    #[test]
+    fn point_dipole_actuation_meets_its_tolerance(
+        p in centroid(150e-6), dir in unit_vec(), tol in prop::sample::select(vec![1e-3, 1e-6])
+    ) {
+        let set = array(4);
+        let magnet = Magnet::point_dipole(2.25e-11, hard(dir * 1e6)).unwrap().with_tolerance(tol).unwrap();
+        let pose = MagnetPose::new(p, 0.0);
+        let errs = relative_errors(&actuation(&set, &magnet, &pose).unwrap(), &actuation_volume(&set, &magnet, &pose).unwrap());
+        prop_assert!(errs.iter().all(|e| *e <= tol), "tol {tol:e}: errors {errs:?}");
+    }
+
+    #[test]
+    fn wrench_matches_the_brute_force_wrench_for_hard_and_soft_magnets(
+        p in centroid(250e-6), heading in -3.2f64..3.2, dir in unit_vec(),
+        currents in prop::collection::vec(-0.3f64..0.3, 16), is_soft in any::<bool>(),
+        weak in any::<bool>()
+    ) {
+        let set = array(4);
+        let tol = 1e-6;
+        let magnet = if is_soft { nickel_film() } else { seed_robot(dir * 1e6) }
+            .with_tolerance(tol).unwrap();
+        // Weak currents leave the film below saturation, where M follows the field.
+        let currents: Vec<f64> = currents.iter().map(|i| if weak { i * 1e-4 } else { *i }).collect();
+        let pose = MagnetPose::new(p, heading);
+        let fast = wrench(&set, &currents, &magnet, &pose).unwrap();
+        let brute = wrench_volume(&set, &currents, &magnet.clone().with_order(REFERENCE_ORDER).unwrap(), &pose).unwrap();
+        // The guarantee: tol times the largest column (at this magnetisation) times sum |I|.
+        let a = reference(&set, &magnet, &pose);
+        let amps: f64 = currents.iter().map(|i| i.abs()).sum();
+        let m_scale = if is_soft {
+            let b = Vec3::new(a.apply(&currents)[3], a.apply(&currents)[4], a.apply(&currents)[5]);
+            magnet.magnetization_world(&pose, b).length() / 4.85e5
+        } else { 1.0 };
+        let f_bound = tol * largest_column(&a, 0) * amps * m_scale;
+        let t_bound = tol * largest_column(&a, 2) * amps * m_scale;
+        prop_assert!((fast.force_world_n - brute.force_world_n).length() <= f_bound + 1e-30,
+            "force {:?} vs {:?}", fast.force_world_n, brute.force_world_n);
+        prop_assert!((fast.torque_world_nm - brute.torque_world_nm).length() <= t_bound + 1e-30,
+            "torque {:?} vs {:?}", fast.torque_world_nm, brute.torque_world_nm);
+    }
+}
+
+/// The case: the seed robot 275 um over the 8 x 8 array, at the pose the old code took
+/// 512 nodes x 64 coils for; the fast path must meet 1e-6 of the largest column.
+#[test]
+fn seed_robot_over_the_64_coil_array_meets_1e_6() {
+    let set = array(8);
+    let magnet = seed_robot(Vec3::new(0.0, 0.0, -1e6));
+    assert_eq!(magnet.tolerance(), magfield::DEFAULT_TOLERANCE);
+    for p in [
+        Vec3::new(0.0, 0.0, 275e-6),
+        Vec3::new(250e-6, 250e-6, 275e-6),
+        Vec3::new(-1.6e-3, 1.1e-3, 300e-6),
+    ] {
+        let pose = MagnetPose::new(p, 0.4);
+        let errs = relative_errors(
+            &actuation(&set, &magnet, &pose).unwrap(),
+            &reference(&set, &magnet, &pose),
+        );
+        println!("seed robot at {p:?}: force/field/torque errors {errs:?}");
+        assert!(errs.iter().all(|e| *e <= 1e-6), "{errs:?}");
+    }
+}
+
+/// Regression: the tolerance is part of the plain data, and specs written before it existed
+/// (no `tolerance` key) read back with the default rather than failing.
+#[test]
+fn regression_magnet_spec_without_tolerance_reads_the_default() {
+    let magnet = seed_robot(Vec3::Z).with_tolerance(1e-4).unwrap();
+    let spec = MagnetSpec::from(magnet.clone());
+    assert_eq!(spec.tolerance, 1e-4);
+    assert_eq!(Magnet::try_from(spec).unwrap(), magnet);
+    let old = MagnetSpec {
+        tolerance: magfield::DEFAULT_TOLERANCE,
+        ..spec
+    };
+    assert_eq!(
+        Magnet::try_from(old).unwrap().tolerance(),
+        magfield::DEFAULT_TOLERANCE
+    );
+    assert!(seed_robot(Vec3::Z).with_tolerance(0.0).is_err());
+    assert!(seed_robot(Vec3::Z).with_tolerance(f64::NAN).is_err());
+}
+
+#[test]
+fn calibrate_order_sets_the_tolerance_of_the_fast_path() {
+    let set = array(2);
+    let pose = MagnetPose::new(Vec3::new(0.0, 0.0, 275e-6), 0.0);
+    let mut magnet = seed_robot(Vec3::new(0.0, 0.0, -1e6));
+    magnet.calibrate_order(&set, &pose, 1e-4).unwrap();
+    assert_eq!(magnet.tolerance(), 1e-4);
+}
