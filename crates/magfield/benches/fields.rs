@@ -8,8 +8,8 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use magfield::{
-    CircularLoop, CoilSet, Magnet, MagnetPose, Material, PlanarSpiral, actuation,
-    actuation_volume, wrench,
+    CircularLoop, CoilSet, Magnet, MagnetPose, Material, PlanarSpiral, actuation, actuation_volume,
+    wrench,
 };
 use magnav_core::{FieldModel, Vec3};
 

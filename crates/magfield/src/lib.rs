@@ -6,7 +6,8 @@
 //! integrals; sets of independently driven coils ([`CoilSet`], a [`magnav_core::FieldModel`]);
 //! and magnets (point dipole or volume-integrated cuboid, hard or soft) with the force
 //! `F = (m . grad) B`, the torque `m x B`, the linear map from coil currents to both
-//! ([`actuation`]) and magnet-magnet interaction. See `docs/physics.md` for the formulas.
+//! ([`actuation`], error-controlled to the magnet's [`Magnet::tolerance`]; [`actuation_volume`] is
+//! the brute-force reference) and magnet-magnet interaction. See `docs/physics.md` for the formulas.
 //!
 //! ```
 //! use magfield::CircularLoop;
