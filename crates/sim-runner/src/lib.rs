@@ -12,6 +12,12 @@
 //! assert!((fx - 9.819307499e-7).abs() < 1e-6 * 9.819307499e-7);
 //! ```
 
+pub mod build;
 pub mod field_tool;
+pub mod geometry;
 pub mod numfmt;
+pub mod outputs;
+pub mod plot;
+pub mod scenario;
+pub mod sim;
 pub mod table2;

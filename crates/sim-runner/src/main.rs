@@ -7,23 +7,59 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use sim_runner::scenario::Scenario;
 use sim_runner::{field_tool, numfmt::shortest, table2};
+use std::io::IsTerminal;
 
 /// Autonomous navigation of magnetic microrobots: simulation and tools.
 #[derive(Parser)]
 #[command(name = "sim-runner", version, about)]
 struct Cli {
+    /// What to do (default: run the built-in fig8 scenario).
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
 }
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run a scenario: writes trace.csv, currents.csv, events.csv, summary.json and SVG figures.
+    Run {
+        /// The scenario file (RON).
+        file: PathBuf,
+        /// Output directory (default: out/<scenario name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override the scenario's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+    },
+    /// Check scenario files: every problem as file:line:col; exit status 2 on any error.
+    Validate {
+        /// Scenario files.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+    },
     /// Reproduce the seed paper's Table 2 from the reconstructed coil geometry.
     Table2 {
         /// Print one JSON object instead of the table.
         #[arg(long)]
         json: bool,
+    },
+    /// Run a planner on a MovingAI map and scenario file: one CSV line per row, then a summary.
+    BenchPlanner {
+        /// The `.map` file.
+        #[arg(long)]
+        map: PathBuf,
+        /// The `.scen` file (version 1).
+        #[arg(long)]
+        scen: PathBuf,
+        /// `dstar` or `astar`.
+        #[arg(long, default_value = "dstar")]
+        planner: planner_dstar::bench::PlannerKind,
+        /// 8 (MovingAI's rule: diagonals without corner cutting) or 4.
+        #[arg(long, default_value_t = 8, value_parser = parse_connectivity)]
+        connectivity: u8,
     },
     /// B and gradient of circular loops at points read from a CSV file.
     Field {
@@ -40,8 +76,8 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let outcome = match cli.command {
-        Command::Table2 { json } => run_table2(json),
-        Command::Field { input, output } => run_field(&input, output.as_deref()),
+        None => run_default(),
+        Some(command) => dispatch(command),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,
@@ -50,6 +86,130 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+fn dispatch(command: Command) -> Result<()> {
+    match command {
+        Command::Run { file, out, seed } => {
+            let (scenario, warnings) = Scenario::load(&file)?;
+            for w in &warnings {
+                eprintln!("{w}");
+            }
+            run_scenario(scenario, out, seed)
+        }
+        Command::Validate { files } => run_validate(&files),
+        Command::Table2 { json } => run_table2(json),
+        Command::Field { input, output } => run_field(&input, output.as_deref()),
+        Command::BenchPlanner {
+            map,
+            scen,
+            planner,
+            connectivity,
+        } => run_bench_planner(&map, &scen, planner, connectivity),
+    }
+}
+
+/// The default scenario, built in so that `cargo run --release` works from any directory.
+const DEFAULT_SCENARIO: &str = include_str!("../../../scenarios/fig8_three_robots_64coil.ron");
+
+fn run_default() -> Result<()> {
+    let (scenario, warnings) =
+        Scenario::load_str(DEFAULT_SCENARIO, "scenarios/fig8_three_robots_64coil.ron")?;
+    for w in &warnings {
+        eprintln!("{w}");
+    }
+    eprintln!(
+        "running the built-in default scenario `{}` (see `sim-runner --help` for more)",
+        scenario.name
+    );
+    run_scenario(scenario, None, None)
+}
+
+fn run_scenario(mut scenario: Scenario, out: Option<PathBuf>, seed: Option<u64>) -> Result<()> {
+    if let Some(seed) = seed {
+        scenario.seed = seed;
+    }
+    let dir = out.unwrap_or_else(|| PathBuf::from("out").join(&scenario.name));
+    let bar = if std::io::stderr().is_terminal() {
+        let b = ProgressBar::new(1000);
+        b.set_style(
+            ProgressStyle::with_template("{msg} [{bar:40}] {percent}% eta {eta}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b.set_message(format!("simulating {} s", scenario.duration_s));
+        Some(b)
+    } else {
+        None
+    };
+    let run = sim_runner::sim::run(&scenario, |f| {
+        if let Some(b) = &bar {
+            b.set_position((f * 1000.0) as u64);
+        }
+    })?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let files = sim_runner::outputs::write_all(&run, &dir)?;
+    let s = &run.summary;
+    println!(
+        "scenario {} (seed {}): {}",
+        s.scenario,
+        s.seed,
+        if s.success { "SUCCESS" } else { "FAILED" }
+    );
+    for r in &s.robots {
+        println!(
+            "  {:<8} reached goal: {:<5} time {:>7}  rms tracking {:>6.1} um  max {:>6.1} um  path {:>7.0} um",
+            r.name,
+            r.reached_goal,
+            r.time_to_goal_s
+                .map_or("-".to_owned(), |t| format!("{t:.2} s")),
+            r.rms_tracking_error_m * 1e6,
+            r.max_tracking_error_m * 1e6,
+            r.path_length_m * 1e6
+        );
+    }
+    println!(
+        "  collisions {}, limit violations {}, max current {:.3} A, energy {:.4} J, saturated {:.1} %",
+        s.collisions,
+        s.current_limit_violations,
+        s.max_current_a,
+        s.energy_j,
+        100.0 * s.saturated_fraction
+    );
+    println!(
+        "  {:.1} s simulated in {:.2} s ({:.0}x real time), tick p50 {:.0} us p99 {:.0} us, planner p99 {:.2} ms",
+        s.sim_time_s,
+        s.wall_time_s,
+        s.sim_time_s / s.wall_time_s.max(1e-9),
+        s.tick_us_p50,
+        s.tick_us_p99,
+        s.planner_ms_p99
+    );
+    println!("  wrote {}", files.join(", "));
+    Ok(())
+}
+
+fn run_validate(files: &[PathBuf]) -> Result<()> {
+    let mut errors = 0;
+    for f in files {
+        match Scenario::load(f) {
+            Ok((_, warnings)) => {
+                for w in &warnings {
+                    println!("{w}");
+                }
+                println!("{}: ok", f.display());
+            }
+            Err(e) => {
+                errors += 1;
+                println!("{e}");
+            }
+        }
+    }
+    if errors > 0 {
+        anyhow::bail!("{errors} of {} scenario files have errors", files.len());
+    }
+    Ok(())
 }
 
 fn run_field(input: &std::path::Path, output: Option<&std::path::Path>) -> Result<()> {
@@ -66,6 +226,32 @@ fn run_field(input: &std::path::Path, output: Option<&std::path::Path>) -> Resul
         }
         None => std::io::stdout().write_all(&buffer)?,
     }
+    Ok(())
+}
+
+fn parse_connectivity(s: &str) -> Result<u8, String> {
+    match s {
+        "4" => Ok(4),
+        "8" => Ok(8),
+        other => Err(format!("connectivity must be 4 or 8, got `{other}`")),
+    }
+}
+
+fn run_bench_planner(
+    map: &std::path::Path,
+    scen: &std::path::Path,
+    planner: planner_dstar::bench::PlannerKind,
+    connectivity: u8,
+) -> Result<()> {
+    let connectivity = if connectivity == 4 {
+        planner_dstar::Connectivity::Four
+    } else {
+        planner_dstar::Connectivity::Eight
+    };
+    let stdout = std::io::stdout();
+    let mut out = std::io::BufWriter::new(stdout.lock());
+    planner_dstar::bench::run(map, scen, planner, connectivity, &mut out)?;
+    out.flush()?;
     Ok(())
 }
 

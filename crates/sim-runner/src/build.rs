@@ -1,0 +1,366 @@
+//! From a scenario to the objects the closed loop runs: coils, limits, robot models, grids.
+
+use controller::{DynamicsConfig, RobotDynamics};
+use magfield::{CircularLoop, Coil, CoilSet, Magnet, MagnetPose, Material, actuation};
+use magnav_core::{CoilLimits, RowKind, Vec2, Vec3, units::um};
+
+use crate::geometry::Rect;
+use crate::scenario::{CoilSystemSpec, RobotKind, Scenario, um2};
+
+/// Side of the seed's 4-coil workspace, m (15.24 mm).
+pub const FOUR_COIL_WORKSPACE_M: f64 = 15.24e-3;
+/// Default microcoil pitch, m.
+pub const DEFAULT_PITCH_M: f64 = 500e-6;
+/// Copper resistivity at 20 C, ohm m.
+pub const COPPER_RESISTIVITY_OHM_M: f64 = 1.72e-8;
+
+/// The coils of a scenario with their limits and workspace.
+#[derive(Debug, Clone)]
+pub struct CoilRig {
+    /// Every coil, one column each.
+    pub coils: CoilSet,
+    /// Per-coil limits, same order.
+    pub limits: Vec<CoilLimits>,
+    /// Where robots may be, m.
+    pub workspace: Rect,
+    /// Coil centres projected on the robot plane, m (for figures and the four-adjacent rule).
+    pub centers_world: Vec<Vec2>,
+    /// Outer radius of each coil, m (for figures).
+    pub radii_m: Vec<f64>,
+}
+
+/// The workspace rectangle of a coil system, m, centred on the origin.
+#[must_use]
+pub fn workspace_rect(spec: &CoilSystemSpec) -> Rect {
+    match spec {
+        CoilSystemSpec::FourCoil { .. } => {
+            Rect::centered(Vec2::ZERO, Vec2::splat(FOUR_COIL_WORKSPACE_M))
+        }
+        CoilSystemSpec::MicrocoilArray {
+            rows,
+            cols,
+            pitch_um,
+            ..
+        } => {
+            let pitch = pitch_um.map_or(DEFAULT_PITCH_M, um);
+            Rect::centered(
+                Vec2::ZERO,
+                Vec2::new(f64::from(*cols) * pitch, f64::from(*rows) * pitch),
+            )
+        }
+    }
+}
+
+/// Radii of a seed microcoil's ten turns: 150 um outermost, 14 um pitch (7 um track + 7 um gap).
+#[must_use]
+pub fn microcoil_radii_m() -> Vec<f64> {
+    (0..10).map(|t| um(150.0 - 14.0 * f64::from(t))).collect()
+}
+
+/// Builds the coil system.
+///
+/// # Errors
+/// A message for an invalid geometry (zero rows, a non-positive pitch or current limit).
+pub fn coil_rig(spec: &CoilSystemSpec) -> Result<CoilRig, String> {
+    let workspace = workspace_rect(spec);
+    match spec {
+        CoilSystemSpec::FourCoil { max_current_a } => {
+            let imax = max_current_a.unwrap_or(5.0);
+            check_limit(imax)?;
+            // The reconstruction of the seed's system (table2_physics.csv): 250 turns, R = 10 mm,
+            // centred 15 mm out on -x, -y, +x, +y, axes -x, -y, -x, -y.
+            let spec = [
+                (Vec3::new(-15e-3, 0.0, 0.0), Vec3::NEG_X),
+                (Vec3::new(0.0, -15e-3, 0.0), Vec3::NEG_Y),
+                (Vec3::new(15e-3, 0.0, 0.0), Vec3::NEG_X),
+                (Vec3::new(0.0, 15e-3, 0.0), Vec3::NEG_Y),
+            ];
+            let mut coils = CoilSet::new(Vec::new());
+            for (c, a) in spec {
+                let l = CircularLoop::new(c, a, 10e-3, 250.0).map_err(|e| e.to_string())?;
+                coils.push(Coil::Loop(l));
+            }
+            // 250 turns of 0.5 mm copper wire on a 10 mm radius: 15.7 m, 1.4 ohm.
+            let wire_area = std::f64::consts::PI * 0.25e-3 * 0.25e-3;
+            let r =
+                COPPER_RESISTIVITY_OHM_M * 250.0 * 2.0 * std::f64::consts::PI * 10e-3 / wire_area;
+            Ok(CoilRig {
+                centers_world: spec.iter().map(|(c, _)| c.truncate()).collect(),
+                radii_m: vec![10e-3; 4],
+                coils,
+                limits: vec![CoilLimits::new(imax, r); 4],
+                workspace,
+            })
+        }
+        CoilSystemSpec::MicrocoilArray {
+            rows,
+            cols,
+            pitch_um,
+            max_current_a,
+        } => {
+            let imax = max_current_a.unwrap_or(1.0);
+            check_limit(imax)?;
+            if *rows == 0 || *cols == 0 {
+                return Err(format!(
+                    "a microcoil array needs rows, cols >= 1, got {rows} x {cols}"
+                ));
+            }
+            let pitch = pitch_um.map_or(DEFAULT_PITCH_M, um);
+            let radii = microcoil_radii_m();
+            if !(pitch.is_finite() && pitch > 2.0 * radii[0]) {
+                return Err(format!(
+                    "microcoil pitch {:.1} um must exceed the coil diameter 300 um",
+                    pitch * 1e6
+                ));
+            }
+            let coils =
+                CoilSet::spiral_array(*cols as usize, *rows as usize, pitch, Vec3::ZERO, &radii)
+                    .map_err(|e| e.to_string())?;
+            // 7 x 7 um copper track along every turn.
+            let length: f64 = radii.iter().map(|r| 2.0 * std::f64::consts::PI * r).sum();
+            let r = COPPER_RESISTIVITY_OHM_M * length / (7e-6 * 7e-6);
+            let centers_world = coils
+                .coils()
+                .iter()
+                .map(|c| c.center_world().truncate())
+                .collect();
+            let n = coils.len();
+            Ok(CoilRig {
+                coils,
+                limits: vec![CoilLimits::new(imax, r); n],
+                workspace,
+                centers_world,
+                radii_m: vec![radii[0]; n],
+            })
+        }
+    }
+}
+
+fn check_limit(imax: f64) -> Result<(), String> {
+    if imax.is_finite() && imax > 0.0 {
+        Ok(())
+    } else {
+        Err(format!("max_current_a must be positive, got {imax}"))
+    }
+}
+
+/// Body size of a robot kind (x, y, z), m.
+#[must_use]
+pub fn robot_body_size(kind: RobotKind) -> Vec3 {
+    match kind {
+        RobotKind::NickelSu8 => Vec3::new(um(450.0), um(150.0), um(50.5)),
+        RobotKind::NdFeB => Vec3::new(um(300.0), um(300.0), um(250.0)),
+    }
+}
+
+/// Nickel saturation magnetisation, A/m.
+pub const NICKEL_MS_A_PER_M: f64 = 4.85e5;
+/// Effective susceptibility of the 0.5 um nickel film along its 450 um length: the shape
+/// demagnetising factor there is about t / L ~ 1e-3, so chi_eff ~ 1 / N.
+pub const NICKEL_FILM_CHI_EFF: f64 = 1000.0;
+/// Magnetisation of the microcoil robot, A/m: the bonded NdFeB that reproduces Table 2
+/// (fully dense NdFeB, 1e6 A/m, would give 19.5 x the paper's force; see table2_physics.csv).
+pub const BONDED_NDFEB_MZ_A_PER_M: f64 = -5.1e4;
+/// The field a soft robot is held in along its heading so that its moment stays saturated and
+/// its force linear in the currents, T.
+pub const SOFT_ALIGN_FIELD_T: f64 = 1e-3;
+
+/// The physical model of one robot.
+#[derive(Debug, Clone)]
+pub struct RobotModel {
+    /// The robot kind.
+    pub kind: RobotKind,
+    /// The magnet (for fields and forces).
+    pub magnet: Magnet,
+    /// Height of the magnet's centroid above the coil plane, m.
+    pub magnet_z_m: f64,
+    /// Rigid-body dynamics (mass, drag, friction).
+    pub dynamics: RobotDynamics,
+    /// Body size, m.
+    pub size_m: Vec3,
+}
+
+impl RobotModel {
+    /// The magnet pose for a planar pose.
+    #[must_use]
+    pub fn magnet_pose(&self, p_world: Vec2, heading_rad: f64) -> MagnetPose {
+        MagnetPose::new(p_world.extend(self.magnet_z_m), heading_rad)
+    }
+
+    /// Radius of the disc that holds the body at any heading, m.
+    #[must_use]
+    pub fn bounding_radius_m(&self) -> f64 {
+        0.5 * self.size_m.truncate().length()
+    }
+
+    /// The actuation rows the allocator constrains for this robot, with their wanted values,
+    /// given the in-plane force demand and the heading.
+    #[must_use]
+    pub fn targets(&self, force_world: Vec2, heading_rad: f64) -> Vec<(RowKind, f64)> {
+        match self.kind {
+            // The film's moment follows the field's component on its easy axis: hold B along the
+            // heading so the moment (and the force's sign) is known and saturated.
+            RobotKind::NickelSu8 => vec![
+                (RowKind::ForceX, force_world.x),
+                (RowKind::ForceY, force_world.y),
+                (RowKind::FieldX, SOFT_ALIGN_FIELD_T * heading_rad.cos()),
+                (RowKind::FieldY, SOFT_ALIGN_FIELD_T * heading_rad.sin()),
+            ],
+            // No extra normal load: a pull toward the coils would raise friction.
+            RobotKind::NdFeB => vec![
+                (RowKind::ForceX, force_world.x),
+                (RowKind::ForceY, force_world.y),
+                (RowKind::ForceZ, 0.0),
+            ],
+        }
+    }
+}
+
+/// Builds a robot model, calibrating the cuboid quadrature against the coils at `start`.
+///
+/// # Errors
+/// A message if the body or magnet is invalid.
+pub fn robot_model(kind: RobotKind, coils: &CoilSet, start: Vec2) -> Result<RobotModel, String> {
+    let size_m = robot_body_size(kind);
+    let (magnet, magnet_z_m, config) = match kind {
+        RobotKind::NickelSu8 => {
+            let film = Vec3::new(size_m.x, size_m.y, um(0.5));
+            let m = Magnet::cuboid(
+                film,
+                Material::Soft {
+                    chi_eff: NICKEL_FILM_CHI_EFF,
+                    saturation_a_per_m: NICKEL_MS_A_PER_M,
+                },
+            )
+            .map_err(|e| e.to_string())?;
+            // The coils' plane passes through the workspace; the film sits 50 um above the
+            // floor, which is nothing against 10 mm coils.
+            (m, 0.0, DynamicsConfig::four_coil_robot())
+        }
+        RobotKind::NdFeB => {
+            let m = Magnet::cuboid(
+                size_m,
+                Material::Hard {
+                    magnetization_body_a_per_m: Vec3::new(0.0, 0.0, BONDED_NDFEB_MZ_A_PER_M),
+                },
+            )
+            .map_err(|e| e.to_string())?;
+            // On a 150 um cover slip: centroid 150 + 125 um above the coils.
+            (m, um(275.0), DynamicsConfig::microcoil_robot())
+        }
+    };
+    let dynamics = RobotDynamics::new(config).map_err(|e| e.to_string())?;
+    let mut model = RobotModel {
+        kind,
+        magnet,
+        magnet_z_m,
+        dynamics,
+        size_m,
+    };
+    let pose = model.magnet_pose(start, 0.0);
+    model
+        .magnet
+        .calibrate_order(coils, &pose, 1e-6)
+        .map_err(|e| e.to_string())?;
+    Ok(model)
+}
+
+/// The in-plane force the coils can make on a robot at `pose` in every direction, N: the
+/// smallest, over eight directions, of the largest force the direction-preserving allocator
+/// reaches with the robot's other constraints (field along the heading, no vertical pull) held.
+///
+/// # Errors
+/// A message if the field or the allocation fails at this pose.
+pub fn force_capacity_n(
+    rig: &CoilRig,
+    model: &RobotModel,
+    p_world: Vec2,
+    heading_rad: f64,
+) -> Result<f64, String> {
+    use magnav_core::{AllocationOutcome, AllocationRequest, CurrentAllocator, RobotDemand};
+    let a = actuation(
+        &rig.coils,
+        &model.magnet,
+        &model.magnet_pose(p_world, heading_rad),
+    )
+    .map_err(|e| e.to_string())?;
+    let probe = 1e-3; // N: far beyond any coil, so alpha measures the capacity
+    let previous = vec![0.0; rig.limits.len()];
+    let mut allocator = current_opt::DirectionPreserving::new();
+    let mut capacity = f64::INFINITY;
+    for k in 0..8 {
+        let theta = f64::from(k) * std::f64::consts::FRAC_PI_4;
+        let mut targets = model.targets(Vec2::new(theta.cos(), theta.sin()) * probe, heading_rad);
+        // Keep the non-force constraints at full size: only the force is probed.
+        let fixed: Vec<(RowKind, f64)> = targets.drain(2..).collect();
+        let robots = [RobotDemand {
+            actuation: a.clone(),
+            targets: targets.into_iter().chain(fixed).collect(),
+        }];
+        let request = AllocationRequest {
+            robots: &robots,
+            limits: &rig.limits,
+            previous_a: &previous,
+            dt_s: 1.0,
+        };
+        let out = allocator.allocate(&request).map_err(|e| e.to_string())?;
+        let reach = match out.outcome {
+            AllocationOutcome::Exact => probe,
+            AllocationOutcome::Scaled { alpha } => alpha * probe,
+            AllocationOutcome::LeastSquares { .. } | AllocationOutcome::Infeasible => 0.0,
+        };
+        capacity = capacity.min(reach);
+    }
+    Ok(capacity)
+}
+
+/// A robot whose coils cannot overcome static friction.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrictionWarning {
+    /// Index of the robot.
+    pub robot: usize,
+    /// The numbers.
+    pub message: String,
+}
+
+/// Checks, at every robot's start, that the coils at their limits can beat static friction.
+#[must_use]
+pub fn friction_warnings(scenario: &Scenario) -> Vec<FrictionWarning> {
+    let Ok(rig) = coil_rig(&scenario.coil_system) else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for (k, r) in scenario.robots.iter().enumerate() {
+        let start = um2(r.start_um);
+        let Ok(model) = robot_model(r.kind, &rig.coils, start) else {
+            continue;
+        };
+        let heading = r.heading_deg.to_radians();
+        let Ok(a) = actuation(
+            &rig.coils,
+            &model.magnet,
+            &model.magnet_pose(start, heading),
+        ) else {
+            continue;
+        };
+        // An upper bound of the in-plane force: every coil at its limit, each adding its full
+        // in-plane force per ampere.
+        let f_max: f64 = (0..a.n_coils())
+            .map(|l| a.force_per_ampere(l).truncate().length() * rig.limits[l].max_current_a)
+            .sum();
+        let friction =
+            model.dynamics.config().friction.mu_static * model.dynamics.buoyant_weight_n();
+        if f_max < friction {
+            out.push(FrictionWarning {
+                robot: k,
+                message: format!(
+                    "robot `{}`: at most {:.4} uN of in-plane force at its start with every coil at its limit, below static friction mu_s N = {:.4} uN: it cannot move (raise max_current_a)",
+                    r.name,
+                    f_max * 1e6,
+                    friction * 1e6
+                ),
+            });
+        }
+    }
+    out
+}

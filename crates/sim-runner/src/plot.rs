@@ -1,0 +1,192 @@
+//! SVG figures of a run, like the seed's Figs. 7 and 8: workspace, coils, obstacles, start and
+//! goal marks, planned waypoints, the paths actually followed, and the coil currents over time.
+
+use std::path::Path;
+
+use anyhow::{Result, anyhow};
+use plotters::prelude::*;
+
+use crate::sim::RunOutput;
+
+const ROBOT_COLORS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+];
+
+fn color(k: usize) -> RGBColor {
+    ROBOT_COLORS[k % ROBOT_COLORS.len()]
+}
+
+/// Writes `paths.svg` and `currents.svg` into `dir`; returns their paths.
+///
+/// # Errors
+/// When drawing or writing fails.
+pub fn write_figures(run: &RunOutput, dir: &Path) -> Result<Vec<String>> {
+    let paths = dir.join("paths.svg");
+    draw_paths(run, &paths)?;
+    let currents = dir.join("currents.svg");
+    draw_currents(run, &currents)?;
+    Ok(vec![
+        paths.display().to_string(),
+        currents.display().to_string(),
+    ])
+}
+
+fn draw_paths(run: &RunOutput, path: &Path) -> Result<()> {
+    let ws = run.rig.workspace;
+    let (x0, x1, y0, y1) = (
+        ws.min.x * 1e6,
+        ws.max.x * 1e6,
+        ws.min.y * 1e6,
+        ws.max.y * 1e6,
+    );
+    let aspect = (y1 - y0) / (x1 - x0);
+    let root = SVGBackend::new(path, (820, (80.0 + 740.0 * aspect) as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "{}: planned waypoints and paths followed",
+                run.summary.scenario
+            ),
+            ("sans-serif", 18),
+        )
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .x_desc("x (um)")
+        .y_desc("y (um)")
+        .disable_mesh()
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    let grey = RGBColor(190, 190, 190);
+    for (c, r) in run.rig.centers_world.iter().zip(&run.rig.radii_m) {
+        let (cx, cy, rr) = (c.x * 1e6, c.y * 1e6, r * 1e6);
+        if cx >= x0 && cx <= x1 && cy >= y0 && cy <= y1 {
+            let ring: Vec<(f64, f64)> = (0..=48)
+                .map(|k| {
+                    let a = f64::from(k) / 48.0 * std::f64::consts::TAU;
+                    (cx + rr * a.cos(), cy + rr * a.sin())
+                })
+                .collect();
+            chart
+                .draw_series(LineSeries::new(ring, grey.stroke_width(1)))
+                .map_err(|e| anyhow!("{e}"))?;
+        }
+    }
+    for o in &run.obstacles {
+        let pts: Vec<(f64, f64)> = o.points.iter().map(|p| (p.x * 1e6, p.y * 1e6)).collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                pts,
+                RGBColor(90, 90, 90).filled(),
+            )))
+            .map_err(|e| anyhow!("{e}"))?;
+    }
+    let n = run.summary.robots.len();
+    for k in 0..n {
+        let c = color(k);
+        let plan: Vec<(f64, f64)> = run.first_plans[k]
+            .iter()
+            .map(|p| (p.x * 1e6, p.y * 1e6))
+            .collect();
+        chart
+            .draw_series(
+                plan.iter()
+                    .map(|p| Cross::new(*p, 4, c.mix(0.5).stroke_width(1))),
+            )
+            .map_err(|e| anyhow!("{e}"))?
+            .label(format!("{} planned", run.summary.robots[k].name))
+            .legend(move |(x, y)| Cross::new((x, y), 4, c.stroke_width(1)));
+        let followed: Vec<(f64, f64)> = run
+            .trace
+            .iter()
+            .filter(|r| r.id == k)
+            .map(|r| (r.x_m * 1e6, r.y_m * 1e6))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(followed.clone(), c.stroke_width(2)))
+            .map_err(|e| anyhow!("{e}"))?
+            .label(format!("{} followed", run.summary.robots[k].name))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+        if let (Some(s), Some(g)) = (plan.first(), plan.last()) {
+            chart
+                .draw_series([
+                    Text::new(
+                        format!("S{}", k + 1),
+                        *s,
+                        ("sans-serif", 14).into_font().color(&BLACK),
+                    ),
+                    Text::new(
+                        format!("G{}", k + 1),
+                        *g,
+                        ("sans-serif", 14).into_font().color(&BLACK),
+                    ),
+                ])
+                .map_err(|e| anyhow!("{e}"))?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    root.present().map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}
+
+fn draw_currents(run: &RunOutput, path: &Path) -> Result<()> {
+    let root = SVGBackend::new(path, (900, 420)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let t_end = run.currents.last().map_or(1.0, |(t, _)| t.max(1e-3));
+    let imax = run
+        .rig
+        .limits
+        .iter()
+        .map(|l| l.max_current_a)
+        .fold(0.0, f64::max)
+        .max(1e-6);
+    let mut chart = ChartBuilder::on(&root)
+        .caption("coil currents", ("sans-serif", 18))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..t_end, -imax * 1.05..imax * 1.05)
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .x_desc("t (s)")
+        .y_desc("I (A)")
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    let n = run.rig.limits.len();
+    // Only coils that ever carry current: a 64-coil array is mostly idle.
+    for l in 0..n {
+        let peak = run
+            .currents
+            .iter()
+            .map(|(_, i)| i[l].abs())
+            .fold(0.0, f64::max);
+        if peak < 1e-3 * imax {
+            continue;
+        }
+        let c = Palette99::pick(l).to_rgba();
+        chart
+            .draw_series(LineSeries::new(
+                run.currents.iter().map(|(t, i)| (*t, i[l])),
+                c.stroke_width(1),
+            ))
+            .map_err(|e| anyhow!("{e}"))?;
+    }
+    root.present().map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}

@@ -1,0 +1,929 @@
+//! The closed loop: tracker, planner, controller, actuation, one joint allocation, limits, world.
+//!
+//! One tick at the control rate (seed: 100 Hz):
+//! 1. the tracker observes every robot (true pose plus seeded Gaussian noise);
+//! 2. at the planner rate each robot's D* Lite learns which cells the other robots and the
+//!    moving obstacles now cover, and replans from the robot's measured cell;
+//! 3. each controller turns the distance to its next waypoint into a force demand;
+//! 4. `magfield` gives each robot's force (and field) per ampere of every coil at its measured
+//!    pose, and the known robot-robot magnetic forces are subtracted from the demands;
+//! 5. ONE allocation over all robots gives the coil currents, clamped to their limits;
+//! 6. the world integrates with substeps, from the exact fields of the applied currents on each
+//!    magnet (volume-integrated), robot-robot magnetics, drag and friction; overlaps between
+//!    robots, or with obstacles, are collision events.
+//!
+//! The controller only sees tracker output; the world only uses the currents actually applied.
+
+use std::collections::BTreeSet;
+
+use controller::{AppliedLoads, PidConfig, PidController, PlantModel, suggest_config};
+use magfield::{MagnetState, actuation, magnet_interaction, wrench};
+use magnav_core::{
+    Actuation, AllocationOutcome, AllocationRequest, Cell, CellChange, ControlInput, Controller,
+    CurrentAllocator, Planner, Pose2, RobotDemand, RobotState, Vec2, Vec3,
+};
+use planner_dstar::{DStarLite, Footprint, Obstacle, OccupancyGrid, inflate};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde::Serialize;
+use thiserror::Error;
+
+use crate::build::{CoilRig, RobotModel, coil_rig, robot_model};
+use crate::geometry::{Polygon, Rect};
+use crate::scenario::{AllocatorSpec, ControllerSpec, Scenario, obstacle_polygons, um2};
+
+/// Why a run could not start or continue.
+#[derive(Debug, Error)]
+pub enum SimError {
+    /// The scenario describes something that cannot be built.
+    #[error("cannot build the scenario: {0}")]
+    Build(String),
+    /// A stage failed in a way the loop cannot recover from.
+    #[error("at t = {t_s:.3} s: {what}")]
+    Runtime {
+        /// Simulated time, s.
+        t_s: f64,
+        /// What failed.
+        what: String,
+    },
+}
+
+/// One row of `trace.csv`: one robot at one tick.
+#[derive(Debug, Clone, Serialize)]
+pub struct TraceRow {
+    /// Time, s.
+    pub t_s: f64,
+    /// Robot index.
+    pub id: usize,
+    /// True position, m.
+    pub x_m: f64,
+    /// True position, m.
+    pub y_m: f64,
+    /// True heading, rad.
+    pub heading_rad: f64,
+    /// Measured position, m.
+    pub meas_x_m: f64,
+    /// Measured position, m.
+    pub meas_y_m: f64,
+    /// Waypoint tracked, m.
+    pub wp_x_m: f64,
+    /// Waypoint tracked, m.
+    pub wp_y_m: f64,
+    /// Force demanded, N.
+    pub fx_demand_n: f64,
+    /// Force demanded, N.
+    pub fy_demand_n: f64,
+    /// Force achieved by the applied currents (true world), N.
+    pub fx_true_n: f64,
+    /// Force achieved by the applied currents (true world), N.
+    pub fy_true_n: f64,
+    /// Allocation outcome of this tick.
+    pub outcome: String,
+}
+
+/// One row of `events.csv`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Event {
+    /// Time, s.
+    pub t_s: f64,
+    /// `replan`, `no_path`, `collision`, `saturation`, `goal`, `limit_clamp`.
+    pub kind: String,
+    /// Robot index, or -1 for the whole system.
+    pub robot: i64,
+    /// Details.
+    pub detail: String,
+}
+
+/// Per-robot results in `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct RobotSummary {
+    /// Robot name.
+    pub name: String,
+    /// True when the last goal was reached.
+    pub reached_goal: bool,
+    /// Time the last goal was first reached, s.
+    pub time_to_goal_s: Option<f64>,
+    /// RMS distance of the true position from the planned path while moving, m.
+    pub rms_tracking_error_m: f64,
+    /// Largest such distance, m.
+    pub max_tracking_error_m: f64,
+    /// Length of the path actually travelled, m.
+    pub path_length_m: f64,
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Seed used.
+    pub seed: u64,
+    /// Every robot reached its last goal, with no collision and no limit violation.
+    pub success: bool,
+    /// Per robot.
+    pub robots: Vec<RobotSummary>,
+    /// Collision events (robot-robot and robot-obstacle contacts begun).
+    pub collisions: usize,
+    /// Largest applied current magnitude, A.
+    pub max_current_a: f64,
+    /// Ticks on which an allocated current had to be clamped to its limit (should be 0).
+    pub current_limit_violations: usize,
+    /// Integral of sum R I^2, J.
+    pub energy_j: f64,
+    /// Fraction of ticks whose allocation was not exact.
+    pub saturated_fraction: f64,
+    /// Planner time per replanning round, median, ms.
+    pub planner_ms_p50: f64,
+    /// Planner time per replanning round, 99th percentile, ms.
+    pub planner_ms_p99: f64,
+    /// Wall time per tick, median, us.
+    pub tick_us_p50: f64,
+    /// Wall time per tick, 99th percentile, us.
+    pub tick_us_p99: f64,
+    /// Simulated time, s.
+    pub sim_time_s: f64,
+    /// Wall-clock time of the run, s.
+    pub wall_time_s: f64,
+}
+
+/// Everything a run produces.
+#[derive(Debug, Clone)]
+pub struct RunOutput {
+    /// The summary.
+    pub summary: Summary,
+    /// One row per robot per tick.
+    pub trace: Vec<TraceRow>,
+    /// `(t, currents)` per tick.
+    pub currents: Vec<(f64, Vec<f64>)>,
+    /// Events in time order.
+    pub events: Vec<Event>,
+    /// Planned waypoints of each robot's first plan, m.
+    pub first_plans: Vec<Vec<Vec2>>,
+    /// The coils (for figures).
+    pub rig: CoilRig,
+    /// Static obstacles, m.
+    pub obstacles: Vec<Polygon>,
+}
+
+struct Agent {
+    name: String,
+    model: RobotModel,
+    truth: RobotState,
+    planner: DStarLite,
+    controller: PidController,
+    goals: Vec<Vec2>,
+    goal_index: usize,
+    reference: Vec2,
+    path_world: Vec<Vec2>,
+    dynamic_blocked: BTreeSet<Cell>,
+    reached_at: Option<f64>,
+    planner_ok: bool,
+    last_achieved: Option<Vec2>,
+    err_sq_sum: f64,
+    err_count: usize,
+    err_max: f64,
+    travelled_m: f64,
+    in_collision: Vec<bool>,
+}
+
+/// The point `lead` ahead of `p`'s projection on the polyline `path`, and the unit tangent there
+/// (zero at the end of the path).
+fn lead_point(p: Vec2, path: &[Vec2], lead: f64) -> (Vec2, Vec2) {
+    if path.len() < 2 {
+        return (path.first().copied().unwrap_or(p), Vec2::ZERO);
+    }
+    // Arc length of the projection.
+    let (mut best, mut best_s, mut s_acc) = (f64::INFINITY, 0.0, 0.0);
+    for w in path.windows(2) {
+        let ab = w[1] - w[0];
+        let len = ab.length();
+        let t = if len > 0.0 {
+            ((p - w[0]).dot(ab) / (len * len)).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let d = (p - (w[0] + ab * t)).length();
+        if d < best {
+            best = d;
+            best_s = s_acc + t * len;
+        }
+        s_acc += len;
+    }
+    let mut target = best_s + lead;
+    for w in path.windows(2) {
+        let ab = w[1] - w[0];
+        let len = ab.length();
+        if target <= len && len > 0.0 {
+            return (w[0] + ab * (target / len), ab / len);
+        }
+        target -= len;
+    }
+    (path[path.len() - 1], Vec2::ZERO)
+}
+
+/// Distance from `p` to the polyline `path` (to its only point if it has one).
+fn distance_to_polyline(p: Vec2, path: &[Vec2]) -> f64 {
+    match path {
+        [] => 0.0,
+        [q] => (p - *q).length(),
+        _ => path
+            .windows(2)
+            .map(|w| {
+                let (a, b) = (w[0], w[1]);
+                let ab = b - a;
+                let t =
+                    ((p - a).dot(ab) / ab.length_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
+                (p - (a + ab * t)).length()
+            })
+            .fold(f64::INFINITY, f64::min),
+    }
+}
+
+fn percentile(values: &mut [f64], q: f64) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    values.sort_by(f64::total_cmp);
+    let rank = (q * (values.len() - 1) as f64).round() as usize;
+    values[rank.min(values.len() - 1)]
+}
+
+/// The oriented rectangle of a robot's body as a polygon, m.
+fn body_polygon(model: &RobotModel, pose: &Pose2) -> Polygon {
+    let half = model.size_m.truncate() / 2.0;
+    Polygon::new(
+        [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+            .iter()
+            .map(|&(sx, sy)| pose.world_from_body(Vec2::new(sx * half.x, sy * half.y)))
+            .collect(),
+    )
+}
+
+/// Separating-axis test of two convex polygons.
+fn polygons_overlap(a: &Polygon, b: &Polygon) -> bool {
+    let separated_by = |p: &Polygon, q: &Polygon| {
+        let n = p.points.len();
+        (0..n).any(|i| {
+            let e = p.points[(i + 1) % n] - p.points[i];
+            let axis = Vec2::new(-e.y, e.x);
+            let (pmin, pmax) = p
+                .points
+                .iter()
+                .map(|v| v.dot(axis))
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), d| {
+                    (lo.min(d), hi.max(d))
+                });
+            let (qmin, qmax) = q
+                .points
+                .iter()
+                .map(|v| v.dot(axis))
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), d| {
+                    (lo.min(d), hi.max(d))
+                });
+            pmax < qmin || qmax < pmin
+        })
+    };
+    !separated_by(a, b) && !separated_by(b, a)
+}
+
+/// Position of a moving obstacle's centre at time `t_s` (held at the ends of its path).
+fn moving_center(path: &[(f64, f64, f64)], t_s: f64) -> Vec2 {
+    let at = |k: usize| um2((path[k].1, path[k].2));
+    match path.iter().position(|w| w.0 > t_s) {
+        None => at(path.len() - 1),
+        Some(0) => at(0),
+        Some(k) => {
+            let (t0, t1) = (path[k - 1].0, path[k].0);
+            at(k - 1).lerp(at(k), (t_s - t0) / (t1 - t0))
+        }
+    }
+}
+
+fn parry_obstacle(poly: &Polygon) -> Option<Obstacle> {
+    // parry2d-f64's vector is glam's DVec2, the same type as ours.
+    let shape = parry2d_f64::shape::SharedShape::convex_hull(&poly.points)?;
+    Some(Obstacle {
+        world_from_shape: parry2d_f64::math::Pose::IDENTITY,
+        shape,
+    })
+}
+
+/// Builds the planner grid of a scenario with the static obstacles inflated for `model`.
+fn static_grid(
+    scenario: &Scenario,
+    rig: &CoilRig,
+    obstacles: &[Polygon],
+    inflation_m: f64,
+) -> Result<OccupancyGrid, SimError> {
+    let cell = crate::scenario::um2((scenario.planner.cell_um, 0.0)).x;
+    let ws: Rect = rig.workspace;
+    // On a microcoil array the cell centres sit between four coils (the seed's waypoints).
+    let origin = match scenario.coil_system {
+        crate::scenario::CoilSystemSpec::MicrocoilArray { .. } => ws.min + Vec2::splat(cell / 2.0),
+        crate::scenario::CoilSystemSpec::FourCoil { .. } => ws.min,
+    };
+    let span = ws.max - origin;
+    let w = (span.x / cell).floor().max(1.0) as u32;
+    let h = (span.y / cell).floor().max(1.0) as u32;
+    let mut grid = OccupancyGrid::new(w, h, cell, origin, scenario.planner.connectivity)
+        .map_err(|e| SimError::Build(e.to_string()))?;
+    let parry: Vec<Obstacle> = obstacles.iter().filter_map(parry_obstacle).collect();
+    inflate(
+        &mut grid,
+        &parry,
+        &Footprint::Disc {
+            radius_m: inflation_m,
+        },
+    )
+    .map_err(|e| SimError::Build(e.to_string()))?;
+    Ok(grid)
+}
+
+/// Runs a scenario to its end. `progress` is called with the fraction done now and then.
+///
+/// # Errors
+/// [`SimError`] if the scenario cannot be built or a stage fails irrecoverably.
+#[allow(clippy::too_many_lines)]
+pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutput, SimError> {
+    let wall_start = std::time::Instant::now();
+    let rig = coil_rig(&scenario.coil_system).map_err(SimError::Build)?;
+    let obstacles = obstacle_polygons(scenario);
+    let dt = 1.0 / scenario.rates.control_hz;
+    let plan_every = (scenario.rates.control_hz / scenario.rates.planner_hz)
+        .round()
+        .max(1.0) as u64;
+    let sigma = crate::scenario::um2((scenario.tracker.noise_um, 0.0)).x;
+    let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed);
+    let noise = Normal::new(0.0, sigma.max(0.0)).map_err(|e| SimError::Build(e.to_string()))?;
+
+    let mut agents = Vec::with_capacity(scenario.robots.len());
+    for spec in &scenario.robots {
+        let start = um2(spec.start_um);
+        let model = robot_model(spec.kind, &rig.coils, start).map_err(SimError::Build)?;
+        let inflation = scenario
+            .planner
+            .inflation_um
+            .map_or(model.bounding_radius_m(), |v| um2((v, 0.0)).x);
+        let grid = static_grid(scenario, &rig, &obstacles, inflation)?;
+        let start_cell = grid.cell_at_world(start).ok_or_else(|| {
+            SimError::Build(format!(
+                "robot `{}` starts outside the planner grid",
+                spec.name
+            ))
+        })?;
+        let goals: Vec<Vec2> = spec.goals_um.iter().map(|g| um2(*g)).collect();
+        let goal_cell = grid.cell_at_world(goals[0]).ok_or_else(|| {
+            SimError::Build(format!(
+                "robot `{}`: goal outside the planner grid",
+                spec.name
+            ))
+        })?;
+        let planner = DStarLite::new(grid, start_cell, goal_cell)
+            .map_err(|e| SimError::Build(e.to_string()))?;
+        let plant = PlantModel::from_dynamics(&model.dynamics);
+        // Ask only for what the coils can make here: the integral then stays bounded
+        // (anti-windup) instead of demanding forces no current can produce.
+        let max_force = 0.5
+            * crate::build::force_capacity_n(&rig, &model, start, spec.heading_deg.to_radians())
+                .map_err(SimError::Build)?;
+        let config: PidConfig = match scenario.controller {
+            ControllerSpec::Auto => suggest_config(&plant, dt, sigma.max(1e-6), max_force)
+                .map_err(|e| SimError::Build(e.to_string()))?,
+            ControllerSpec::Pi {
+                kp_n_per_m,
+                ki_n_per_m_s,
+            } => PidConfig::seed_pi(kp_n_per_m, ki_n_per_m_s, dt),
+            ControllerSpec::Pid {
+                kp_n_per_m,
+                ki_n_per_m_s,
+                kd_n_s_per_m,
+            } => {
+                let mut c = PidConfig::seed_pi(kp_n_per_m, ki_n_per_m_s, dt);
+                c.gains.kd_n_s_per_m = kd_n_s_per_m;
+                c
+            }
+        };
+        let controller = PidController::new(config).map_err(|e| SimError::Build(e.to_string()))?;
+        agents.push(Agent {
+            name: spec.name.clone(),
+            truth: RobotState {
+                pose: Pose2::new(start, spec.heading_deg.to_radians()),
+                ..RobotState::default()
+            },
+            model,
+            planner,
+            controller,
+            goals,
+            goal_index: 0,
+            reference: start,
+            path_world: vec![start],
+            dynamic_blocked: BTreeSet::new(),
+            reached_at: None,
+            planner_ok: false,
+            last_achieved: None,
+            err_sq_sum: 0.0,
+            err_count: 0,
+            err_max: 0.0,
+            travelled_m: 0.0,
+            in_collision: vec![
+                false;
+                scenario.robots.len()
+                    + obstacles.len()
+                    + scenario.moving_obstacles.len()
+            ],
+        });
+    }
+
+    let mut allocator: Box<dyn CurrentAllocator> = match scenario.allocator {
+        AllocatorSpec::MinPower => Box::new(current_opt::MinPower::new()),
+        AllocatorSpec::DirectionPreserving => Box::new(current_opt::DirectionPreserving::new()),
+    };
+    let n_coils = rig.coils.len();
+    let mut currents = vec![0.0; n_coils];
+    let mut trace = Vec::new();
+    let mut current_log = Vec::new();
+    let mut events = Vec::new();
+    let mut first_plans: Vec<Vec<Vec2>> = vec![Vec::new(); agents.len()];
+    let mut planner_ms = Vec::new();
+    let mut tick_us = Vec::new();
+    let (mut energy, mut max_current, mut clamps, mut not_exact, mut collisions) =
+        (0.0, 0.0f64, 0usize, 0usize, 0usize);
+    let ticks = (scenario.duration_s / dt).round() as u64;
+    let n = agents.len();
+    let cruise = scenario.reference.speed_um_s * 1e-6;
+    let lead = scenario.reference.lead_um * 1e-6;
+    let goal_tol = 0.25 * crate::scenario::um2((scenario.planner.cell_um, 0.0)).x;
+
+    for tick in 0..ticks {
+        let tick_start = std::time::Instant::now();
+        let t = tick as f64 * dt;
+        if tick % 100 == 0 {
+            progress(tick as f64 / ticks as f64);
+        }
+        // 1. Observe.
+        let measured: Vec<Vec2> = agents
+            .iter()
+            .map(|a| {
+                a.truth.pose.p_world + Vec2::new(noise.sample(&mut rng), noise.sample(&mut rng))
+            })
+            .collect();
+
+        // 2. Replan.
+        if tick % plan_every == 0 {
+            let plan_start = std::time::Instant::now();
+            for k in 0..n {
+                let grid = agents[k].planner.grid();
+                let cell = grid.cell_size_m();
+                // Cells the other robots (and moving obstacles) cover, grown by this robot's reach.
+                let mut blocked = BTreeSet::new();
+                let mut cover = |center: Vec2, radius: f64, grid: &OccupancyGrid| {
+                    let r = (radius / cell).ceil() as i64;
+                    if let Some(c) = grid.cell_at_world(center) {
+                        for dy in -r..=r {
+                            for dx in -r..=r {
+                                let (x, y) = (i64::from(c.x) + dx, i64::from(c.y) + dy);
+                                if x < 0
+                                    || y < 0
+                                    || x >= i64::from(grid.width())
+                                    || y >= i64::from(grid.height())
+                                {
+                                    continue;
+                                }
+                                let cc = Cell::new(x as u32, y as u32);
+                                if (grid.cell_center_world(cc) - center).length() < radius {
+                                    blocked.insert(cc);
+                                }
+                            }
+                        }
+                    }
+                };
+                for j in 0..n {
+                    if j != k {
+                        let radius = agents[j].model.bounding_radius_m()
+                            + agents[k].model.bounding_radius_m();
+                        cover(measured[j], radius, grid);
+                    }
+                }
+                for m in &scenario.moving_obstacles {
+                    let radius =
+                        0.5 * um2(m.size_um).length() + agents[k].model.bounding_radius_m();
+                    cover(moving_center(&m.path, t), radius, grid);
+                }
+                let a = &mut agents[k];
+                let own = a.planner.grid().cell_at_world(measured[k]);
+                if let Some(own) = own {
+                    blocked.remove(&own);
+                }
+                let mut changes: Vec<CellChange> = a
+                    .dynamic_blocked
+                    .difference(&blocked)
+                    .map(|c| CellChange::Unblock(*c))
+                    .collect();
+                changes.extend(
+                    blocked
+                        .difference(&a.dynamic_blocked)
+                        .map(|c| CellChange::Block(*c)),
+                );
+                // Static obstacles stay blocked: only cells the dynamic set owns are unblocked.
+                let _ = a.planner.update_cells(&changes);
+                a.dynamic_blocked = blocked;
+                if let Some(own) = own {
+                    let _ = a.planner.move_start(own);
+                }
+                let result = a.planner.plan();
+                a.planner_ok = result.is_ok();
+                match result {
+                    Ok(_) => {
+                        if let Some(path) = a.planner.path() {
+                            let grid = a.planner.grid();
+                            a.path_world =
+                                path.iter().map(|c| grid.cell_center_world(*c)).collect();
+                            let final_goal = a.goals[a.goal_index];
+                            if let Some(last) = a.path_world.last_mut() {
+                                *last = final_goal;
+                            }
+                            if first_plans[k].is_empty() {
+                                first_plans[k] = a.path_world.clone();
+                            }
+                        }
+                    }
+                    Err(e) => {
+                        // Hold position until a path opens (another robot moves away).
+                        a.reference = measured[k];
+                        events.push(Event {
+                            t_s: t,
+                            kind: "no_path".into(),
+                            robot: k as i64,
+                            detail: e.to_string(),
+                        });
+                    }
+                }
+            }
+            planner_ms.push(plan_start.elapsed().as_secs_f64() * 1e3);
+        }
+
+        // 3. Control; 4. actuation at the measured pose.
+        let mut demands = Vec::with_capacity(n);
+        let mut forces = Vec::with_capacity(n);
+        for (k, a) in agents.iter_mut().enumerate() {
+            let (reference, tangent) = if a.planner_ok {
+                lead_point(measured[k], &a.path_world, lead)
+            } else {
+                (a.reference, Vec2::ZERO)
+            };
+            a.reference = reference;
+            let input = ControlInput {
+                t_s: t,
+                measured_p_world: measured[k],
+                reference_p_world: reference,
+                reference_v_world: tangent * cruise,
+                achieved_force_world: a.last_achieved,
+            };
+            let f = a
+                .controller
+                .command(&input)
+                .map_err(|e| SimError::Runtime {
+                    t_s: t,
+                    what: e.to_string(),
+                })?
+                .force_world;
+            // A soft robot's moment lies along its body axis, which the holding field turns within
+            // milliseconds: hold the field along the direction of motion, on whichever end of the
+            // body is closer, and expect the moment there.
+            let mut heading = a.truth.pose.heading_rad;
+            let motion = a.reference - measured[k];
+            if motion.length() > 1e-9 && motion.is_finite() {
+                let want = motion.y.atan2(motion.x);
+                let d = (want - heading + std::f64::consts::FRAC_PI_2)
+                    .rem_euclid(std::f64::consts::PI)
+                    - std::f64::consts::FRAC_PI_2;
+                heading += d;
+            }
+            let target_heading = heading;
+            let pose = a.model.magnet_pose(measured[k], heading);
+            let act: Actuation =
+                actuation(&rig.coils, &a.model.magnet, &pose).map_err(|e| SimError::Runtime {
+                    t_s: t,
+                    what: e.to_string(),
+                })?;
+            let targets = a.model.targets(f, target_heading);
+            demands.push(RobotDemand {
+                actuation: act,
+                targets,
+            });
+            forces.push(f);
+        }
+        // Known robot-robot forces (from the measured poses) are fed forward.
+        if n > 1 {
+            for k in 0..n {
+                let mut known = Vec3::ZERO;
+                for j in 0..n {
+                    if j == k {
+                        continue;
+                    }
+                    let src = MagnetState {
+                        magnet: &agents[j].model.magnet,
+                        pose: agents[j]
+                            .model
+                            .magnet_pose(measured[j], agents[j].truth.pose.heading_rad),
+                        magnetization_world: agents[j].model.magnet.actuation_magnetization_world(
+                            &agents[j]
+                                .model
+                                .magnet_pose(measured[j], agents[j].truth.pose.heading_rad),
+                        ),
+                    };
+                    let dst_pose = agents[k]
+                        .model
+                        .magnet_pose(measured[k], agents[k].truth.pose.heading_rad);
+                    let dst = MagnetState {
+                        magnet: &agents[k].model.magnet,
+                        pose: dst_pose,
+                        magnetization_world: agents[k]
+                            .model
+                            .magnet
+                            .actuation_magnetization_world(&dst_pose),
+                    };
+                    if let Ok(w) = magnet_interaction(&src, &dst) {
+                        known += w.force_world_n;
+                    }
+                }
+                current_opt::subtract_feed_forward(&mut demands[k], known);
+            }
+        }
+
+        // 5. One allocation for every robot.
+        let previous = currents.clone();
+        let request = AllocationRequest {
+            robots: &demands,
+            limits: &rig.limits,
+            previous_a: &previous,
+            dt_s: dt,
+        };
+        let allocation = allocator
+            .allocate(&request)
+            .map_err(|e| SimError::Runtime {
+                t_s: t,
+                what: e.to_string(),
+            })?;
+        let outcome = allocation.outcome;
+        for (a, achieved) in agents.iter_mut().zip(&allocation.achieved) {
+            // The first two targets of every robot are its in-plane force.
+            if achieved.len() >= 2 {
+                a.last_achieved = Some(Vec2::new(achieved[0], achieved[1]));
+            }
+        }
+        if outcome != AllocationOutcome::Exact {
+            not_exact += 1;
+        }
+        // The hardware boundary: nothing above a limit reaches the coils.
+        let mut clamped = false;
+        for ((i, lim), out) in allocation
+            .currents_a
+            .iter()
+            .zip(&rig.limits)
+            .zip(currents.iter_mut())
+        {
+            let c = if i.is_finite() {
+                i.clamp(-lim.max_current_a, lim.max_current_a)
+            } else {
+                0.0
+            };
+            clamped |= c != *i;
+            *out = c;
+        }
+        if clamped {
+            clamps += 1;
+            events.push(Event {
+                t_s: t,
+                kind: "limit_clamp".into(),
+                robot: -1,
+                detail: "allocator returned a current beyond its limit".into(),
+            });
+        }
+        energy += currents
+            .iter()
+            .zip(&rig.limits)
+            .map(|(i, l)| l.resistance_ohm * i * i)
+            .sum::<f64>()
+            * dt;
+        max_current = currents.iter().fold(max_current, |m, i| m.max(i.abs()));
+        current_log.push((t, currents.clone()));
+
+        // 6. The world.
+        let substeps = scenario.rates.substeps;
+        let h = dt / f64::from(substeps);
+        let mut true_force = vec![Vec2::ZERO; n];
+        for s in 0..substeps {
+            let mut loads = Vec::with_capacity(n);
+            for k in 0..n {
+                let a = &agents[k];
+                let pose = a
+                    .model
+                    .magnet_pose(a.truth.pose.p_world, a.truth.pose.heading_rad);
+                let mut w = wrench(&rig.coils, &currents, &a.model.magnet, &pose).map_err(|e| {
+                    SimError::Runtime {
+                        t_s: t,
+                        what: e.to_string(),
+                    }
+                })?;
+                for (j, b) in agents.iter().enumerate() {
+                    if j == k {
+                        continue;
+                    }
+                    let src_pose = b
+                        .model
+                        .magnet_pose(b.truth.pose.p_world, b.truth.pose.heading_rad);
+                    let src = MagnetState {
+                        magnet: &b.model.magnet,
+                        pose: src_pose,
+                        magnetization_world: b
+                            .model
+                            .magnet
+                            .actuation_magnetization_world(&src_pose),
+                    };
+                    let dst = MagnetState {
+                        magnet: &a.model.magnet,
+                        pose,
+                        magnetization_world: a.model.magnet.actuation_magnetization_world(&pose),
+                    };
+                    if let Ok(iw) = magnet_interaction(&src, &dst) {
+                        w.force_world_n += iw.force_world_n;
+                        w.torque_world_nm += iw.torque_world_nm;
+                    }
+                }
+                if s == 0 {
+                    true_force[k] = w.force_world_n.truncate();
+                }
+                loads.push(AppliedLoads {
+                    force_world: w.force_world_n,
+                    torque_z: w.torque_world_nm.z,
+                });
+            }
+            for (a, l) in agents.iter_mut().zip(&loads) {
+                let before = a.truth.pose.p_world;
+                a.truth =
+                    a.model
+                        .dynamics
+                        .step(&a.truth, l, h, 1)
+                        .map_err(|e| SimError::Runtime {
+                            t_s: t,
+                            what: e.to_string(),
+                        })?;
+                a.travelled_m += (a.truth.pose.p_world - before).length();
+            }
+        }
+
+        // Collisions: contacts that begin this tick.
+        let bodies: Vec<Polygon> = agents
+            .iter()
+            .map(|a| body_polygon(&a.model, &a.truth.pose))
+            .collect();
+        let moving: Vec<Polygon> = scenario
+            .moving_obstacles
+            .iter()
+            .map(|m| Rect::centered(moving_center(&m.path, t + dt), um2(m.size_um)).to_polygon())
+            .collect();
+        for k in 0..n {
+            let others: Vec<(usize, &Polygon, String)> = (0..n)
+                .filter(|j| *j > k)
+                .map(|j| (j, &bodies[j], format!("robot {}", agents[j].name)))
+                .chain(
+                    obstacles
+                        .iter()
+                        .enumerate()
+                        .map(|(o, p)| (n + o, p, format!("obstacle {}", o + 1))),
+                )
+                .chain(moving.iter().enumerate().map(|(o, p)| {
+                    (
+                        n + obstacles.len() + o,
+                        p,
+                        format!("moving obstacle {}", o + 1),
+                    )
+                }))
+                .collect();
+            for (slot, poly, what) in others {
+                let touching = polygons_overlap(&bodies[k], poly);
+                if touching && !agents[k].in_collision[slot] {
+                    collisions += 1;
+                    events.push(Event {
+                        t_s: t + dt,
+                        kind: "collision".into(),
+                        robot: k as i64,
+                        detail: format!("{} touches {what}", agents[k].name),
+                    });
+                }
+                agents[k].in_collision[slot] = touching;
+            }
+        }
+
+        // Goals, metrics, trace.
+        for (k, a) in agents.iter_mut().enumerate() {
+            let p = a.truth.pose.p_world;
+            let goal = a.goals[a.goal_index];
+            if (p - goal).length() < goal_tol {
+                if a.goal_index + 1 < a.goals.len() {
+                    a.goal_index += 1;
+                    let grid = a.planner.grid();
+                    if let (Some(s), Some(g)) = (
+                        grid.cell_at_world(p),
+                        grid.cell_at_world(a.goals[a.goal_index]),
+                    ) {
+                        let _ = a.planner.reset(s, g);
+                    }
+                    events.push(Event {
+                        t_s: t + dt,
+                        kind: "goal".into(),
+                        robot: k as i64,
+                        detail: format!("waypoint goal {} reached", a.goal_index),
+                    });
+                } else if a.reached_at.is_none() {
+                    a.reached_at = Some(t + dt);
+                    events.push(Event {
+                        t_s: t + dt,
+                        kind: "goal".into(),
+                        robot: k as i64,
+                        detail: "final goal reached".into(),
+                    });
+                }
+            }
+            if a.reached_at.is_none() {
+                let e = distance_to_polyline(p, &a.path_world);
+                a.err_sq_sum += e * e;
+                a.err_count += 1;
+                a.err_max = a.err_max.max(e);
+            }
+            trace.push(TraceRow {
+                t_s: t + dt,
+                id: k,
+                x_m: p.x,
+                y_m: p.y,
+                heading_rad: a.truth.pose.heading_rad,
+                meas_x_m: measured[k].x,
+                meas_y_m: measured[k].y,
+                wp_x_m: a.reference.x,
+                wp_y_m: a.reference.y,
+                fx_demand_n: forces[k].x,
+                fy_demand_n: forces[k].y,
+                fx_true_n: true_force[k].x,
+                fy_true_n: true_force[k].y,
+                outcome: match outcome {
+                    AllocationOutcome::Exact => "exact".into(),
+                    AllocationOutcome::Scaled { alpha } => format!("scaled({alpha:.3})"),
+                    AllocationOutcome::LeastSquares { residual } => {
+                        format!("least_squares({residual:.3e})")
+                    }
+                    AllocationOutcome::Infeasible => "infeasible".into(),
+                },
+            });
+        }
+        tick_us.push(tick_start.elapsed().as_secs_f64() * 1e6);
+    }
+    progress(1.0);
+
+    let robots: Vec<RobotSummary> = agents
+        .iter()
+        .map(|a| RobotSummary {
+            name: a.name.clone(),
+            reached_goal: a.reached_at.is_some(),
+            time_to_goal_s: a.reached_at,
+            rms_tracking_error_m: if a.err_count > 0 {
+                (a.err_sq_sum / a.err_count as f64).sqrt()
+            } else {
+                0.0
+            },
+            max_tracking_error_m: a.err_max,
+            path_length_m: a.travelled_m,
+        })
+        .collect();
+    let summary = Summary {
+        scenario: scenario.name.clone(),
+        seed: scenario.seed,
+        success: robots.iter().all(|r| r.reached_goal) && collisions == 0 && clamps == 0,
+        robots,
+        collisions,
+        max_current_a: max_current,
+        current_limit_violations: clamps,
+        energy_j: energy,
+        saturated_fraction: if ticks > 0 {
+            not_exact as f64 / ticks as f64
+        } else {
+            0.0
+        },
+        planner_ms_p50: percentile(&mut planner_ms.clone(), 0.5),
+        planner_ms_p99: percentile(&mut planner_ms, 0.99),
+        tick_us_p50: percentile(&mut tick_us.clone(), 0.5),
+        tick_us_p99: percentile(&mut tick_us, 0.99),
+        sim_time_s: ticks as f64 * dt,
+        wall_time_s: wall_start.elapsed().as_secs_f64(),
+    };
+    Ok(RunOutput {
+        summary,
+        trace,
+        currents: current_log,
+        events,
+        first_plans,
+        rig,
+        obstacles,
+    })
+}
