@@ -61,6 +61,27 @@ enum Command {
         #[arg(long, default_value_t = 8, value_parser = parse_connectivity)]
         connectivity: u8,
     },
+    /// Solve a MovingAI MAPF instance (the first N agents of a scenario file) and check the plan.
+    Mapf {
+        /// The `.map` file.
+        #[arg(long)]
+        map: PathBuf,
+        /// The `.scen` file.
+        #[arg(long)]
+        scen: PathBuf,
+        /// How many agents (the first N rows).
+        #[arg(long)]
+        agents: usize,
+        /// `lacam`, `lacam-star`, `pibt` or `prioritized`.
+        #[arg(long, default_value = "lacam")]
+        solver: String,
+        /// Wall-clock budget, s.
+        #[arg(long, default_value_t = 10.0)]
+        time_limit: f64,
+        /// Write the plan here: one line per agent, `id: (x,y) (x,y) ...`.
+        #[arg(long)]
+        plan_out: Option<PathBuf>,
+    },
     /// B and gradient of circular loops at points read from a CSV file.
     Field {
         /// Input CSV (columns: loop_radius_m, loop_center_{x,y,z}_m, turns, current_a, px, py,
@@ -98,6 +119,21 @@ fn dispatch(command: Command) -> Result<()> {
             run_scenario(scenario, out, seed)
         }
         Command::Validate { files } => run_validate(&files),
+        Command::Mapf {
+            map,
+            scen,
+            agents,
+            solver,
+            time_limit,
+            plan_out,
+        } => run_mapf(
+            &map,
+            &scen,
+            agents,
+            &solver,
+            time_limit,
+            plan_out.as_deref(),
+        ),
         Command::Table2 { json } => run_table2(json),
         Command::Field { input, output } => run_field(&input, output.as_deref()),
         Command::BenchPlanner {
@@ -229,6 +265,47 @@ fn run_field(input: &std::path::Path, output: Option<&std::path::Path>) -> Resul
     Ok(())
 }
 
+fn run_mapf(
+    map: &std::path::Path,
+    scen: &std::path::Path,
+    agents: usize,
+    solver: &str,
+    time_limit: f64,
+    plan_out: Option<&std::path::Path>,
+) -> Result<()> {
+    let solver = coordinator::Solver::from_name(solver).ok_or_else(|| {
+        anyhow::anyhow!(
+            "unknown solver `{solver}` (expected lacam, lacam-star, pibt or prioritized)"
+        )
+    })?;
+    if !(time_limit.is_finite() && time_limit > 0.0) {
+        anyhow::bail!("--time-limit must be a positive number of seconds, got {time_limit}");
+    }
+    let limit = std::time::Duration::from_secs_f64(time_limit);
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    match plan_out {
+        Some(path) => {
+            let mut plan = Vec::new();
+            coordinator::bench::run_mapf(
+                map,
+                scen,
+                agents,
+                solver,
+                limit,
+                Some(&mut plan),
+                &mut out,
+            )?;
+            std::fs::write(path, plan)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+        }
+        None => {
+            coordinator::bench::run_mapf(map, scen, agents, solver, limit, None, &mut out)?;
+        }
+    }
+    Ok(())
+}
+
 fn parse_connectivity(s: &str) -> Result<u8, String> {
     match s {
         "4" => Ok(4),
@@ -313,7 +390,7 @@ fn run_table2(json: bool) -> Result<()> {
         }
         let [fx, fy, fz] = r.force_from_paper_currents_n;
         println!(
-            "  force of the paper's currents: ({:.4}, {:.4}, {:.4}) uN; paper: ({:.2}, {:.2}) uN; ratio x {:.3}\n",
+            "  force of the paper's currents: ({:.4}, {:.4}, {:.4}) uN; paper: ({:.2}, {:.2}) uN; ratio x {:.3}",
             fx * 1e6,
             fy * 1e6,
             fz * 1e6,
@@ -321,6 +398,22 @@ fn run_table2(json: bool) -> Result<()> {
             r.paper_force_n[1] * 1e6,
             fx / r.paper_force_n[0]
         );
+        println!(
+            "  allocator              currents (A)                              force (uN: x, y, z)         outcome"
+        );
+        for (name, a) in &r.allocations {
+            let currents: Vec<String> = a.currents_a.iter().map(|i| format!("{i:>7.4}")).collect();
+            println!(
+                "  {:<21}  [{}]  ({:>7.4}, {:>7.4}, {:>7.4})  {}",
+                name,
+                currents.join(", "),
+                a.achieved_force_n[0] * 1e6,
+                a.achieved_force_n[1] * 1e6,
+                a.achieved_force_n[2] * 1e6,
+                a.outcome
+            );
+        }
+        println!();
     }
     Ok(())
 }

@@ -6,8 +6,14 @@
 //! module holds the same geometry and computes the force per ampere of every coil and the force
 //! the paper's currents make, with the point-dipole model the paper uses (Eq. 8).
 
+use std::collections::BTreeMap;
+
+use current_opt::{DirectionPreserving, FourAdjacent, MinPower, Regularised, SparseL1};
 use magfield::CircularLoop;
-use magnav_core::{FieldError, FieldSample, Vec3, units::um};
+use magnav_core::{
+    Actuation, AllocationRequest, CoilLimits, CurrentAllocator, FieldError, FieldSample,
+    RobotDemand, RowKind, Vec3, units::um,
+};
 use serde::Serialize;
 
 /// One coil of a Table 2 case: one or more coaxial filaments carrying the same current.
@@ -38,6 +44,8 @@ pub struct Table2Case {
     pub paper_currents_a: Vec<f64>,
     /// The paper's force (x, y), N.
     pub paper_force_n: [f64; 2],
+    /// Per-coil limits (current limit of the system, resistance of its coils).
+    pub limits: Vec<CoilLimits>,
 }
 
 impl Table2Case {
@@ -104,6 +112,8 @@ pub fn four_coil_case() -> Table2Case {
         robot_magnetisation_a_per_m: Vec3::new(4.85e5, 0.0, 0.0),
         paper_currents_a: vec![0.8, 0.0, -0.8, 0.0],
         paper_force_n: [0.9e-6, 0.0],
+        // 0-5 A (Table 1); 250 turns of 0.5 mm copper on a 10 mm radius.
+        limits: vec![CoilLimits::new(5.0, 1.379); 4],
     }
 }
 
@@ -138,6 +148,8 @@ fn microcoil_case(name: &'static str, description: &'static str, mz: f64) -> Tab
         robot_magnetisation_a_per_m: Vec3::new(0.0, 0.0, mz),
         paper_currents_a: vec![0.12, 0.12, -0.12, -0.12],
         paper_force_n: [0.7e-6, 0.0],
+        // 1 A per microcoil (Table 1); 10 turns of 7 x 7 um copper track.
+        limits: vec![CoilLimits::new(1.0, 2.693); 4],
     }
 }
 
@@ -172,6 +184,102 @@ pub struct Table2Result {
     pub paper_force_n: [f64; 2],
     /// Force per ampere of each coil, N/A, in `coil_id` order.
     pub force_per_ampere_n: Vec<[f64; 3]>,
+    /// What each allocator makes of the paper's force, by allocator name.
+    pub allocations: BTreeMap<String, AllocationResult>,
+}
+
+/// One allocator's currents for the paper's force.
+#[derive(Debug, Clone, Serialize)]
+pub struct AllocationResult {
+    /// Currents, A, in `coil_id` order.
+    pub currents_a: Vec<f64>,
+    /// The point-dipole force those currents make, N.
+    pub achieved_force_n: [f64; 3],
+    /// How well the demand was met (`Exact`, `Scaled { alpha }`, ...), or the error.
+    pub outcome: String,
+}
+
+/// The allocators compared in Table 2, by name.
+#[must_use]
+pub fn allocator_names() -> [&'static str; 5] {
+    [
+        "min_power",
+        "regularised",
+        "direction_preserving",
+        "sparse_l1",
+        "four_adjacent",
+    ]
+}
+
+fn allocator(name: &str, case: &Table2Case) -> Box<dyn CurrentAllocator> {
+    match name {
+        "regularised" => match Regularised::new(1e-6, 0.0) {
+            Ok(r) => Box::new(r),
+            Err(_) => Box::new(MinPower::new()),
+        },
+        "direction_preserving" => Box::new(DirectionPreserving::new()),
+        "sparse_l1" => Box::new(SparseL1::new()),
+        "four_adjacent" => {
+            let centres = case
+                .coils
+                .iter()
+                .map(|c| c.filaments[0].frame().center_world().truncate())
+                .collect();
+            let mut f = FourAdjacent::new(centres, Box::new(MinPower::new()));
+            f.set_robot_positions(&[case.robot_p_world.truncate()]);
+            Box::new(f)
+        }
+        _ => Box::new(MinPower::new()),
+    }
+}
+
+/// The currents each allocator gives for the paper's in-plane force (Fx, Fy targets; Fz free),
+/// with the point-dipole force rows of the case.
+///
+/// # Errors
+/// A [`FieldError`] if the geometry puts the robot on a filament.
+pub fn allocations(case: &Table2Case) -> Result<BTreeMap<String, AllocationResult>, FieldError> {
+    let per_ampere = case.force_per_ampere_n()?;
+    let mut a = Actuation::zeros(
+        vec![RowKind::ForceX, RowKind::ForceY, RowKind::ForceZ],
+        per_ampere.len(),
+    );
+    for (l, f) in per_ampere.iter().enumerate() {
+        a.set(RowKind::ForceX, l, f.x);
+        a.set(RowKind::ForceY, l, f.y);
+        a.set(RowKind::ForceZ, l, f.z);
+    }
+    let robots = [RobotDemand {
+        actuation: a.clone(),
+        targets: vec![
+            (RowKind::ForceX, case.paper_force_n[0]),
+            (RowKind::ForceY, case.paper_force_n[1]),
+        ],
+    }];
+    let previous = vec![0.0; per_ampere.len()];
+    let request = AllocationRequest {
+        robots: &robots,
+        limits: &case.limits,
+        previous_a: &previous,
+        dt_s: 0.01,
+    };
+    let mut out = BTreeMap::new();
+    for name in allocator_names() {
+        let result = match allocator(name, case).allocate(&request) {
+            Ok(alloc) => AllocationResult {
+                achieved_force_n: a.force(&alloc.currents_a).to_array(),
+                currents_a: alloc.currents_a,
+                outcome: format!("{:?}", alloc.outcome),
+            },
+            Err(e) => AllocationResult {
+                currents_a: Vec::new(),
+                achieved_force_n: [f64::NAN; 3],
+                outcome: format!("error: {e}"),
+            },
+        };
+        out.insert(name.to_owned(), result);
+    }
+    Ok(out)
 }
 
 /// Computes one case.
@@ -190,5 +298,6 @@ pub fn evaluate(case: &Table2Case) -> Result<Table2Result, FieldError> {
         force_from_paper_currents_n: total.to_array(),
         paper_force_n: case.paper_force_n,
         force_per_ampere_n: per_ampere.iter().map(|f| f.to_array()).collect(),
+        allocations: allocations(case)?,
     })
 }

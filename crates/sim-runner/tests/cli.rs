@@ -93,5 +93,17 @@ fn table2_json_has_every_case() {
             3
         );
         assert_eq!(c["paper_force_n"].as_array().unwrap().len(), 2);
+        for name in [
+            "min_power",
+            "regularised",
+            "direction_preserving",
+            "sparse_l1",
+            "four_adjacent",
+        ] {
+            let a = &c["allocations"][name];
+            assert_eq!(a["currents_a"].as_array().unwrap().len(), 4, "{name}");
+            assert_eq!(a["achieved_force_n"].as_array().unwrap().len(), 3, "{name}");
+            assert!(a["outcome"].is_string(), "{name}");
+        }
     }
 }

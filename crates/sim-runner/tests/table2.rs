@@ -83,3 +83,77 @@ fn regression_per_coil_forces_have_the_geometry_symmetry() {
         );
     }
 }
+
+fn rel_eq(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol * a.abs().max(b.abs())
+}
+
+#[test]
+fn sparse_l1_makes_the_paper_pattern_on_the_four_coil_system() {
+    let case = table2::four_coil_case();
+    let r = table2::evaluate(&case).unwrap();
+    let l1 = &r.allocations["sparse_l1"];
+    assert_eq!(l1.outcome, "Exact");
+    let i = &l1.currents_a;
+    // The x-axis pair, equal and opposite; the y-axis coils off (to the LP solver's accuracy,
+    // which is interior-point: about 1e-8 relative).
+    assert!(rel_eq(i[0], -i[2], 1e-6), "{i:?}");
+    assert!(
+        i[1].abs() < 1e-6 * i[0].abs() && i[3].abs() < 1e-6 * i[0].abs(),
+        "{i:?}"
+    );
+    // The paper's 0.8 A, scaled by the geometry's reproduction error (0.98 uN model vs 0.9 uN).
+    let reproduction = r.paper_force_n[0] / r.force_from_paper_currents_n[0];
+    assert!(
+        rel_eq(i[0], 0.8 * reproduction, 1e-6),
+        "{} vs {}",
+        i[0],
+        0.8 * reproduction
+    );
+    assert!(i[0] > 0.0, "coil 1 repels, as in the paper");
+}
+
+#[test]
+fn min_power_also_uses_the_transverse_gradient_of_the_y_coils() {
+    // On a coil's axis the transverse gradient is -1/2 the axial one, so the y-axis coils push
+    // along x at half the x-axis coils' strength: min sum I^2 gives them half the current.
+    let r = table2::evaluate(&table2::four_coil_case()).unwrap();
+    let mp = &r.allocations["min_power"];
+    assert_eq!(mp.outcome, "Exact");
+    let i = &mp.currents_a;
+    assert!(
+        rel_eq(i[0], -i[2], 1e-9) && rel_eq(i[1], -i[3], 1e-9),
+        "{i:?}"
+    );
+    assert!(rel_eq(i[1], -0.5 * i[0], 1e-9), "{i:?}");
+    assert!(rel_eq(mp.achieved_force_n[0], 0.9e-6, 1e-9));
+    // Less power than the sparse pattern, which is why min power spreads the current.
+    let l1 = &r.allocations["sparse_l1"].currents_a;
+    let p = |c: &[f64]| c.iter().map(|x| x * x).sum::<f64>();
+    assert!(p(i) < p(l1));
+}
+
+#[test]
+fn every_allocator_makes_the_two_plus_two_pattern_on_the_microcoils() {
+    let case = &table2::cases()[1];
+    let r = table2::evaluate(case).unwrap();
+    let reproduction = r.paper_force_n[0] / r.force_from_paper_currents_n[0];
+    for name in table2::allocator_names() {
+        let a = &r.allocations[name];
+        let i = &a.currents_a;
+        assert_eq!(i.len(), 4, "{name}");
+        // Left pair (coils 1, 2) one sign, right pair (3, 4) the other, equal magnitude.
+        assert!(
+            i[0] > 0.0 && i[1] > 0.0 && i[2] < 0.0 && i[3] < 0.0,
+            "{name}: {i:?}"
+        );
+        for c in i {
+            assert!(rel_eq(c.abs(), 0.12 * reproduction, 1e-6), "{name}: {i:?}");
+        }
+        assert!(
+            rel_eq(a.achieved_force_n[0], 0.7e-6, 1e-6),
+            "{name}: {:?}",
+            a.achieved_force_n
+        );
+    }
+}
