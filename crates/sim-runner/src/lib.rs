@@ -20,4 +20,5 @@ pub mod outputs;
 pub mod plot;
 pub mod scenario;
 pub mod sim;
+pub mod sweep;
 pub mod table2;

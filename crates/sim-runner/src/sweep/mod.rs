@@ -1,0 +1,1 @@
+//! Monte Carlo sweeps over seeds and scenario overrides (being built).
