@@ -1,0 +1,174 @@
+//! SVG figures of a sweep: per metric, every run's value as a point per setting (a strip plot)
+//! with the median and the 95th percentile marked; and the success rates with their Wilson
+//! intervals.
+
+use std::path::{Path, PathBuf};
+
+use plotters::prelude::*;
+
+use super::SweepError;
+use super::aggregate::{Metric, SettingSummary};
+use super::record::write_atomic;
+
+const POINT: RGBColor = RGBColor(31, 119, 180);
+const MEDIAN: RGBColor = RGBColor(214, 39, 40);
+const P95: RGBColor = RGBColor(255, 127, 14);
+
+/// Writes `plots/<metric>.svg` for each metric with data and `plots/success_rate.svg`; returns
+/// the files written.
+///
+/// # Errors
+/// When drawing or writing fails.
+pub fn write_plots(dir: &Path, settings: &[SettingSummary]) -> Result<Vec<PathBuf>, SweepError> {
+    let plots = dir.join("plots");
+    std::fs::create_dir_all(&plots).map_err(SweepError::io(&plots))?;
+    let mut written = Vec::new();
+    let path = plots.join("success_rate.svg");
+    let svg = success_plot(settings).map_err(|reason| SweepError::Output {
+        path: path.clone(),
+        reason,
+    })?;
+    write_atomic(&path, svg.as_bytes())?;
+    written.push(path);
+    for (k, metric) in Metric::ALL.iter().enumerate() {
+        if settings.iter().all(|s| s.metrics[k].values.is_empty()) {
+            continue;
+        }
+        let path = plots.join(format!("{}.svg", metric.name()));
+        let svg = strip_plot(settings, k, *metric).map_err(|reason| SweepError::Output {
+            path: path.clone(),
+            reason,
+        })?;
+        write_atomic(&path, svg.as_bytes())?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+fn size(settings: &[SettingSummary]) -> (u32, u32) {
+    ((160 + 90 * settings.len()).clamp(480, 1600) as u32, 420)
+}
+
+fn x_range(settings: &[SettingSummary]) -> std::ops::Range<f64> {
+    -0.5..settings.len() as f64 - 0.5
+}
+
+/// A spread of points within a setting's column that depends only on the seed's rank.
+fn jitter(i: usize) -> f64 {
+    ((i as f64 * 0.618_033_988_749_895).fract() - 0.5) * 0.5
+}
+
+fn strip_plot(settings: &[SettingSummary], k: usize, metric: Metric) -> Result<String, String> {
+    let values = settings
+        .iter()
+        .flat_map(|s| s.metrics[k].values.iter().copied());
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    let pad = if hi > lo {
+        0.05 * (hi - lo)
+    } else {
+        lo.abs().max(1e-12) * 0.1
+    };
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size(settings)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!(
+                    "{} per setting (points: runs; red: median; orange: p95)",
+                    metric.name()
+                ),
+                ("sans-serif", 16),
+            )
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(80)
+            .build_cartesian_2d(x_range(settings), (lo - pad)..(hi + pad))
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(settings.len() + 1)
+            .x_label_formatter(&|x| format!("{}", x.round()))
+            .x_desc("setting")
+            .y_desc(metric.name())
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for (x, s) in settings.iter().enumerate() {
+            let m = &s.metrics[k];
+            let x = x as f64;
+            chart
+                .draw_series(
+                    m.values
+                        .iter()
+                        .enumerate()
+                        .map(|(i, v)| Circle::new((x + jitter(i), *v), 3, POINT.mix(0.6).filled())),
+                )
+                .map_err(|e| e.to_string())?;
+            for (stat, color) in [(1, MEDIAN), (2, P95)] {
+                if let Some(e) = m.estimates[stat] {
+                    chart
+                        .draw_series(std::iter::once(PathElement::new(
+                            vec![(x - 0.35, e.value), (x + 0.35, e.value)],
+                            color.stroke_width(2),
+                        )))
+                        .map_err(|e| e.to_string())?;
+                }
+            }
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(svg)
+}
+
+fn success_plot(settings: &[SettingSummary]) -> Result<String, String> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size(settings)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                "success rate per setting (Wilson 95 % interval)",
+                ("sans-serif", 16),
+            )
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x_range(settings), -0.02..1.02)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(settings.len() + 1)
+            .x_label_formatter(&|x| format!("{}", x.round()))
+            .x_desc("setting")
+            .y_desc("success rate")
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for (x, s) in settings.iter().enumerate() {
+            let x = x as f64;
+            if let (Some(rate), Some(ci)) = (s.success_rate, s.success_ci) {
+                chart
+                    .draw_series([
+                        PathElement::new(vec![(x, ci.lo), (x, ci.hi)], POINT.stroke_width(2)),
+                        PathElement::new(
+                            vec![(x - 0.1, ci.lo), (x + 0.1, ci.lo)],
+                            POINT.stroke_width(2),
+                        ),
+                        PathElement::new(
+                            vec![(x - 0.1, ci.hi), (x + 0.1, ci.hi)],
+                            POINT.stroke_width(2),
+                        ),
+                    ])
+                    .map_err(|e| e.to_string())?;
+                chart
+                    .draw_series(std::iter::once(Circle::new((x, rate), 4, MEDIAN.filled())))
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(svg)
+}
