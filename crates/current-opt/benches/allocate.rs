@@ -103,9 +103,36 @@ impl Setup {
     }
 }
 
-fn compare(c: &mut Criterion, name: &str, setup: &Setup, expect_active: bool) {
+/// A 10 ms control loop's demands: each robot's force turns by 0.5 degree per tick about z,
+/// back and forth over 16 ticks (every step is a small change, as in closed loop).
+fn drifting(setup: &Setup) -> Vec<Vec<RobotDemand>> {
+    let ticks: Vec<f64> = (0..16).chain((1..15).rev()).map(|k| k as f64).collect();
+    ticks
+        .iter()
+        .map(|k| {
+            let (s, c) = (k * 0.5f64).to_radians().sin_cos();
+            setup
+                .robots
+                .iter()
+                .map(|robot| {
+                    let mut robot = robot.clone();
+                    let fx = robot.targets[0].1;
+                    let fy = robot.targets[1].1;
+                    robot.targets[0].1 = c * fx - s * fy;
+                    robot.targets[1].1 = s * fx + c * fy;
+                    robot
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// MinPower cold (every call from zero: the worst case of a tick), warm on a drifting demand
+/// (the closed-loop case), and clarabel on the identical QP, in one run.
+fn compare(c: &mut Criterion, name: &str, setup: &Setup, expect_active: Option<bool>) {
     let request = setup.request();
     let mut alloc = MinPower::new();
+    alloc.set_warm_start(false);
     let report = alloc.allocate_report(&request).unwrap();
     assert_eq!(
         report.allocation.outcome,
@@ -116,10 +143,49 @@ fn compare(c: &mut Criterion, name: &str, setup: &Setup, expect_active: bool) {
         .bounds
         .iter()
         .any(|b| *b != current_opt::BoundState::Free);
-    assert_eq!(active, expect_active, "{name}: bounds active");
+    if let Some(expect) = expect_active {
+        assert_eq!(active, expect, "{name}: bounds active");
+    }
+    eprintln!(
+        "{name}: {} rows x {} coils, bounds active: {active}, cold Newton steps: {}",
+        report
+            .allocation
+            .achieved
+            .iter()
+            .map(Vec::len)
+            .sum::<usize>(),
+        setup.limits.len(),
+        report.iterations
+    );
     let problem = StackedProblem::from_request(&request).unwrap();
     c.bench_function(&format!("min_power/{name}"), |b| {
         b.iter(|| black_box(alloc.allocate(black_box(&request)).unwrap()));
+    });
+    let ticks = drifting(setup);
+    let requests: Vec<AllocationRequest<'_>> = ticks
+        .iter()
+        .map(|robots| AllocationRequest {
+            robots,
+            ..setup.request()
+        })
+        .collect();
+    let mut warm = MinPower::new();
+    let mut steps = 0;
+    for r in &requests {
+        assert_eq!(
+            warm.allocate(r).unwrap().outcome,
+            AllocationOutcome::Exact,
+            "{name} drift"
+        );
+        steps = steps.max(warm.last_iterations());
+    }
+    eprintln!("{name}: warm drifting demand, at most {steps} Newton steps per tick");
+    let mut k = 0;
+    c.bench_function(&format!("min_power_warm/{name}"), |b| {
+        b.iter(|| {
+            k = (k + 1) % requests.len();
+            black_box(warm.allocate(black_box(&requests[k])).unwrap())
+        });
     });
     c.bench_function(&format!("clarabel/{name}"), |b| {
         b.iter(|| {
@@ -155,13 +221,13 @@ fn benches(c: &mut Criterion) {
         c,
         "4coil_free",
         &Setup::new(vec![four_coil_robot(Vec3::new(0.9e-6, 0.2e-6, -0.05e-6))]),
-        false,
+        Some(false),
     );
     compare(
         c,
         "4coil_bounds",
         &Setup::new(vec![four_coil_robot(Vec3::new(1.6e-6, 0.3e-6, -0.2e-6))]),
-        true,
+        Some(true),
     );
     compare(
         c,
@@ -170,9 +236,9 @@ fn benches(c: &mut Criterion) {
             Vec2::ZERO,
             Vec3::new(0.3e-6, 0.1e-6, -0.2e-6),
         )]),
-        false,
+        Some(false),
     );
-    compare(c, "64coil_bounds", &bounded_array_setup(), true);
+    compare(c, "64coil_bounds", &bounded_array_setup(), Some(true));
 
     let spots3 = [
         Vec2::new(-1.0e-3, -0.5e-3),
@@ -199,25 +265,8 @@ fn benches(c: &mut Criterion) {
             .map(|p| array_robot(*p, Vec3::new(0.05e-6, 0.02e-6, -0.05e-6)))
             .collect(),
     );
-    for (name, setup) in [("joint_3robots", &three), ("joint_10robots", &ten)] {
-        let request = setup.request();
-        let mut alloc = MinPower::new();
-        let report = alloc.allocate_report(&request).unwrap();
-        assert_eq!(
-            report.allocation.outcome,
-            AllocationOutcome::Exact,
-            "{name}"
-        );
-        let problem = StackedProblem::from_request(&request).unwrap();
-        c.bench_function(&format!("min_power/{name}"), |b| {
-            b.iter(|| black_box(alloc.allocate(black_box(&request)).unwrap()));
-        });
-        c.bench_function(&format!("clarabel/{name}"), |b| {
-            b.iter(|| {
-                black_box(min_power_clarabel(black_box(&problem), OracleAccuracy::Default).unwrap())
-            });
-        });
-    }
+    compare(c, "joint_3robots", &three, None);
+    compare(c, "joint_10robots", &ten, None);
 }
 
 criterion_group!(allocate, benches);

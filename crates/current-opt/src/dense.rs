@@ -3,11 +3,62 @@
 //! Hand-written because the systems are so small that a general library's dispatch costs more
 //! than the arithmetic.
 
+/// Dot product with four independent accumulators, so that the compiler can keep the reduction in
+/// SIMD registers (a single running sum is a serial dependency chain it may not reorder).
+#[inline]
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let (ca, ra) = a.as_chunks::<4>();
+    let (cb, rb) = b.as_chunks::<4>();
+    let mut acc = [0.0f64; 4];
+    for (x, y) in ca.iter().zip(cb) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += x * y;
+    }
+    (acc[0] + acc[2]) + (acc[1] + acc[3]) + tail
+}
+
+/// `y += alpha x`.
+#[inline]
+pub(crate) fn axpy(y: &mut [f64], alpha: f64, x: &[f64]) {
+    for (yv, xv) in y.iter_mut().zip(x) {
+        *yv += alpha * xv;
+    }
+}
+
+/// `sum_i a_i^2 w_i` with four accumulators (see [`dot`]).
+#[inline]
+pub(crate) fn weighted_sq_norm(a: &[f64], w: &[f64]) -> f64 {
+    let n = a.len().min(w.len());
+    let (a, w) = (&a[..n], &w[..n]);
+    let (ca, ra) = a.as_chunks::<4>();
+    let (cw, rw) = w.as_chunks::<4>();
+    let mut acc = [0.0f64; 4];
+    for (x, y) in ca.iter().zip(cw) {
+        for k in 0..4 {
+            acc[k] += x[k] * x[k] * y[k];
+        }
+    }
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rw) {
+        tail += x * x * y;
+    }
+    (acc[0] + acc[2]) + (acc[1] + acc[3]) + tail
+}
+
 /// Cholesky factorisation in place of a symmetric positive definite `m x m` row-major matrix.
 ///
-/// Only the lower triangle is read and overwritten with `L` (`G = L L^T`). A pivot that rounding
-/// pushed to or below zero is replaced by `floor`, which keeps the solve finite; the callers
-/// regularise `G` so that this is never reached on healthy input.
+/// Only the lower triangle is read and overwritten with `L` (`G = L L^T`), except that the
+/// diagonal holds `1 / L_jj` (the solves multiply instead of divide: divisions are the slowest
+/// step of a 3 x 3 solve). A pivot that rounding pushed to or below zero is replaced by `floor`,
+/// which keeps the solve finite; the callers regularise `G` so that this is never reached on
+/// healthy input.
 pub(crate) fn cholesky_in_place(g: &mut [f64], m: usize, floor: f64) {
     for j in 0..m {
         let mut diag = g[j * m + j];
@@ -15,14 +66,14 @@ pub(crate) fn cholesky_in_place(g: &mut [f64], m: usize, floor: f64) {
             diag -= g[j * m + k] * g[j * m + k];
         }
         let diag = if diag > floor { diag } else { floor };
-        let ljj = diag.sqrt();
-        g[j * m + j] = ljj;
+        let inv = 1.0 / diag.sqrt();
+        g[j * m + j] = inv;
         for i in j + 1..m {
             let mut v = g[i * m + j];
             for k in 0..j {
                 v -= g[i * m + k] * g[j * m + k];
             }
-            g[i * m + j] = v / ljj;
+            g[i * m + j] = v * inv;
         }
     }
 }
@@ -34,14 +85,14 @@ pub(crate) fn cholesky_solve(l: &[f64], m: usize, b: &mut [f64]) {
         for k in 0..i {
             v -= l[i * m + k] * b[k];
         }
-        b[i] = v / l[i * m + i];
+        b[i] = v * l[i * m + i];
     }
     for i in (0..m).rev() {
         let mut v = b[i];
         for k in i + 1..m {
             v -= l[k * m + i] * b[k];
         }
-        b[i] = v / l[i * m + i];
+        b[i] = v * l[i * m + i];
     }
 }
 

@@ -47,7 +47,7 @@ impl DirectionPreserving {
     #[must_use]
     pub fn allocate_problem(&mut self, problem: &StackedProblem) -> Allocation {
         self.core.prepare(problem);
-        if self.core.solve_scaled(problem, 1.0) == KernelStatus::Converged {
+        if self.core.solve_scaled(problem, 1.0, true) == KernelStatus::Converged {
             self.iterations = self.core.kernel.iterations;
             return allocation_of(
                 problem,
@@ -101,7 +101,9 @@ impl DirectionPreserving {
 /// True when the exact solver meets `A I = alpha d` at `alpha` to a tight residual (near the
 /// edge of the reachable set its stagnation exit can be looser than the direction needs).
 fn certified(core: &mut MinPowerCore, problem: &StackedProblem, alpha: f64) -> bool {
-    if core.solve_scaled(problem, alpha) != KernelStatus::Converged {
+    // Cold: probes near the edge of the reachable set have large multipliers, and a start from
+    // a neighbouring probe can stop at a looser residual than the certificate needs.
+    if core.solve_scaled(problem, alpha, false) != KernelStatus::Converged {
         return false;
     }
     let x = &core.kernel.x;

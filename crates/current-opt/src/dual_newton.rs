@@ -16,7 +16,7 @@
 //! method globally convergent, and once the set of saturated coils is right a full step lands on
 //! the optimum exactly (the dual is quadratic on that piece). See docs/allocation.md.
 
-use crate::dense::{cholesky_in_place, cholesky_solve};
+use crate::dense::{axpy, cholesky_in_place, cholesky_solve, dot, weighted_sq_norm};
 
 /// Iteration cap; healthy problems take 1 to 10 steps.
 const MAX_ITERATIONS: usize = 100;
@@ -64,10 +64,13 @@ pub(crate) enum KernelStatus {
 }
 
 /// Reusable workspace of the dual Newton method (no allocation once warm).
+///
+/// `A` stays row-major (rows are the long, contiguous direction: `A^T lambda` is m axpys and
+/// `A x` m dot products over n coils, both SIMD-friendly). The Newton matrix of the free set is
+/// kept unfactored in `gram_raw` and updated by rank-1 terms for the coils that entered or left
+/// the free set since the last step; it is refactored (m^3/6) only when the free set changed.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct DualNewton {
-    /// Column-major copy of `A` (`n x m`): column `i` is contiguous.
-    at: Vec<f64>,
     /// Dual variables at the current iterate.
     pub lambda: Vec<f64>,
     trial_lambda: Vec<f64>,
@@ -79,24 +82,47 @@ pub(crate) struct DualNewton {
     r: Vec<f64>,
     trial_r: Vec<f64>,
     step: Vec<f64>,
+    /// `1 / h`.
+    h_inv: Vec<f64>,
+    /// Scratch: weighted rows for the full Gram build, or `A^T step` in the polish.
+    scratch: Vec<f64>,
+    /// Lower triangle of `A D H^-1 A^T` for the free set in `gram_free` (no regularisation).
+    gram_raw: Vec<f64>,
+    /// Cholesky factor of `gram_raw + (sigma + eps) I`.
     gram: Vec<f64>,
+    /// The free set `gram_raw` describes.
+    gram_free: Vec<bool>,
+    /// Whether `gram_raw` / `gram` describe `gram_free` in this solve.
+    raw_valid: bool,
+    factor_valid: bool,
     /// Newton steps taken by the last solve.
     pub iterations: usize,
+    /// Whether the last solve met the plain relative tolerance (not only the rounding-floor or
+    /// stagnation exits).
+    pub clean: bool,
+    /// Gram builds from scratch and rank-1 updated refactorisations in the last solve.
+    pub gram_builds: usize,
     /// Sum of the magnitudes of the terms of the last accepted dual value.
     g_magnitude: f64,
 }
 
 impl DualNewton {
-    /// Solves `p`; the optimum (or the last iterate) is left in `self.x` and `self.lambda`.
+    /// Solves `p` from `lambda = 0`; the optimum (or the last iterate) is left in `self.x` and
+    /// `self.lambda`.
+    #[cfg(test)]
     pub(crate) fn solve(&mut self, p: &KernelProblem<'_>) -> KernelStatus {
+        self.solve_from(p, None)
+    }
+
+    /// Solves `p` starting from the multipliers `start` (when given, of length m and finite),
+    /// else from zero. A start near the optimum (the previous tick's) usually sits on the right
+    /// piece of the dual already, so one Newton step lands on the optimum.
+    pub(crate) fn solve_from(
+        &mut self,
+        p: &KernelProblem<'_>,
+        start: Option<&[f64]>,
+    ) -> KernelStatus {
         let (m, n) = (p.m, p.n);
-        self.at.clear();
-        self.at.resize(n * m, 0.0);
-        for r in 0..m {
-            for i in 0..n {
-                self.at[i * m + r] = p.a[r * n + i];
-            }
-        }
         for v in [
             &mut self.lambda,
             &mut self.trial_lambda,
@@ -107,6 +133,12 @@ impl DualNewton {
             v.clear();
             v.resize(m, 0.0);
         }
+        if let Some(start) = start
+            && start.len() == m
+            && start.iter().all(|v| v.is_finite())
+        {
+            self.lambda.copy_from_slice(start);
+        }
         for v in [
             &mut self.x,
             &mut self.trial_x,
@@ -116,17 +148,31 @@ impl DualNewton {
             v.clear();
             v.resize(n, 0.0);
         }
+        self.h_inv.clear();
+        self.h_inv.extend(p.h.iter().map(|h| 1.0 / h));
+        self.gram_raw.clear();
+        self.gram_raw.resize(m * m, 0.0);
         self.gram.clear();
         self.gram.resize(m * m, 0.0);
+        self.gram_free.clear();
+        self.gram_free.resize(n, false);
+        self.raw_valid = false;
+        self.factor_valid = false;
         self.iterations = 0;
+        self.gram_builds = 0;
+        self.clean = false;
 
         // Regularisation of the generalised Hessian, relative to its largest possible diagonal:
         // keeps the step defined when fewer than m coils are free.
         let mut diag_max = 0.0f64;
+        let mut row_norm_max = 0.0f64;
         for r in 0..m {
-            let s: f64 = (0..n).map(|i| self.at[i * m + r].powi(2) / p.h[i]).sum();
-            diag_max = diag_max.max(s);
+            let row = &p.a[r * n..(r + 1) * n];
+            diag_max = diag_max.max(weighted_sq_norm(row, &self.h_inv));
+            row_norm_max = row_norm_max.max(dot(row, row));
         }
+        // Residual at which `A x` itself is only known to rounding: nothing to polish below it.
+        let row_norm_max = row_norm_max.sqrt();
         let eps = (1e-14 * diag_max).max(1e-300);
         let d_norm = p.d.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
         // Weak duality: g(lambda) <= primal value <= the largest objective on the box.
@@ -142,7 +188,7 @@ impl DualNewton {
         let mut stagnant = 0usize;
         let (mut g, g_mag) = evaluate(
             p,
-            &self.at,
+            &self.h_inv,
             &self.lambda,
             &mut self.z,
             &mut self.x,
@@ -151,10 +197,33 @@ impl DualNewton {
         self.g_magnitude = g_mag;
         loop {
             let x_norm = self.x.iter().map(|v| v * v).sum::<f64>().sqrt();
-            let tol = REL_TOL * (d_norm + x_norm) + self.rounding_floor(p) + 1e-300;
+            let base_tol = REL_TOL * (d_norm + x_norm) + 1e-300;
             let r_max = self.r.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+            // The rounding floor costs an m x n pass: only needed when the plain test fails. It
+            // is what Newton steps cannot get under, so it counts only once one was tried: a
+            // warm start with large multipliers would otherwise accept the previous tick's
+            // optimum for a slightly different demand.
+            // Weak duality first: a dual value above every primal value certifies that no point
+            // of the box meets the rows, whatever the residual looks like (with huge multipliers
+            // the rounding floor below would otherwise excuse a large one). The margin covers
+            // rounding of g, whose terms cancel when the multipliers are large.
+            if p.sigma == 0.0 && g > p_max + p_max_margin + 1e-10 * self.g_magnitude {
+                return KernelStatus::Infeasible;
+            }
+            // The floor never excuses more than the stagnation tolerance.
+            let tol = if r_max <= base_tol || self.iterations == 0 {
+                base_tol
+            } else {
+                base_tol
+                    + self
+                        .rounding_floor(p)
+                        .min(STAGNATION_TOL * (d_norm + x_norm))
+            };
             if r_max <= tol {
-                self.polish(p, eps);
+                self.clean = r_max <= base_tol;
+                if r_max > 8.0 * f64::EPSILON * (d_norm + row_norm_max * x_norm) {
+                    self.polish(p, eps);
+                }
                 return KernelStatus::Converged;
             }
             // At the rounding floor (nearly dependent rows) Newton steps stop reducing the
@@ -168,10 +237,6 @@ impl DualNewton {
             if stagnant >= 3 && r_max <= STAGNATION_TOL * (d_norm + x_norm) {
                 self.polish(p, eps);
                 return KernelStatus::Converged;
-            }
-            // The margin covers rounding of g, whose terms cancel when the multipliers are large.
-            if p.sigma == 0.0 && g > p_max + p_max_margin + 1e-10 * self.g_magnitude {
-                return KernelStatus::Infeasible;
             }
             if self.iterations >= MAX_ITERATIONS {
                 return KernelStatus::Stalled;
@@ -196,7 +261,7 @@ impl DualNewton {
                 }
                 let (g_trial, g_trial_mag) = evaluate(
                     p,
-                    &self.at,
+                    &self.h_inv,
                     &self.trial_lambda,
                     &mut self.trial_z,
                     &mut self.trial_x,
@@ -228,27 +293,68 @@ impl DualNewton {
 }
 
 impl DualNewton {
-    /// Factors the generalised Hessian `A D H^-1 A^T + (sigma + eps) I` of the current free set.
+    /// Factors the generalised Hessian `A D H^-1 A^T + (sigma + eps) I` of the current free set,
+    /// reusing the previous factor when the free set is unchanged and updating the unfactored
+    /// matrix by rank-1 terms when only a few coils changed.
     fn factor_gram(&mut self, p: &KernelProblem<'_>, eps: f64) {
-        let m = p.m;
-        self.gram.iter_mut().for_each(|v| *v = 0.0);
-        for i in 0..p.n {
-            if p.lo[i] < self.z[i] && self.z[i] < p.hi[i] {
-                let col = &self.at[i * m..(i + 1) * m];
-                let w = 1.0 / p.h[i];
+        let (m, n) = (p.m, p.n);
+        let mut changed = 0usize;
+        for i in 0..n {
+            let free = p.lo[i] < self.z[i] && self.z[i] < p.hi[i];
+            changed += usize::from(free != self.gram_free[i]);
+        }
+        if self.raw_valid && changed == 0 {
+            if self.factor_valid {
+                return;
+            }
+        } else if self.raw_valid && 4 * changed <= n {
+            for i in 0..n {
+                let free = p.lo[i] < self.z[i] && self.z[i] < p.hi[i];
+                if free == self.gram_free[i] {
+                    continue;
+                }
+                self.gram_free[i] = free;
+                let w = if free { self.h_inv[i] } else { -self.h_inv[i] };
                 for a in 0..m {
-                    let ca = col[a] * w;
-                    let row = &mut self.gram[a * m..a * m + a + 1];
-                    for (gv, cb) in row.iter_mut().zip(col) {
-                        *gv += ca * cb;
+                    let ca = p.a[a * n + i] * w;
+                    for b in 0..=a {
+                        self.gram_raw[a * m + b] += ca * p.a[b * n + i];
                     }
                 }
             }
+        } else {
+            // Full build: weighted rows B = A D H^-1, then m(m+1)/2 long dot products.
+            self.scratch.clear();
+            self.scratch.resize(m * n, 0.0);
+            for i in 0..n {
+                self.gram_free[i] = p.lo[i] < self.z[i] && self.z[i] < p.hi[i];
+            }
+            for a in 0..m {
+                let row = &p.a[a * n..(a + 1) * n];
+                let out = &mut self.scratch[a * n..(a + 1) * n];
+                for i in 0..n {
+                    out[i] = if self.gram_free[i] {
+                        row[i] * self.h_inv[i]
+                    } else {
+                        0.0
+                    };
+                }
+            }
+            for a in 0..m {
+                let wa = &self.scratch[a * n..(a + 1) * n];
+                for b in 0..=a {
+                    self.gram_raw[a * m + b] = dot(wa, &p.a[b * n..(b + 1) * n]);
+                }
+            }
+            self.raw_valid = true;
         }
+        self.gram_builds += 1;
         for a in 0..m {
+            self.gram[a * m..a * m + a + 1].copy_from_slice(&self.gram_raw[a * m..a * m + a + 1]);
             self.gram[a * m + a] += p.sigma + eps;
         }
         cholesky_in_place(&mut self.gram, m, eps);
+        self.factor_valid = true;
     }
 
     /// Primal iterative refinement on the final free set.
@@ -264,17 +370,22 @@ impl DualNewton {
         self.factor_gram(p, eps);
         let r_max = |r: &[f64]| r.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
         let mut current = r_max(&self.r);
+        if current == 0.0 {
+            return;
+        }
         for _ in 0..3 {
             self.step.copy_from_slice(&self.r);
             cholesky_solve(&self.gram, m, &mut self.step);
+            self.scratch.clear();
+            self.scratch.resize(n, 0.0);
+            for (r, s) in self.step.iter().enumerate() {
+                axpy(&mut self.scratch, *s, &p.a[r * n..(r + 1) * n]);
+            }
             self.trial_x.copy_from_slice(&self.x);
             let mut inside = true;
             for i in 0..n {
-                if p.lo[i] < self.z[i] && self.z[i] < p.hi[i] {
-                    let col = &self.at[i * m..(i + 1) * m];
-                    let dx: f64 =
-                        col.iter().zip(&self.step).map(|(a, s)| a * s).sum::<f64>() / p.h[i];
-                    let xi = self.x[i] + dx;
+                if self.gram_free[i] {
+                    let xi = self.x[i] + self.scratch[i] * self.h_inv[i];
                     inside &= p.lo[i] <= xi && xi <= p.hi[i];
                     self.trial_x[i] = xi;
                 }
@@ -289,15 +400,10 @@ impl DualNewton {
             {
                 *tl = l + s;
             }
-            self.trial_r.copy_from_slice(p.d);
-            for i in 0..n {
-                let col = &self.at[i * m..(i + 1) * m];
-                for (rv, a) in self.trial_r.iter_mut().zip(col) {
-                    *rv -= a * self.trial_x[i];
-                }
-            }
-            for (rv, l) in self.trial_r.iter_mut().zip(&self.trial_lambda) {
-                *rv -= p.sigma * l;
+            for r in 0..m {
+                self.trial_r[r] = p.d[r]
+                    - dot(&p.a[r * n..(r + 1) * n], &self.trial_x)
+                    - p.sigma * self.trial_lambda[r];
             }
             let trial = r_max(&self.trial_r);
             if trial >= current {
@@ -315,29 +421,34 @@ impl DualNewton {
     /// With nearly dependent rows the multipliers grow like cond(A) while cancelling in
     /// `A^T lambda`; the rounding error of that sum, mapped through the free coils, puts a floor
     /// under the attainable residual that no relative tolerance sees.
-    fn rounding_floor(&self, p: &KernelProblem<'_>) -> f64 {
-        let m = p.m;
-        let mut floor = 0.0f64;
-        let mut per_row = [0.0f64; 64];
-        let rows = m.min(per_row.len());
-        for i in 0..p.n {
-            if !(p.lo[i] < self.z[i] && self.z[i] < p.hi[i]) {
-                continue;
-            }
-            let col = &self.at[i * m..(i + 1) * m];
-            let spread: f64 = col
-                .iter()
-                .zip(&self.lambda)
-                .map(|(a, l)| (a * l).abs())
-                .sum::<f64>()
-                + p.c[i].abs();
-            let dx = (m as f64 + 2.0) * f64::EPSILON * spread / p.h[i];
-            for (acc, a) in per_row[..rows].iter_mut().zip(col) {
-                *acc += a.abs() * dx;
+    fn rounding_floor(&mut self, p: &KernelProblem<'_>) -> f64 {
+        let (m, n) = (p.m, p.n);
+        // dx_i = (m + 2) eps (sum_r |a_ri lambda_r| + |c_i|) / h_i on free coils, then |A| dx.
+        self.scratch.clear();
+        self.scratch.extend(p.c.iter().map(|c| c.abs()));
+        for r in 0..m {
+            let l = self.lambda[r].abs();
+            for (s, a) in self.scratch.iter_mut().zip(&p.a[r * n..(r + 1) * n]) {
+                *s += a.abs() * l;
             }
         }
-        for v in &per_row[..rows] {
-            floor = floor.max(*v);
+        let k = (m as f64 + 2.0) * f64::EPSILON;
+        for i in 0..n {
+            let free = p.lo[i] < self.z[i] && self.z[i] < p.hi[i];
+            self.scratch[i] = if free {
+                k * self.scratch[i] * self.h_inv[i]
+            } else {
+                0.0
+            };
+        }
+        let mut floor = 0.0f64;
+        for r in 0..m {
+            let v: f64 = p.a[r * n..(r + 1) * n]
+                .iter()
+                .zip(&self.scratch)
+                .map(|(a, dx)| a.abs() * dx)
+                .sum();
+            floor = floor.max(v);
         }
         4.0 * floor
     }
@@ -346,35 +457,38 @@ impl DualNewton {
 /// Dual value at `lambda`; fills the unclipped minimiser `z`, the clipped `x` and the dual gradient `r`.
 fn evaluate(
     p: &KernelProblem<'_>,
-    at: &[f64],
+    h_inv: &[f64],
     lambda: &[f64],
     z: &mut [f64],
     x: &mut [f64],
     r: &mut [f64],
 ) -> (f64, f64) {
-    let m = p.m;
-    r.copy_from_slice(p.d);
+    let (m, n) = (p.m, p.n);
+    // z holds c + A^T lambda first (m axpys over contiguous rows).
+    z.copy_from_slice(p.c);
+    for (k, l) in lambda.iter().enumerate() {
+        if *l != 0.0 {
+            axpy(z, *l, &p.a[k * n..(k + 1) * n]);
+        }
+    }
     let mut g = 0.0;
     let mut magnitude = 0.0;
-    for i in 0..p.n {
-        let col = &at[i * m..(i + 1) * m];
-        let atl: f64 = col.iter().zip(lambda).map(|(a, l)| a * l).sum();
-        let lin = p.c[i] + atl;
-        let zi = lin / p.h[i];
+    for i in 0..n {
+        let lin = z[i];
+        let zi = lin * h_inv[i];
         let xi = zi.clamp(p.lo[i], p.hi[i]);
         z[i] = zi;
         x[i] = xi;
-        g += 0.5 * p.h[i] * xi * xi - lin * xi;
-        magnitude += 0.5 * p.h[i] * xi * xi + (lin * xi).abs();
-        for (rv, a) in r.iter_mut().zip(col) {
-            *rv -= a * xi;
-        }
+        let quad = 0.5 * p.h[i] * xi * xi;
+        g += quad - lin * xi;
+        magnitude += quad + (lin * xi).abs();
     }
     let mut lam_sq = 0.0;
-    for ((rv, l), dv) in r.iter_mut().zip(lambda).zip(p.d) {
-        *rv -= p.sigma * l;
-        g += l * dv;
-        magnitude += (l * dv).abs();
+    for k in 0..m {
+        let l = lambda[k];
+        r[k] = p.d[k] - dot(&p.a[k * n..(k + 1) * n], x) - p.sigma * l;
+        g += l * p.d[k];
+        magnitude += (l * p.d[k]).abs();
         lam_sq += l * l;
     }
     (

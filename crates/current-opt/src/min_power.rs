@@ -27,6 +27,11 @@ pub(crate) struct MinPowerCore {
     d_scaled: Vec<f64>,
     zeros: Vec<f64>,
     h_ls: Vec<f64>,
+    /// Multipliers of the last converged min-power solve: the next solve starts there (the
+    /// controller asks every tick for a similar demand, so the active set is usually unchanged).
+    warm_lambda: Vec<f64>,
+    /// Start every solve from zero instead (reproducible, history-free answers).
+    pub(crate) cold_start: bool,
     pub(crate) kernel: DualNewton,
 }
 
@@ -39,20 +44,35 @@ impl MinPowerCore {
     }
 
     /// Exact min power for the demand `alpha d`; the currents are left in `self.kernel.x`.
-    pub(crate) fn solve_scaled(&mut self, problem: &StackedProblem, alpha: f64) -> KernelStatus {
+    /// `warm` lets the solve start from the last clean optimum (unless `cold_start` is set).
+    pub(crate) fn solve_scaled(
+        &mut self,
+        problem: &StackedProblem,
+        alpha: f64,
+        warm: bool,
+    ) -> KernelStatus {
         self.d_scaled.clear();
         self.d_scaled.extend(self.d_n.iter().map(|v| alpha * v));
-        self.kernel.solve(&KernelProblem {
-            m: problem.n_rows(),
-            n: problem.n_coils,
-            a: &self.a_n,
-            d: &self.d_scaled,
-            h: &problem.resistance_ohm,
-            c: &self.zeros,
-            lo: &problem.lower_a,
-            hi: &problem.upper_a,
-            sigma: 0.0,
-        })
+        let start = (warm && !self.cold_start).then_some(self.warm_lambda.as_slice());
+        let status = self.kernel.solve_from(
+            &KernelProblem {
+                m: problem.n_rows(),
+                n: problem.n_coils,
+                a: &self.a_n,
+                d: &self.d_scaled,
+                h: &problem.resistance_ohm,
+                c: &self.zeros,
+                lo: &problem.lower_a,
+                hi: &problem.upper_a,
+                sigma: 0.0,
+            },
+            start,
+        );
+        // Only a clean optimum is a good start: a stagnation exit's multipliers are not.
+        if status == KernelStatus::Converged && self.kernel.clean {
+            self.warm_lambda.clone_from(&self.kernel.lambda);
+        }
+        status
     }
 
     /// The currents in the box nearest the demand in the row-normalised 2-norm, ties broken by
@@ -66,17 +86,20 @@ impl MinPowerCore {
         self.h_ls.clear();
         self.h_ls
             .extend(problem.resistance_ohm.iter().map(|r| weight * r));
-        self.kernel.solve(&KernelProblem {
-            m: problem.n_rows(),
-            n: problem.n_coils,
-            a: &self.a_n,
-            d: &self.d_n,
-            h: &self.h_ls,
-            c: &self.zeros,
-            lo: &problem.lower_a,
-            hi: &problem.upper_a,
-            sigma: 1.0,
-        })
+        self.kernel.solve_from(
+            &KernelProblem {
+                m: problem.n_rows(),
+                n: problem.n_coils,
+                a: &self.a_n,
+                d: &self.d_n,
+                h: &self.h_ls,
+                c: &self.zeros,
+                lo: &problem.lower_a,
+                hi: &problem.upper_a,
+                sigma: 1.0,
+            },
+            None,
+        )
     }
 
     /// Lagrange multipliers of `A I = d` for the objective `sum R I^2` (W per unit of each row),
@@ -137,6 +160,19 @@ impl MinPower {
         }
     }
 
+    /// Whether each solve starts from the previous call's multipliers (default `true`). Warm and
+    /// cold starts reach the same optimum (to rounding); a cold start makes every answer
+    /// independent of the call history.
+    pub fn set_warm_start(&mut self, warm: bool) {
+        self.core.cold_start = !warm;
+    }
+
+    /// Newton steps of the last exact solve.
+    #[must_use]
+    pub fn last_iterations(&self) -> usize {
+        self.core.kernel.iterations
+    }
+
     /// Allocates and returns the diagnostics as well.
     ///
     /// # Errors
@@ -180,7 +216,7 @@ pub(crate) fn solve_min_power(
     fallback: InfeasiblePolicy,
 ) -> Allocation {
     core.prepare(problem);
-    if core.solve_scaled(problem, 1.0) == KernelStatus::Converged {
+    if core.solve_scaled(problem, 1.0, true) == KernelStatus::Converged {
         return allocation_of(problem, core.kernel.x.clone(), AllocationOutcome::Exact);
     }
     match fallback {

@@ -291,8 +291,4 @@ fn check_limits(l: usize, limits: &CoilLimits, previous: f64) -> Result<(), Allo
     Ok(())
 }
 
-/// Dot product of two equal-length slices.
-#[must_use]
-pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
+pub(crate) use crate::dense::dot;

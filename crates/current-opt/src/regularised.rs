@@ -105,17 +105,20 @@ impl Regularised {
         self.c
             .extend(problem.previous_a.iter().map(|p| self.mu * p));
         // The dual is strongly concave: the kernel converges; its iterate is inside the box anyway.
-        let _ = self.kernel.solve(&KernelProblem {
-            m,
-            n,
-            a: &self.a_w,
-            d: &self.d_w,
-            h: &self.h,
-            c: &self.c,
-            lo: &problem.lower_a,
-            hi: &problem.upper_a,
-            sigma: 1.0,
-        });
+        let _ = self.kernel.solve_from(
+            &KernelProblem {
+                m,
+                n,
+                a: &self.a_w,
+                d: &self.d_w,
+                h: &self.h,
+                c: &self.c,
+                lo: &problem.lower_a,
+                hi: &problem.upper_a,
+                sigma: 1.0,
+            },
+            None,
+        );
         let x = self.kernel.x.clone();
         let residual = problem.residual_norm(&x);
         allocation_of(problem, x, AllocationOutcome::LeastSquares { residual })

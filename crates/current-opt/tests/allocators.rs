@@ -302,3 +302,21 @@ fn regularised_rejects_a_degenerate_objective() {
     assert!(Regularised::new(f64::NAN, 0.0).is_err());
     assert!(Regularised::new(-1.0, 0.0).is_err());
 }
+
+/// Regression: the bisection's probes near the edge of the reachable set warm-started from each
+/// other stopped at a 1e-9 residual, failed the 1e-10 certificate, and a reachable scaled demand
+/// fell back to least squares. Probes now start cold.
+#[test]
+fn regression_direction_probes_start_cold() {
+    for seed in [508742597771032262u64, 508609448718989235] {
+        let case = common::random_case(seed, 16, 3, 1, false, true, Demand::Huge);
+        let out = DirectionPreserving::new()
+            .allocate(&case.request())
+            .unwrap();
+        assert!(
+            matches!(out.outcome, AllocationOutcome::Scaled { .. }),
+            "seed {seed}: {:?}",
+            out.outcome
+        );
+    }
+}

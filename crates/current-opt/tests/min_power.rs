@@ -240,3 +240,43 @@ fn shape_mismatches_are_errors() {
         Err(AllocError::Shape { .. })
     ));
 }
+
+/// Regression: with only two free coils for three rows the first Newton step produced multipliers
+/// of 4e13, whose rounding floor "excused" a residual of 0.08 on unit rows, and an unreachable
+/// zero demand (slew keeps two coils away from 0) came back `Exact`. Weak duality is now checked
+/// before the floor, and the floor is capped at the stagnation tolerance.
+#[test]
+fn regression_huge_multipliers_do_not_excuse_a_residual() {
+    check_against_clarabel(8690094872134309893, 4, 3, 1, false, true, Demand::Zero);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// Warm starts (the default) change the path, not the answer: along a drifting demand, a
+    /// persistent allocator agrees with a cold one on every tick.
+    #[test]
+    fn warm_start_matches_cold_start_along_a_drifting_demand(seed in any::<u64>(), n in prop::sample::select(vec![4usize, 16, 64]), slew in any::<bool>()) {
+        let base = random_case(seed, n, 3, 1, false, slew, Demand::Reachable);
+        let mut warm = MinPower::new();
+        let mut cold = MinPower::new();
+        cold.set_warm_start(false);
+        for tick in 0..12 {
+            let mut case = base.clone();
+            // Grow the demand 15 % per tick: bounds become active on the way, then it is unreachable.
+            let scale = 1.15f64.powi(tick);
+            for robot in &mut case.robots {
+                for t in &mut robot.targets { t.1 *= scale; }
+            }
+            let a = warm.allocate(&case.request()).unwrap();
+            let b = cold.allocate(&case.request()).unwrap();
+            let problem = StackedProblem::from_request(&case.request()).unwrap();
+            prop_assert!(problem.within_bounds(&a.currents_a));
+            prop_assert_eq!(std::mem::discriminant(&a.outcome), std::mem::discriminant(&b.outcome), "tick {}", tick);
+            if a.outcome == AllocationOutcome::Exact {
+                let diff = norm(&a.currents_a.iter().zip(&b.currents_a).map(|(x, y)| x - y).collect::<Vec<_>>());
+                prop_assert!(diff <= 1e-7 * norm(&b.currents_a).max(1e-6), "tick {}: warm and cold differ by {}", tick, diff);
+            }
+        }
+    }
+}
