@@ -8,8 +8,8 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use magfield::{
-    CircularLoop, CoilSet, Magnet, MagnetPose, Material, PlanarSpiral, actuation, actuation_volume,
-    wrench,
+    CircularLoop, CoilSet, Magnet, MagnetPose, Material, PlanarSpiral, TableDomain, actuation,
+    actuation_volume, wrench,
 };
 use magnav_core::{FieldModel, Vec3};
 
@@ -82,6 +82,49 @@ fn robot_actuation(c: &mut Criterion) {
             b.iter(|| actuation(&set, &m, black_box(&pose)).unwrap())
         });
     }
+    // The table path: one table for the 64 identical spirals over the faces' heights.
+    let domain = TableDomain::for_planar_robot(&set, &cuboid, 275e-6, 275e-6, 1e-3).unwrap();
+    let t0 = std::time::Instant::now();
+    let tabled = set.clone().with_field_tables(&domain).unwrap();
+    println!(
+        "table build {:.1} ms over {domain:?}: {:?}",
+        t0.elapsed().as_secs_f64() * 1e3,
+        tabled.field_table_reports()
+    );
+    for tol in [1e-6, 1e-4] {
+        let m = cuboid.clone().with_tolerance(tol).unwrap();
+        c.bench_function(&format!("actuation64_table_cuboid_tol{tol:e}"), |b| {
+            b.iter(|| actuation(&tabled, &m, black_box(&pose)).unwrap())
+        });
+    }
+    // Four robots over the array (the 4-robot budget is 100 us).
+    let poses: Vec<MagnetPose> = [
+        (0.0, 0.0),
+        (-1.0e-3, 0.6e-3),
+        (1.2e-3, -0.9e-3),
+        (0.5e-3, 1.4e-3),
+    ]
+    .iter()
+    .enumerate()
+    .map(|(k, &(x, y))| MagnetPose::new(Vec3::new(x, y, 275e-6), 0.3 * k as f64))
+    .collect();
+    let m6 = cuboid.clone().with_tolerance(1e-6).unwrap();
+    for (name, s) in [("fast", &set), ("table", &tabled)] {
+        c.bench_function(&format!("actuation64_{name}_4_robots_tol1e-6"), |b| {
+            b.iter(|| {
+                for p in &poses {
+                    black_box(actuation(s, &m6, black_box(p)).unwrap());
+                }
+            })
+        });
+    }
+    c.bench_function("actuation64_volume_4_robots_calibrated", |b| {
+        b.iter(|| {
+            for p in &poses {
+                black_box(actuation_volume(&set, &cuboid, black_box(p)).unwrap());
+            }
+        })
+    });
     let currents: Vec<f64> = (0..64).map(|i| 0.1 * ((i as f64) * 0.7).sin()).collect();
     c.bench_function("wrench64_fast_cuboid_tol1e-6_all_coils_driven", |b| {
         b.iter(|| wrench(&set, &currents, &cuboid, black_box(&pose)).unwrap())

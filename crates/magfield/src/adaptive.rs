@@ -25,6 +25,7 @@ use crate::axisymmetric::{AxialParts, Filament};
 use crate::circular_loop::on_wire;
 use crate::coil_set::CoilSet;
 use crate::dipole::dipole_field;
+use crate::field_table::{FieldTable, SliceCache, exact_parts};
 use crate::frame::CoilFrame;
 use crate::magnet::{Body, Magnet, MagnetPose};
 use crate::multipole::dipole_b;
@@ -49,6 +50,8 @@ enum Source<'a> {
     Filaments(&'a [Filament]),
     /// A point dipole of this world moment per ampere at the coil centre.
     Dipole(Vec3),
+    /// The coil's field table (id, table), exact where the table does not apply.
+    Table(usize, &'a FieldTable),
 }
 
 /// One face of the cuboid that carries magnetic charge (M.n != 0).
@@ -157,6 +160,16 @@ fn source_b(
             }
             Ok(frame.vector_to_world(Vec3::new(p.x * q, p.y * q, bz)))
         }
+        Source::Table(_, table) => {
+            let p = frame.coil_from_world(p_world);
+            let w = p.x * p.x + p.y * p.y;
+            let (q, bz) = match table.lookup(w, p.z) {
+                Some(parts) => parts,
+                None => exact_parts(table.filaments(), w.sqrt(), p.z)
+                    .ok_or_else(|| on_wire(coil, p_world))?,
+            };
+            Ok(frame.vector_to_world(Vec3::new(p.x * q, p.y * q, bz)))
+        }
     }
 }
 
@@ -169,6 +182,9 @@ fn source_sample(
 ) -> Result<FieldSample, FieldError> {
     match source {
         Source::Dipole(moment) => dipole_field(moment, p_world - frame.center_world()),
+        Source::Table(_, table) => {
+            source_sample(Source::Filaments(table.filaments()), frame, p_world, coil)
+        }
         Source::Filaments(filaments) => {
             let p = frame.coil_from_world(p_world);
             let r = (p.x * p.x + p.y * p.y).sqrt();
@@ -249,6 +265,17 @@ pub(crate) fn columns(
         field: allowance(b_scale, tol),
     };
 
+    let total_charge: f64 = faces.iter().map(|f| f.charge.abs()).sum();
+    // The table's error enters every node with weight |charge| dA (and lever arm <= rho_mag):
+    // it takes the model's half of the allowance.
+    let table_fits = |t: &FieldTable| {
+        let e = t.error_bound();
+        !faces.is_empty()
+            && total_charge * e <= 0.5 * allow.force
+            && total_charge * e * rho_mag <= 0.5 * allow.torque
+            && e <= 0.5 * allow.field
+    };
+    let mut slices = SliceCache::default();
     let mut out = vec![Column::default(); coils.len()];
     for (i, coil) in coils.coils().iter().enumerate() {
         if !wanted(i) {
@@ -272,21 +299,24 @@ pub(crate) fn columns(
             e_f <= 0.5 * allow.force && e_t <= 0.5 * allow.torque && eb_c <= 0.5 * allow.field
         };
         let coil_moment = coil.moment_per_ampere();
-        let (source, r_lo, r_hi, s1, exact) = if model_fits(1) {
-            (Source::Dipole(coil_moment), 0.0, 0.0, 0.0, false)
-        } else if let Some(eq) = mp.equivalent.as_ref().filter(|_| model_fits(2)) {
-            let a = eq.radius();
-            let s1 = eq.turns().abs() * a;
-            (Source::Filaments(std::slice::from_ref(eq)), a, a, s1, false)
-        } else {
-            (
-                Source::Filaments(filaments),
-                mp.r_min,
-                mp.r_max,
-                mp.s1,
-                true,
-            )
-        };
+        let (source, r_lo, r_hi, s1, exact) =
+            if let Some((id, table)) = coils.table(i).filter(|(_, t)| table_fits(t)) {
+                (Source::Table(id, table), mp.r_min, mp.r_max, mp.s1, true)
+            } else if model_fits(1) {
+                (Source::Dipole(coil_moment), 0.0, 0.0, 0.0, false)
+            } else if let Some(eq) = mp.equivalent.as_ref().filter(|_| model_fits(2)) {
+                let a = eq.radius();
+                let s1 = eq.turns().abs() * a;
+                (Source::Filaments(std::slice::from_ref(eq)), a, a, s1, false)
+            } else {
+                (
+                    Source::Filaments(filaments),
+                    mp.r_min,
+                    mp.r_max,
+                    mp.s1,
+                    true,
+                )
+            };
         // |B| near a face: Biot-Savart at the wire distance, or, farther out, the dipole's plus
         // the multipole remainder at the distance from the centre.
         let b_max = |face: &Face, delta: f64| {
@@ -294,7 +324,7 @@ pub(crate) fn columns(
                 |r: f64| MU0 * coil_moment.length() / (2.0 * std::f64::consts::PI * r.powi(3));
             match source {
                 Source::Dipole(_) => dipole(delta),
-                Source::Filaments(_) => {
+                Source::Filaments(_) | Source::Table(..) => {
                     let near = MU0 * s1 / (2.0 * delta * delta);
                     let r = (face.center_world - frame.center_world()).length()
                         - face.half_m[0].hypot(face.half_m[1]);
@@ -327,6 +357,13 @@ pub(crate) fn columns(
             let n1 = rule_order(k, per_axis, delta, face.half_m[1]);
             let [e0, e1] = face.axes_world;
             let [h0, h1] = face.half_m;
+            if let Source::Table(id, table) = source {
+                let (force, torque) =
+                    table_face(face, [n0, n1], frame, (id, table), &mut slices, p, i)?;
+                col.force += force;
+                col.torque += torque;
+                continue;
+            }
             for &(u, wu) in cached_rule(n0) {
                 let row = face.center_world + (u * h0) * e0;
                 for &(v, wv) in cached_rule(n1) {
@@ -339,6 +376,54 @@ pub(crate) fn columns(
         }
     }
     Ok(out)
+}
+
+/// Force and torque (about `p_world`) per ampere of one face, its field from `table` (exact at
+/// nodes the table does not cover). Torque is assembled from the face's first moments:
+/// sum (c + u h0 e0 + v h1 e1 - p) x b = (c - p) x sum b + h0 e0 x sum u b + h1 e1 x sum v b.
+fn table_face<'a>(
+    face: &Face,
+    orders: [usize; 2],
+    frame: &CoilFrame,
+    (id, table): (usize, &'a FieldTable),
+    slices: &mut SliceCache<'a>,
+    p_world: Vec3,
+    coil: usize,
+) -> Result<(Vec3, Vec3), FieldError> {
+    let [e0, e1] = face.axes_world;
+    let [h0, h1] = face.half_m;
+    let c_coil = frame.coil_from_world(face.center_world);
+    let (e0_coil, e1_coil) = (frame.vector_from_world(e0), frame.vector_from_world(e1));
+    let (mut sum, mut sum_u, mut sum_v) = (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO);
+    for &(u, wu) in cached_rule(orders[0]) {
+        let row = c_coil + (u * h0) * e0_coil;
+        let (mut row_sum, mut row_v) = (Vec3::ZERO, Vec3::ZERO);
+        for &(v, wv) in cached_rule(orders[1]) {
+            let n = row + (v * h1) * e1_coil;
+            let w = n.x * n.x + n.y * n.y;
+            let (q, bz) = match slices.get(id, table, n.z).eval(w) {
+                Some(parts) => parts,
+                None => exact_parts(table.filaments(), w.sqrt(), n.z).ok_or_else(|| {
+                    on_wire(coil, frame.center_world() + frame.vector_to_world(n))
+                })?,
+            };
+            let b = Vec3::new(n.x * q, n.y * q, bz) * wv;
+            row_sum += b;
+            row_v += v * b;
+        }
+        sum += wu * row_sum;
+        sum_u += (wu * u) * row_sum;
+        sum_v += wu * row_v;
+    }
+    let k = 0.25 * face.charge;
+    let (sum, sum_u, sum_v) = (
+        frame.vector_to_world(sum * k),
+        frame.vector_to_world(sum_u * k),
+        frame.vector_to_world(sum_v * k),
+    );
+    let torque =
+        (face.center_world - p_world).cross(sum) + (h0 * e0).cross(sum_u) + (h1 * e1).cross(sum_v);
+    Ok((sum, torque))
 }
 
 #[cfg(test)]

@@ -1,11 +1,14 @@
 //! Many independently driven coils, each with its own pose: the [`FieldModel`] of a coil system.
 
+use std::sync::Arc;
+
 use magnav_core::{FieldError, FieldModel, FieldSample, Vec3};
 use serde::{Deserialize, Serialize};
 
 use crate::actuation::ZERO_SAMPLE;
 use crate::axisymmetric::Filament;
 use crate::circular_loop::{CircularLoop, on_wire};
+use crate::field_table::{FieldTable, TableDomain, TableReport};
 use crate::frame::CoilFrame;
 use crate::multipole::Multipole;
 use crate::spiral::PlanarSpiral;
@@ -83,16 +86,38 @@ impl From<PlanarSpiral> for Coil {
 }
 
 /// An ordered set of coils; coil `i` is column `i` of every actuation map.
+///
+/// Optionally carries field tables ([`CoilSet::with_field_tables`]): derived data, shared by
+/// clones, not serialised and ignored by `==`.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct CoilSet {
     coils: Vec<Coil>,
+    #[serde(skip)]
+    tables: FieldTables,
+}
+
+/// One table per distinct coil geometry and, per coil, which one it uses.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct FieldTables {
+    tables: Vec<Arc<FieldTable>>,
+    per_coil: Vec<Option<usize>>,
+}
+
+impl PartialEq for FieldTables {
+    /// Tables are a cache of the coils' own fields: two sets of equal coils are equal.
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 impl CoilSet {
     /// A set of the given coils, in that order.
     #[must_use]
     pub fn new(coils: Vec<Coil>) -> Self {
-        Self { coils }
+        Self {
+            coils,
+            tables: FieldTables::default(),
+        }
     }
 
     /// An `nx` x `ny` array of identical +z-facing spirals with filament radii `radii_m`, centred
@@ -124,7 +149,77 @@ impl CoilSet {
                 coils.push(Coil::Spiral(s));
             }
         }
-        Ok(Self { coils })
+        Ok(Self::new(coils))
+    }
+
+    /// This set with a field table ([`CoilSet::build_field_tables`]) for each distinct coil
+    /// geometry over `domain`.
+    ///
+    /// # Errors
+    /// As [`CoilSet::build_field_tables`].
+    pub fn with_field_tables(mut self, domain: &TableDomain) -> Result<Self, FieldError> {
+        self.build_field_tables(domain)?;
+        Ok(self)
+    }
+
+    /// Tabulates the field of each distinct coil geometry (identical turns, any pose) over
+    /// `domain` (each coil's own frame), replacing earlier tables; coils appended later have none.
+    ///
+    /// [`crate::actuation`] and [`crate::wrench`] then evaluate a coil's field on the magnet's
+    /// faces from its table wherever the table's measured error bound fits the tolerance, and
+    /// exactly elsewhere (outside the domain, near a turn, or when the tolerance is too tight);
+    /// their guarantee is unchanged. Returns one report per table.
+    ///
+    /// # Errors
+    /// [`FieldError::InvalidGeometry`] / [`FieldError::NonFinite`] for a bad domain or one that
+    /// would need too many cells (reaching down to the turns).
+    pub fn build_field_tables(
+        &mut self,
+        domain: &TableDomain,
+    ) -> Result<Vec<TableReport>, FieldError> {
+        domain.check()?;
+        let mut tables: Vec<Arc<FieldTable>> = Vec::new();
+        let mut per_coil = Vec::with_capacity(self.coils.len());
+        let mut reports: Vec<TableReport> = Vec::new();
+        for coil in &self.coils {
+            let (_, filaments, _) = coil.axial();
+            let id = match tables.iter().position(|t| t.filaments() == filaments) {
+                Some(id) => id,
+                None => {
+                    tables.push(Arc::new(FieldTable::build(filaments, domain)?));
+                    reports.push(TableReport {
+                        coils: 0,
+                        ..tables[tables.len() - 1].report()
+                    });
+                    tables.len() - 1
+                }
+            };
+            reports[id].coils += 1;
+            per_coil.push(Some(id));
+        }
+        self.tables = FieldTables { tables, per_coil };
+        Ok(reports)
+    }
+
+    /// Reports of the current field tables (empty without tables).
+    #[must_use]
+    pub fn field_table_reports(&self) -> Vec<TableReport> {
+        let mut reports: Vec<TableReport> = self.tables.tables.iter().map(|t| t.report()).collect();
+        for id in self.tables.per_coil.iter().flatten() {
+            reports[*id].coils += 1;
+        }
+        reports
+    }
+
+    /// Drops the field tables (every coil evaluated exactly again).
+    pub fn clear_field_tables(&mut self) {
+        self.tables = FieldTables::default();
+    }
+
+    /// The table of coil `i` and its id, if any.
+    pub(crate) fn table(&self, i: usize) -> Option<(usize, &FieldTable)> {
+        let id = (*self.tables.per_coil.get(i)?)?;
+        Some((id, &self.tables.tables[id]))
     }
 
     /// Appends a coil (it becomes the last column).

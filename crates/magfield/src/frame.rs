@@ -76,6 +76,16 @@ impl CoilFrame {
         }
     }
 
+    /// A world vector in the coil frame.
+    #[inline]
+    pub(crate) fn vector_from_world(self, v_world: Vec3) -> Vec3 {
+        if self.axis_is_z {
+            v_world
+        } else {
+            self.world_from_coil.transpose() * v_world
+        }
+    }
+
     /// A coil-frame vector in the world frame.
     #[inline]
     pub(crate) fn vector_to_world(self, v_coil: Vec3) -> Vec3 {

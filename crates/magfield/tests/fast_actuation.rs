@@ -3,9 +3,11 @@
 //! closest tested pose is below 1e-9 of the largest column).
 #![allow(clippy::unwrap_used)]
 
+use std::sync::OnceLock;
+
 use magfield::{
-    CoilSet, Magnet, MagnetPose, MagnetSpec, Material, actuation, actuation_volume, wrench,
-    wrench_volume,
+    CoilSet, Magnet, MagnetPose, MagnetSpec, Material, TableDomain, actuation, actuation_volume,
+    wrench, wrench_volume,
 };
 use magnav_core::{Actuation, Vec3};
 use proptest::prelude::*;
@@ -20,6 +22,23 @@ fn seed_radii() -> Vec<f64> {
 
 fn array(n: usize) -> CoilSet {
     CoilSet::spiral_array(n, n, 500e-6, Vec3::ZERO, &seed_radii()).unwrap()
+}
+
+/// The 4 x 4 array with field tables over every height the property tests reach (centroids
+/// 200..800 um, faces up to 125 um below and above), built once.
+fn tabled_array() -> &'static CoilSet {
+    static SET: OnceLock<CoilSet> = OnceLock::new();
+    SET.get_or_init(|| {
+        let set = array(4);
+        let robot = seed_robot(Vec3::Z);
+        let domain = TableDomain::for_planar_robot(&set, &robot, 200e-6, 800e-6, 0.5e-3).unwrap();
+        let set = set.with_field_tables(&domain).unwrap();
+        let reports = set.field_table_reports();
+        println!("test tables: {reports:?}");
+        assert_eq!(reports.len(), 1);
+        assert_eq!(reports[0].coils, 16);
+        set
+    })
 }
 
 fn hard(m: Vec3) -> Material {
@@ -105,8 +124,11 @@ proptest! {
         let set = array(4);
         let magnet = seed_robot(dir * 1e6).with_tolerance(tol).unwrap();
         let pose = MagnetPose::new(p, heading);
-        let errs = relative_errors(&actuation(&set, &magnet, &pose).unwrap(), &reference(&set, &magnet, &pose));
+        let brute = reference(&set, &magnet, &pose);
+        let errs = relative_errors(&actuation(&set, &magnet, &pose).unwrap(), &brute);
         prop_assert!(errs.iter().all(|e| *e <= tol), "tol {tol:e}: force/field/torque errors {errs:?}");
+        let errs = relative_errors(&actuation(tabled_array(), &magnet, &pose).unwrap(), &brute);
+        prop_assert!(errs.iter().all(|e| *e <= tol), "table path, tol {tol:e}: errors {errs:?}");
     }
 
     #[test]
@@ -117,8 +139,11 @@ proptest! {
         let set = array(4);
         let magnet = nickel_film().with_tolerance(tol).unwrap();
         let pose = MagnetPose::new(p, heading);
-        let errs = relative_errors(&actuation(&set, &magnet, &pose).unwrap(), &reference(&set, &magnet, &pose));
+        let brute = reference(&set, &magnet, &pose);
+        let errs = relative_errors(&actuation(&set, &magnet, &pose).unwrap(), &brute);
         prop_assert!(errs.iter().all(|e| *e <= tol), "tol {tol:e}: force/field/torque errors {errs:?}");
+        let errs = relative_errors(&actuation(tabled_array(), &magnet, &pose).unwrap(), &brute);
+        prop_assert!(errs.iter().all(|e| *e <= tol), "table path, tol {tol:e}: errors {errs:?}");
     }
 
     #[test]
@@ -146,6 +171,7 @@ proptest! {
         let currents: Vec<f64> = currents.iter().map(|i| if weak { i * 1e-4 } else { *i }).collect();
         let pose = MagnetPose::new(p, heading);
         let fast = wrench(&set, &currents, &magnet, &pose).unwrap();
+        let tabled = wrench(tabled_array(), &currents, &magnet, &pose).unwrap();
         let brute = wrench_volume(&set, &currents, &magnet.clone().with_order(REFERENCE_ORDER).unwrap(), &pose).unwrap();
         // The guarantee: tol times the largest column (at this magnetisation) times sum |I|.
         let a = reference(&set, &magnet, &pose);
@@ -160,6 +186,10 @@ proptest! {
             "force {:?} vs {:?}", fast.force_world_n, brute.force_world_n);
         prop_assert!((fast.torque_world_nm - brute.torque_world_nm).length() <= t_bound + 1e-30,
             "torque {:?} vs {:?}", fast.torque_world_nm, brute.torque_world_nm);
+        prop_assert!((tabled.force_world_n - brute.force_world_n).length() <= f_bound + 1e-30,
+            "table force {:?} vs {:?}", tabled.force_world_n, brute.force_world_n);
+        prop_assert!((tabled.torque_world_nm - brute.torque_world_nm).length() <= t_bound + 1e-30,
+            "table torque {:?} vs {:?}", tabled.torque_world_nm, brute.torque_world_nm);
     }
 }
 
@@ -183,6 +213,57 @@ fn seed_robot_over_the_64_coil_array_meets_1e_6() {
         println!("seed robot at {p:?}: force/field/torque errors {errs:?}");
         assert!(errs.iter().all(|e| *e <= 1e-6), "{errs:?}");
     }
+}
+
+/// The table path on the case: tables over the faces' heights (150 and 400 um) of a robot
+/// at 275 um, built in well under a second, every column within 1e-6 at poses over the array,
+/// over a coil and off its edge (where face nodes leave the table and fall back to exact).
+#[test]
+fn table_path_over_the_64_coil_array_meets_1e_6() {
+    let magnet = seed_robot(Vec3::new(0.0, 0.0, -1e6));
+    let plain = array(8);
+    let domain = TableDomain::for_planar_robot(&plain, &magnet, 275e-6, 275e-6, 1e-3).unwrap();
+    let set = plain.clone().with_field_tables(&domain).unwrap();
+    let reports = set.field_table_reports();
+    println!("tables over {domain:?}: {reports:?}");
+    assert_eq!(reports.len(), 1);
+    assert_eq!(reports[0].coils, 64);
+    assert_eq!(
+        reports[0].exact_cells, 0,
+        "the faces are 150 um from the turns"
+    );
+    assert!(reports[0].build_seconds < 1.0);
+    for (p, heading) in [
+        (Vec3::new(0.0, 0.0, 275e-6), 0.4),
+        (Vec3::new(250e-6, 250e-6, 275e-6), 0.0),
+        (Vec3::new(-1.6e-3, 1.1e-3, 275e-6), 1.3),
+        (Vec3::new(2.9e-3, -2.5e-3, 275e-6), 2.0),
+    ] {
+        let pose = MagnetPose::new(p, heading);
+        let brute = reference(&plain, &magnet, &pose);
+        let errs = relative_errors(&actuation(&set, &magnet, &pose).unwrap(), &brute);
+        println!("table path at {p:?}: force/field/torque errors {errs:?}");
+        assert!(errs.iter().all(|e| *e <= 1e-6), "{errs:?}");
+    }
+}
+
+/// A domain that reaches down to the turns: the cells there miss the target and are left to the
+/// exact field (and nodes on a turn still report it), and the answers stay within tolerance.
+#[test]
+fn table_cells_near_the_turns_fall_back_to_the_exact_field() {
+    let magnet = seed_robot(Vec3::new(0.3e6, 0.0, -1e6))
+        .with_tolerance(1e-5)
+        .unwrap();
+    let plain = array(2);
+    let domain = TableDomain::new(10e-6, 400e-6, 1.5e-3).unwrap();
+    let set = plain.clone().with_field_tables(&domain).unwrap();
+    let report = set.field_table_reports()[0];
+    println!("{report:?}");
+    assert!(report.exact_cells > 0 && report.exact_cells < report.cells);
+    let pose = MagnetPose::new(Vec3::new(100e-6, -200e-6, 260e-6), 0.7);
+    let brute = reference(&plain, &magnet, &pose);
+    let errs = relative_errors(&actuation(&set, &magnet, &pose).unwrap(), &brute);
+    assert!(errs.iter().all(|e| *e <= 1e-5), "{errs:?}");
 }
 
 /// Regression: the tolerance is part of the plain data, and specs written before it existed
