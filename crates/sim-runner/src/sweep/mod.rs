@@ -180,7 +180,7 @@ pub fn run_sweep(spec: &SweepSpec, progress: bool) -> Result<SweepReport, SweepE
     let executed = jobs.len();
     run_all(jobs, spec.jobs, timeout, &runs_dir, progress)?;
 
-    let (records, missing) = collect(&[spec.out_dir.clone()], &keys)?;
+    let (records, missing) = collect(std::slice::from_ref(&spec.out_dir), &keys)?;
     let mut report = summarise(plan, spec.shard, &spec.out_dir, records, missing)?;
     report.executed = executed;
     report.reused = reused;

@@ -100,6 +100,12 @@ fn field_mut<'a>(doc: &'a mut Value, path: &str) -> Result<&'a mut Value, SweepE
                     ))
                 })?
             }
+            Value::String(variant) if is_variant(&[variant.as_str()]) => {
+                return Err(bad(format!(
+                    "{here} is the variant `{variant}`, which has no `{segment}`; set the whole \
+                     value (e.g. {walked}={{\"{segment}\":{{...}}}}) to change variant"
+                )));
+            }
             other => {
                 return Err(bad(format!(
                     "{here} is `{other}`, which has no field `{segment}`"

@@ -49,10 +49,11 @@ pub fn write_runs_csv(
     plan: &SweepPlan,
     records: &[RunRecord],
 ) -> Result<(), SweepError> {
+    // The summary repeats the seed, which already has its column.
     let mut metric_columns: Vec<&str> = Vec::new();
     for r in records {
         for k in r.metrics.keys() {
-            if !metric_columns.contains(&k.as_str()) {
+            if k != "seed" && !metric_columns.contains(&k.as_str()) {
                 metric_columns.push(k);
             }
         }
