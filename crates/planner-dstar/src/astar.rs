@@ -169,12 +169,11 @@ impl AStar {
             }
             expansions += 1;
             let generation = self.generation;
-            let grid = &self.grid;
-            let nodes = &mut self.nodes;
-            let open = &mut self.open;
-            grid.for_each_neighbour(u, |v, c| {
+            let mut buf = [(0usize, 0); 8];
+            let n = self.grid.neighbours_into(u, &mut buf);
+            for &(v, c) in &buf[..n] {
                 let g_new = g_u + c;
-                let node = &mut nodes[v];
+                let node = &mut self.nodes[v];
                 if node.generation != generation || g_new < node.g {
                     *node = Node {
                         g: g_new,
@@ -182,9 +181,10 @@ impl AStar {
                         parent: u as u32,
                     };
                     // Ties on f go to the deeper node (larger g): fewer expansions in open areas.
-                    open.push_or_update(v, Key(g_new + grid.heuristic_idx(v, t), INF - g_new));
+                    let f = g_new + self.grid.heuristic_idx(v, t);
+                    self.open.push_or_update(v, Key(f, INF - g_new));
                 }
-            });
+            }
         }
         self.total_expansions += expansions;
         Err(no_path)

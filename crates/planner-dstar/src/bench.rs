@@ -31,7 +31,9 @@ impl FromStr for PlannerKind {
         match s {
             "dstar" => Ok(Self::DStar),
             "astar" => Ok(Self::AStar),
-            other => Err(format!("unknown planner `{other}` (expected dstar or astar)")),
+            other => Err(format!(
+                "unknown planner `{other}` (expected dstar or astar)"
+            )),
         }
     }
 }
@@ -139,10 +141,15 @@ pub fn run_scenarios(
     let connectivity = grid.connectivity();
     let origin = magnav_core::Cell::new(0, 0);
     let mut engine = match kind {
-        PlannerKind::DStar => Engine::DStar(DStarLite::new(grid, origin, origin).map_err(bad_cell)?),
+        PlannerKind::DStar => {
+            Engine::DStar(DStarLite::new(grid, origin, origin).map_err(bad_cell)?)
+        }
         PlannerKind::AStar => Engine::AStar(AStar::new(grid, origin, origin).map_err(bad_cell)?),
     };
-    writeln!(out, "row,start_x,start_y,goal_x,goal_y,optimal,found,expansions,micros")?;
+    writeln!(
+        out,
+        "row,start_x,start_y,goal_x,goal_y,optimal,found,expansions,micros"
+    )?;
     let mut summary = BenchSummary {
         rows: 0,
         mismatches: 0,

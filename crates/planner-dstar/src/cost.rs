@@ -81,7 +81,14 @@ mod tests {
         for dx in 0..20u32 {
             for dy in 0..20u32 {
                 let h = octile(dx, dy);
-                for (sx, sy, c) in [(1i64, 0i64, STRAIGHT), (0, 1, STRAIGHT), (1, 1, DIAGONAL), (1, -1, DIAGONAL), (-1, 0, STRAIGHT), (-1, -1, DIAGONAL)] {
+                for (sx, sy, c) in [
+                    (1i64, 0i64, STRAIGHT),
+                    (0, 1, STRAIGHT),
+                    (1, 1, DIAGONAL),
+                    (1, -1, DIAGONAL),
+                    (-1, 0, STRAIGHT),
+                    (-1, -1, DIAGONAL),
+                ] {
                     let nx = (i64::from(dx) + sx).unsigned_abs() as u32;
                     let ny = (i64::from(dy) + sy).unsigned_abs() as u32;
                     assert!(h <= c + octile(nx, ny), "dx {dx} dy {dy}");
@@ -92,9 +99,17 @@ mod tests {
 
     #[test]
     fn multiplier_never_lowers_a_step() {
-        for m in [COST_ONE, COST_ONE + 1, 3 * COST_ONE / 2, MAX_COST_MULTIPLIER] {
+        for m in [
+            COST_ONE,
+            COST_ONE + 1,
+            3 * COST_ONE / 2,
+            MAX_COST_MULTIPLIER,
+        ] {
             assert!(step_cost(DIAGONAL, m, COST_ONE) >= DIAGONAL);
-            assert_eq!(step_cost(STRAIGHT, m, COST_ONE), step_cost(STRAIGHT, COST_ONE, m));
+            assert_eq!(
+                step_cost(STRAIGHT, m, COST_ONE),
+                step_cost(STRAIGHT, COST_ONE, m)
+            );
         }
         assert_eq!(step_cost(STRAIGHT, 2 * COST_ONE, COST_ONE), 2 * STRAIGHT);
     }

@@ -117,8 +117,11 @@ pub fn inflate(
     let mut newly_blocked = 0;
     for obstacle in obstacles {
         let aabb = obstacle.shape.compute_aabb(&obstacle.world_from_shape);
-        let Some((lo, hi)) = cell_range(grid, aabb.mins - Vec2::splat(reach), aabb.maxs + Vec2::splat(reach))
-        else {
+        let Some((lo, hi)) = cell_range(
+            grid,
+            aabb.mins - Vec2::splat(reach),
+            aabb.maxs + Vec2::splat(reach),
+        ) else {
             continue;
         };
         for y in lo.y..=hi.y {
@@ -142,10 +145,12 @@ pub fn inflate(
 /// Whether the footprint centred at `p_world` touches the obstacle.
 fn touches(obstacle: &Obstacle, footprint: &Footprint, p_world: Vec2) -> Result<bool, CSpaceError> {
     match footprint {
-        Footprint::Disc { radius_m } => Ok(obstacle
-            .shape
-            .distance_to_point(&obstacle.world_from_shape, p_world, true)
-            <= *radius_m),
+        Footprint::Disc { radius_m } => {
+            Ok(obstacle
+                .shape
+                .distance_to_point(&obstacle.world_from_shape, p_world, true)
+                <= *radius_m)
+        }
         Footprint::Shape { shape, heading_rad } => {
             let world_from_body = Pose::new(p_world, *heading_rad);
             intersection_test(
@@ -176,7 +181,10 @@ fn cell_range(grid: &OccupancyGrid, lo_world: Vec2, hi_world: Vec2) -> Option<(C
     if lo.x > hi.x || lo.y > hi.y {
         return None;
     }
-    Some((Cell::new(lo.x as u32, lo.y as u32), Cell::new(hi.x as u32, hi.y as u32)))
+    Some((
+        Cell::new(lo.x as u32, lo.y as u32),
+        Cell::new(hi.x as u32, hi.y as u32),
+    ))
 }
 
 #[cfg(test)]
@@ -232,35 +240,74 @@ mod tests {
         let bar = SharedShape::cuboid(2.0, 0.2);
         let probe = Cell::new(50, 7); // centre y = 7.5, 2.0 above the wall top at 5.5
         let mut along = grid(100, 1.0);
-        inflate(&mut along, std::slice::from_ref(&wall), &Footprint::Shape { shape: bar.clone(), heading_rad: 0.0 }).unwrap();
+        inflate(
+            &mut along,
+            std::slice::from_ref(&wall),
+            &Footprint::Shape {
+                shape: bar.clone(),
+                heading_rad: 0.0,
+            },
+        )
+        .unwrap();
         let mut across = grid(100, 1.0);
-        inflate(&mut across, std::slice::from_ref(&wall), &Footprint::Shape { shape: bar.clone(), heading_rad: std::f64::consts::FRAC_PI_2 }).unwrap();
+        inflate(
+            &mut across,
+            std::slice::from_ref(&wall),
+            &Footprint::Shape {
+                shape: bar.clone(),
+                heading_rad: std::f64::consts::FRAC_PI_2,
+            },
+        )
+        .unwrap();
         assert!(!along.is_blocked(probe));
         assert!(across.is_blocked(probe));
         let mut disc = grid(100, 1.0);
-        let fp = Footprint::Shape { shape: bar, heading_rad: 0.3 };
+        let fp = Footprint::Shape {
+            shape: bar,
+            heading_rad: 0.3,
+        };
         inflate(&mut disc, std::slice::from_ref(&wall), &fp.bounding_disc()).unwrap();
         let mut shaped = grid(100, 1.0);
         inflate(&mut shaped, &[wall], &fp).unwrap();
         for y in 0..100 {
             for x in 0..100 {
                 let c = Cell::new(x, y);
-                assert!(!shaped.is_blocked(c) || disc.is_blocked(c), "disc must cover shape at {c:?}");
+                assert!(
+                    !shaped.is_blocked(c) || disc.is_blocked(c),
+                    "disc must cover shape at {c:?}"
+                );
             }
         }
     }
 
     #[test]
     fn compound_and_convex_polygon_obstacles_block_their_interior() {
-        let tri = SharedShape::convex_hull(&[Vec2::new(0.0, 0.0), Vec2::new(4.0, 0.0), Vec2::new(0.0, 4.0)]).unwrap();
+        let tri = SharedShape::convex_hull(&[
+            Vec2::new(0.0, 0.0),
+            Vec2::new(4.0, 0.0),
+            Vec2::new(0.0, 4.0),
+        ])
+        .unwrap();
         let compound = SharedShape::compound(vec![
-            (Pose::from_translation(Vec2::new(10.0, 10.0)), SharedShape::cuboid(1.0, 1.0)),
-            (Pose::from_translation(Vec2::new(15.0, 10.0)), SharedShape::ball(1.0)),
+            (
+                Pose::from_translation(Vec2::new(10.0, 10.0)),
+                SharedShape::cuboid(1.0, 1.0),
+            ),
+            (
+                Pose::from_translation(Vec2::new(15.0, 10.0)),
+                SharedShape::ball(1.0),
+            ),
         ]);
         let mut g = grid(20, 1.0);
         let obstacles = [
-            Obstacle { world_from_shape: Pose::from_translation(Vec2::new(1.0, 1.0)), shape: tri },
-            Obstacle { world_from_shape: Pose::identity(), shape: compound },
+            Obstacle {
+                world_from_shape: Pose::from_translation(Vec2::new(1.0, 1.0)),
+                shape: tri,
+            },
+            Obstacle {
+                world_from_shape: Pose::identity(),
+                shape: compound,
+            },
         ];
         inflate(&mut g, &obstacles, &Footprint::Disc { radius_m: 0.0 }).unwrap();
         assert!(g.is_blocked(Cell::new(1, 1)));

@@ -48,7 +48,6 @@ pub struct DStarLite {
     status: Status,
     last_expansions: u64,
     total_expansions: u64,
-    scratch: Vec<(usize, Cost)>,
 }
 
 impl DStarLite {
@@ -72,7 +71,6 @@ impl DStarLite {
             status: Status::Stale,
             last_expansions: 0,
             total_expansions: 0,
-            scratch: Vec::new(),
             grid,
         };
         planner.reset(start, goal)?;
@@ -293,14 +291,14 @@ impl DStarLite {
             expansions += 1;
             let g_u = self.g_at(u);
             let rhs_u = self.rhs_at(u);
-            self.scratch.clear();
-            let mut preds = std::mem::take(&mut self.scratch);
             // Edges are symmetric, so u's successors with c(u, s) are its predecessors with c(s, u).
-            self.grid.for_each_neighbour(u, |v, c| preds.push((v, c)));
+            let mut buf = [(0usize, 0); 8];
+            let n = self.grid.neighbours_into(u, &mut buf);
+            let preds = &buf[..n];
             if g_u > rhs_u {
                 self.node_mut(u).g = rhs_u;
                 self.queue.remove(u);
-                for &(s, c) in &preds {
+                for &(s, c) in preds {
                     let cand = c.saturating_add(rhs_u);
                     // UpdateVertex on an unchanged vertex would only refresh a stale key, which
                     // the stored-key check does lazily anyway: skip it.
@@ -312,7 +310,7 @@ impl DStarLite {
             } else {
                 let g_old = g_u;
                 self.node_mut(u).g = INF;
-                for &(s, c) in &preds {
+                for &(s, c) in preds {
                     if s != self.goal && self.rhs_at(s) == c.saturating_add(g_old) {
                         let r = self.lookahead(s);
                         self.node_mut(s).rhs = r;
@@ -322,7 +320,6 @@ impl DStarLite {
                 // rhs(u) does not depend on g(u) (no self loops): only its queue entry changes.
                 self.update_vertex(u);
             }
-            self.scratch = preds;
         }
         self.last_expansions = expansions;
         self.total_expansions += expansions;
@@ -418,6 +415,7 @@ impl Planner for DStarLite {
         if self.start == self.goal {
             return Some(self.start());
         }
-        self.best_successor(self.start).map(|i| self.grid.cell_of(i))
+        self.best_successor(self.start)
+            .map(|i| self.grid.cell_of(i))
     }
 }

@@ -410,33 +410,52 @@ impl OccupancyGrid {
     /// Calls `f(v, cost)` for every legal move out of flat index `u` (none if `u` is blocked).
     #[inline(always)]
     pub(crate) fn for_each_neighbour(&self, u: usize, mut f: impl FnMut(usize, Cost)) {
+        let mut buf = [(0usize, 0); 8];
+        let n = self.neighbours_into(u, &mut buf);
+        for &(v, c) in &buf[..n] {
+            f(v, c);
+        }
+    }
+
+    /// Writes the legal moves out of flat index `u` into `out`; returns how many.
+    ///
+    /// A plain loop over the result beats a callback here: in the unoptimised-incremental test
+    /// profile closures are often not inlined.
+    #[inline(always)]
+    pub(crate) fn neighbours_into(&self, u: usize, out: &mut [(usize, Cost); 8]) -> usize {
         let m = &self.multipliers;
         let mu = m[u];
         if mu == BLOCKED {
-            return;
+            return 0;
         }
         let s = self.stride();
         // Orthogonal neighbours: E, N, W, S (same order as DELTAS).
         let orth = [u + 1, u + s, u - 1, u - s];
         let mut free = [false; 4];
-        for (k, &v) in orth.iter().enumerate() {
+        let mut n = 0;
+        for k in 0..4 {
+            let v = orth[k];
             let mv = m[v];
             if mv != BLOCKED {
                 free[k] = true;
-                f(v, step_cost(STRAIGHT, mu, mv));
+                out[n] = (v, step_cost(STRAIGHT, mu, mv));
+                n += 1;
             }
         }
         if self.connectivity == Connectivity::Four {
-            return;
+            return n;
         }
         let diag = [u + s + 1, u + s - 1, u - s - 1, u - s + 1];
-        for (k, &v) in diag.iter().enumerate() {
+        for k in 0..4 {
             let (a, b) = DIAGONAL_SIDES[k];
+            let v = diag[k];
             let mv = m[v];
             if free[a] && free[b] && mv != BLOCKED {
-                f(v, step_cost(DIAGONAL, mu, mv));
+                out[n] = (v, step_cost(DIAGONAL, mu, mv));
+                n += 1;
             }
         }
+        n
     }
 
     /// Flat indices of the interior cells in the 3x3 block around an in-grid cell (itself included).
@@ -462,7 +481,7 @@ impl OccupancyGrid {
 /// ceil(2^64 / stride) for `stride >= 3` (a padded grid is at least 3 wide).
 fn row_magic(stride: usize) -> u64 {
     let s = stride as u128;
-    (((1u128 << 64) + s - 1) / s) as u64
+    (1u128 << 64).div_ceil(s) as u64
 }
 
 #[cfg(test)]
@@ -483,8 +502,15 @@ mod tests {
                 row_magic: row_magic(stride),
             };
             let max = (1usize << 32) - 1;
-            for i in (0..200_000).chain(max - 200_000..=max).chain((0..max).step_by(stride * 7919 + 1)) {
-                assert_eq!(g.padded_xy(i), ((i % stride) as u32, (i / stride) as u32), "stride {stride} i {i}");
+            for i in (0..200_000)
+                .chain(max - 200_000..=max)
+                .chain((0..max).step_by(stride * 7919 + 1))
+            {
+                assert_eq!(
+                    g.padded_xy(i),
+                    ((i % stride) as u32, (i / stride) as u32),
+                    "stride {stride} i {i}"
+                );
             }
         }
     }
@@ -492,7 +518,10 @@ mod tests {
     fn grid(rows: &[&str], conn: Connectivity) -> OccupancyGrid {
         let h = rows.len() as u32;
         let w = rows[0].len() as u32;
-        let passable: Vec<bool> = rows.iter().flat_map(|r| r.chars().map(|c| c == '.')).collect();
+        let passable: Vec<bool> = rows
+            .iter()
+            .flat_map(|r| r.chars().map(|c| c == '.'))
+            .collect();
         OccupancyGrid::from_passable(w, h, &passable, conn).unwrap()
     }
 
@@ -509,7 +538,10 @@ mod tests {
         assert_eq!(g.cell_at_world(Vec2::new(-1.1e-3, 2.1e-3)), None);
         assert_eq!(g.cell_at_world(Vec2::new(-1e-3 + 2.5e-3, 2e-3)), None);
         assert_eq!(g.cell_at_world(Vec2::new(f64::NAN, 0.0)), None);
-        assert_eq!(g.cell_center_world(Cell::new(0, 0)), Vec2::new(-0.875e-3, 2.125e-3));
+        assert_eq!(
+            g.cell_center_world(Cell::new(0, 0)),
+            Vec2::new(-0.875e-3, 2.125e-3)
+        );
     }
 
     #[test]
@@ -519,11 +551,20 @@ mod tests {
         // (0,0) -> (1,1): orthogonals (1,0) free, (0,1) blocked.
         assert_eq!(g.edge_cost(Cell::new(0, 0), Cell::new(1, 1)), None);
         let g = grid(&["..", ".."], Connectivity::Eight);
-        assert_eq!(g.edge_cost(Cell::new(0, 0), Cell::new(1, 1)), Some(DIAGONAL));
-        assert_eq!(g.edge_cost(Cell::new(1, 1), Cell::new(0, 0)), Some(DIAGONAL));
+        assert_eq!(
+            g.edge_cost(Cell::new(0, 0), Cell::new(1, 1)),
+            Some(DIAGONAL)
+        );
+        assert_eq!(
+            g.edge_cost(Cell::new(1, 1), Cell::new(0, 0)),
+            Some(DIAGONAL)
+        );
         let g4 = grid(&["..", ".."], Connectivity::Four);
         assert_eq!(g4.edge_cost(Cell::new(0, 0), Cell::new(1, 1)), None);
-        assert_eq!(g4.edge_cost(Cell::new(0, 0), Cell::new(1, 0)), Some(STRAIGHT));
+        assert_eq!(
+            g4.edge_cost(Cell::new(0, 0), Cell::new(1, 0)),
+            Some(STRAIGHT)
+        );
     }
 
     #[test]
@@ -553,10 +594,22 @@ mod tests {
     #[test]
     fn cost_change_scales_edges_and_out_of_bounds_is_rejected() {
         let mut g = grid(&["...", "...", "..."], Connectivity::Eight);
-        assert!(g.apply(CellChange::Cost(Cell::new(1, 1), 2 * COST_ONE)).unwrap());
-        assert_eq!(g.edge_cost(Cell::new(0, 1), Cell::new(1, 1)), Some(2 * STRAIGHT));
-        assert_eq!(g.edge_cost(Cell::new(0, 0), Cell::new(1, 1)), Some(2 * DIAGONAL));
-        assert!(!g.apply(CellChange::Cost(Cell::new(1, 1), 2 * COST_ONE)).unwrap());
+        assert!(
+            g.apply(CellChange::Cost(Cell::new(1, 1), 2 * COST_ONE))
+                .unwrap()
+        );
+        assert_eq!(
+            g.edge_cost(Cell::new(0, 1), Cell::new(1, 1)),
+            Some(2 * STRAIGHT)
+        );
+        assert_eq!(
+            g.edge_cost(Cell::new(0, 0), Cell::new(1, 1)),
+            Some(2 * DIAGONAL)
+        );
+        assert!(
+            !g.apply(CellChange::Cost(Cell::new(1, 1), 2 * COST_ONE))
+                .unwrap()
+        );
         assert!(g.apply(CellChange::Block(Cell::new(3, 0))).is_err());
         assert_eq!(g.free_count(), 9);
         // Multipliers below 1.0 would break the heuristic: clamped.

@@ -40,4 +40,4 @@ pub use astar::AStar;
 pub use cspace::{CSpaceError, Footprint, Obstacle, inflate};
 pub use dstar_lite::DStarLite;
 pub use grid::{Connectivity, GridError, MAX_CELLS, OccupancyGrid};
-pub use waypoints::{path_cost, validate_path, waypoints, PathViolation};
+pub use waypoints::{PathViolation, path_cost, validate_path, waypoints};

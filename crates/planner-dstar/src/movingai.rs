@@ -145,7 +145,13 @@ pub fn parse_map(text: &str, file: &str) -> Result<MovingAiMap, MovingAiError> {
                     width = Some(n);
                 }
             }
-            _ => return Err(parse_err(file, line_no, format!("unexpected header line `{line}`"))),
+            _ => {
+                return Err(parse_err(
+                    file,
+                    line_no,
+                    format!("unexpected header line `{line}`"),
+                ));
+            }
         }
     }
     if !typed {
@@ -156,7 +162,11 @@ pub fn parse_map(text: &str, file: &str) -> Result<MovingAiMap, MovingAiError> {
     };
     let cells = u64::from(width) * u64::from(height);
     if cells > crate::grid::MAX_CELLS {
-        return Err(parse_err(file, line_no, format!("map {width}x{height} is too large")));
+        return Err(parse_err(
+            file,
+            line_no,
+            format!("map {width}x{height} is too large"),
+        ));
     }
     let mut passable = Vec::with_capacity(cells as usize);
     for row in 0..height {
@@ -172,7 +182,10 @@ pub fn parse_map(text: &str, file: &str) -> Result<MovingAiMap, MovingAiError> {
             return Err(parse_err(
                 file,
                 line_no,
-                format!("row has {} characters, expected {width}", line.chars().count()),
+                format!(
+                    "row has {} characters, expected {width}",
+                    line.chars().count()
+                ),
             ));
         }
         for (col, ch) in line.chars().enumerate() {
@@ -222,7 +235,13 @@ pub fn parse_scenarios(text: &str, file: &str) -> Result<Vec<Scenario>, MovingAi
                     seen_version = true;
                     continue;
                 }
-                _ => return Err(parse_err(file, line_no, "expected `version 1` as the first line")),
+                _ => {
+                    return Err(parse_err(
+                        file,
+                        line_no,
+                        "expected `version 1` as the first line",
+                    ));
+                }
             }
         }
         let mut fields: Vec<&str> = line.split('\t').collect();
@@ -248,7 +267,9 @@ pub fn parse_scenarios(text: &str, file: &str) -> Result<Vec<Scenario>, MovingAi
             .parse()
             .ok()
             .filter(|v: &f64| v.is_finite() && *v >= 0.0)
-            .ok_or_else(|| parse_err(file, line_no, format!("bad optimal length `{}`", fields[8])))?;
+            .ok_or_else(|| {
+                parse_err(file, line_no, format!("bad optimal length `{}`", fields[8]))
+            })?;
         let s = Scenario {
             line: line_no,
             bucket: int(0, "bucket")?,
@@ -264,14 +285,21 @@ pub fn parse_scenarios(text: &str, file: &str) -> Result<Vec<Scenario>, MovingAi
                 return Err(parse_err(
                     file,
                     line_no,
-                    format!("{what} {c:?} outside the {}x{} map", s.map_width, s.map_height),
+                    format!(
+                        "{what} {c:?} outside the {}x{} map",
+                        s.map_width, s.map_height
+                    ),
                 ));
             }
         }
         out.push(s);
     }
     if !seen_version {
-        return Err(parse_err(file, 1, "empty scenario file (no `version 1` line)"));
+        return Err(parse_err(
+            file,
+            1,
+            "empty scenario file (no `version 1` line)",
+        ));
     }
     Ok(out)
 }
@@ -290,7 +318,11 @@ mod tests {
 
     #[test]
     fn parses_crlf_map_without_final_newline() {
-        let m = parse_map("type octile\r\nheight 2\r\nwidth 3\r\nmap\r\n.@T\r\nG.S", "m").unwrap();
+        let m = parse_map(
+            "type octile\r\nheight 2\r\nwidth 3\r\nmap\r\n.@T\r\nG.S",
+            "m",
+        )
+        .unwrap();
         assert_eq!((m.width, m.height), (3, 2));
         assert_eq!(m.passable, vec![true, false, false, true, true, true]);
     }

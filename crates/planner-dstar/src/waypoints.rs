@@ -139,14 +139,20 @@ mod tests {
         let mut g = open_grid();
         let a = Cell::new(0, 0);
         let ok = [a, Cell::new(1, 1), Cell::new(2, 1)];
-        assert_eq!(validate_path(&g, &ok, a, Cell::new(2, 1)), Ok(DIAGONAL + STRAIGHT));
+        assert_eq!(
+            validate_path(&g, &ok, a, Cell::new(2, 1)),
+            Ok(DIAGONAL + STRAIGHT)
+        );
         let jump = [a, Cell::new(2, 0)];
         assert!(matches!(
             validate_path(&g, &jump, a, Cell::new(2, 0)),
             Err(PathViolation::IllegalMove { index: 0, .. })
         ));
         g.set_blocked(Cell::new(1, 0), true).unwrap();
-        assert!(validate_path(&g, &ok, a, Cell::new(2, 1)).is_err(), "corner cut");
+        assert!(
+            validate_path(&g, &ok, a, Cell::new(2, 1)).is_err(),
+            "corner cut"
+        );
         assert!(matches!(
             validate_path(&g, &ok, a, Cell::new(3, 1)),
             Err(PathViolation::WrongEnds { .. })

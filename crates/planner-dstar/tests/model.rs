@@ -16,13 +16,22 @@ fn is_no_path<T>(r: &Result<T, PlanError>) -> bool {
     matches!(r, Err(PlanError::NoPath { .. }))
 }
 
-fn random_grid(rng: &mut ChaCha8Rng, w: u32, h: u32, density: f64, conn: Connectivity) -> OccupancyGrid {
+fn random_grid(
+    rng: &mut ChaCha8Rng,
+    w: u32,
+    h: u32,
+    density: f64,
+    conn: Connectivity,
+) -> OccupancyGrid {
     let passable: Vec<bool> = (0..w * h).map(|_| !rng.random_bool(density)).collect();
     OccupancyGrid::from_passable(w, h, &passable, conn).unwrap()
 }
 
 fn random_cell(rng: &mut ChaCha8Rng, g: &OccupancyGrid) -> Cell {
-    Cell::new(rng.random_range(0..g.width()), rng.random_range(0..g.height()))
+    Cell::new(
+        rng.random_range(0..g.width()),
+        rng.random_range(0..g.height()),
+    )
 }
 
 fn random_change(rng: &mut ChaCha8Rng, g: &OccupancyGrid) -> CellChange {
@@ -50,7 +59,10 @@ fn check_against_oracle(d: &mut DStarLite) -> Result<(), TestCaseError> {
             prop_assert_eq!(d.next_step(), None);
         }
         Some(c) => {
-            prop_assert!(result.is_ok(), "expected a path of cost {c}, got {result:?}");
+            prop_assert!(
+                result.is_ok(),
+                "expected a path of cost {c}, got {result:?}"
+            );
             prop_assert_eq!(d.path_cost(), Some(c));
             prop_assert_eq!(astar.path_cost(), Some(c));
             if start != goal {
@@ -58,7 +70,8 @@ fn check_against_oracle(d: &mut DStarLite) -> Result<(), TestCaseError> {
                 prop_assert!(d.g(start) == c || d.g(start) > c, "g(start) >= rhs(start)");
             }
             let path = d.path().unwrap();
-            let walked = validate_path(&grid, &path, start, goal).map_err(|e| TestCaseError::fail(e.to_string()))?;
+            let walked = validate_path(&grid, &path, start, goal)
+                .map_err(|e| TestCaseError::fail(e.to_string()))?;
             prop_assert_eq!(walked, c);
             let unique: HashSet<Cell> = path.iter().copied().collect();
             prop_assert_eq!(unique.len(), path.len(), "path repeats a cell");
@@ -220,13 +233,15 @@ fn regression_start_equals_goal() {
     assert_eq!(d.next_step(), Some(Cell::new(2, 0)));
     assert_eq!(d.path_cost(), Some(0));
     // Even on a blocked cell the robot's own cell reaches itself.
-    d.update_cells(&[CellChange::Block(Cell::new(2, 0))]).unwrap();
+    d.update_cells(&[CellChange::Block(Cell::new(2, 0))])
+        .unwrap();
     assert!(d.plan().is_ok());
     assert_eq!(d.path(), Some(vec![Cell::new(2, 0)]));
     // Leaving the goal afterwards plans normally (the goal is blocked: NoPath, then freed).
     d.move_start(Cell::new(0, 0)).unwrap();
     assert!(matches!(d.plan(), Err(PlanError::NoPath { .. })));
-    d.update_cells(&[CellChange::Unblock(Cell::new(2, 0))]).unwrap();
+    d.update_cells(&[CellChange::Unblock(Cell::new(2, 0))])
+        .unwrap();
     d.plan().unwrap();
     assert_eq!(d.path().unwrap().len(), 3);
     let mut a = AStar::new(corridor(5), Cell::new(1, 0), Cell::new(1, 0)).unwrap();
@@ -252,15 +267,19 @@ fn regression_empty_queue_terminates_with_no_path() {
 fn regression_false_no_path_after_unblock_and_blocked_start() {
     let mut d = DStarLite::new(corridor(8), Cell::new(0, 0), Cell::new(7, 0)).unwrap();
     d.plan().unwrap();
-    d.update_cells(&[CellChange::Block(Cell::new(3, 0))]).unwrap();
+    d.update_cells(&[CellChange::Block(Cell::new(3, 0))])
+        .unwrap();
     assert!(matches!(d.plan(), Err(PlanError::NoPath { .. })));
-    d.update_cells(&[CellChange::Unblock(Cell::new(3, 0))]).unwrap();
+    d.update_cells(&[CellChange::Unblock(Cell::new(3, 0))])
+        .unwrap();
     d.plan().unwrap();
     assert_eq!(d.path().unwrap().len(), 8);
     // A blocked start has no moves out: NoPath, not a panic; freeing it restores the path.
-    d.update_cells(&[CellChange::Block(Cell::new(0, 0))]).unwrap();
+    d.update_cells(&[CellChange::Block(Cell::new(0, 0))])
+        .unwrap();
     assert!(matches!(d.plan(), Err(PlanError::NoPath { .. })));
-    d.update_cells(&[CellChange::Unblock(Cell::new(0, 0))]).unwrap();
+    d.update_cells(&[CellChange::Unblock(Cell::new(0, 0))])
+        .unwrap();
     d.plan().unwrap();
     assert_eq!(d.path().unwrap().len(), 8);
 }
@@ -274,7 +293,8 @@ fn regression_km_after_start_moves() {
         let grid = random_grid(&mut rng, 24, 24, 0.15, Connectivity::Eight);
         let (start, goal) = (Cell::new(0, 0), Cell::new(23, 23));
         let mut d = DStarLite::new(grid, start, goal).unwrap();
-        d.update_cells(&[CellChange::Unblock(start), CellChange::Unblock(goal)]).unwrap();
+        d.update_cells(&[CellChange::Unblock(start), CellChange::Unblock(goal)])
+            .unwrap();
         let _ = d.plan();
         for _ in 0..30 {
             if let Some(next) = d.next_step() {
@@ -287,7 +307,11 @@ fn regression_km_after_start_moves() {
                         (s.x + rng.random_range(0..5)).saturating_sub(2).min(23),
                         (s.y + rng.random_range(0..5)).saturating_sub(2).min(23),
                     );
-                    if c == s || rng.random_bool(0.5) { CellChange::Unblock(c) } else { CellChange::Block(c) }
+                    if c == s || rng.random_bool(0.5) {
+                        CellChange::Unblock(c)
+                    } else {
+                        CellChange::Block(c)
+                    }
                 })
                 .collect();
             d.update_cells(&changes).unwrap();
@@ -307,12 +331,17 @@ fn regression_oscillation_path_never_repeats() {
     let grid = random_grid(&mut rng, 40, 40, 0.1, Connectivity::Eight);
     let (start, goal) = (Cell::new(0, 20), Cell::new(39, 20));
     let mut d = DStarLite::new(grid, start, goal).unwrap();
-    d.update_cells(&[CellChange::Unblock(start), CellChange::Unblock(goal)]).unwrap();
+    d.update_cells(&[CellChange::Unblock(start), CellChange::Unblock(goal)])
+        .unwrap();
     for _ in 0..300 {
         let toggles: Vec<CellChange> = (0..10)
             .map(|_| {
                 let c = random_cell(&mut rng, d.grid());
-                if d.grid().is_blocked(c) || c == d.start() || c == goal { CellChange::Unblock(c) } else { CellChange::Block(c) }
+                if d.grid().is_blocked(c) || c == d.start() || c == goal {
+                    CellChange::Unblock(c)
+                } else {
+                    CellChange::Block(c)
+                }
             })
             .collect();
         d.update_cells(&toggles).unwrap();
@@ -332,7 +361,10 @@ fn regression_oscillation_path_never_repeats() {
 fn out_of_bounds_changes_apply_nothing() {
     let mut d = DStarLite::new(corridor(4), Cell::new(0, 0), Cell::new(3, 0)).unwrap();
     d.plan().unwrap();
-    let r = d.update_cells(&[CellChange::Block(Cell::new(1, 0)), CellChange::Block(Cell::new(9, 0))]);
+    let r = d.update_cells(&[
+        CellChange::Block(Cell::new(1, 0)),
+        CellChange::Block(Cell::new(9, 0)),
+    ]);
     assert!(matches!(r, Err(PlanError::OutOfBounds { .. })));
     assert!(!d.grid().is_blocked(Cell::new(1, 0)));
     assert!(d.move_start(Cell::new(0, 1)).is_err());
