@@ -165,6 +165,10 @@ pub const BONDED_NDFEB_MZ_A_PER_M: f64 = -5.1e4;
 /// its force linear in the currents, T.
 pub const SOFT_ALIGN_FIELD_T: f64 = 1e-3;
 
+/// Accuracy of every force and torque column the simulator computes, relative to the largest
+/// column: far below the 20 um tracking noise's effect, and 2x cheaper than 1e-6.
+pub const ACTUATION_TOLERANCE: f64 = 1e-4;
+
 /// The physical model of one robot.
 #[derive(Debug, Clone)]
 pub struct RobotModel {
@@ -172,6 +176,10 @@ pub struct RobotModel {
     pub kind: RobotKind,
     /// The magnet (for fields and forces).
     pub magnet: Magnet,
+    /// The same magnet as a point dipole, for robot-robot forces: the robots are kept at least a
+    /// cell apart, where the dipole-dipole closed form errs by O((size / distance)^2) and costs
+    /// nanoseconds instead of a double volume integral.
+    pub interaction_magnet: Magnet,
     /// Height of the magnet's centroid above the coil plane, m.
     pub magnet_z_m: f64,
     /// Rigid-body dynamics (mass, drag, friction).
@@ -206,11 +214,11 @@ impl RobotModel {
                 (RowKind::FieldX, SOFT_ALIGN_FIELD_T * heading_rad.cos()),
                 (RowKind::FieldY, SOFT_ALIGN_FIELD_T * heading_rad.sin()),
             ],
-            // No extra normal load: a pull toward the coils would raise friction.
+            // F_z is left free: holding it at zero as well takes large, opposing currents whose
+            // force swings by a micronewton over the 20 um of tracking noise.
             RobotKind::NdFeB => vec![
                 (RowKind::ForceX, force_world.x),
                 (RowKind::ForceY, force_world.y),
-                (RowKind::ForceZ, 0.0),
             ],
         }
     }
@@ -250,8 +258,11 @@ pub fn robot_model(kind: RobotKind, coils: &CoilSet, start: Vec2) -> Result<Robo
         }
     };
     let dynamics = RobotDynamics::new(config).map_err(|e| e.to_string())?;
+    let interaction_magnet =
+        Magnet::point_dipole(magnet.volume_m3(), *magnet.material()).map_err(|e| e.to_string())?;
     let mut model = RobotModel {
         kind,
+        interaction_magnet,
         magnet,
         magnet_z_m,
         dynamics,
@@ -260,7 +271,7 @@ pub fn robot_model(kind: RobotKind, coils: &CoilSet, start: Vec2) -> Result<Robo
     let pose = model.magnet_pose(start, 0.0);
     model
         .magnet
-        .calibrate_order(coils, &pose, 1e-6)
+        .calibrate_order(coils, &pose, ACTUATION_TOLERANCE)
         .map_err(|e| e.to_string())?;
     Ok(model)
 }

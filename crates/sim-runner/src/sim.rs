@@ -179,6 +179,7 @@ struct Agent {
     dynamic_blocked: BTreeSet<Cell>,
     reached_at: Option<f64>,
     planner_ok: bool,
+    s_ref: f64,
     last_achieved: Option<Vec2>,
     err_sq_sum: f64,
     err_count: usize,
@@ -187,13 +188,46 @@ struct Agent {
     in_collision: Vec<bool>,
 }
 
-/// The point `lead` ahead of `p`'s projection on the polyline `path`, and the unit tangent there
-/// (zero at the end of the path).
-fn lead_point(p: Vec2, path: &[Vec2], lead: f64) -> (Vec2, Vec2) {
-    if path.len() < 2 {
-        return (path.first().copied().unwrap_or(p), Vec2::ZERO);
-    }
-    // Arc length of the projection.
+/// The magnetic force and torque robot `src` exerts on robot `dst` (point dipoles).
+///
+/// Without a contact model the bodies can overlap in the simulation, where the dipole-dipole
+/// force (which grows as 1/r^4) would fling them apart; the separation used is never less than
+/// the distance at which the bodies would touch, which is as close as real bodies get.
+fn robot_robot_wrench(
+    src: &RobotModel,
+    src_pose: Pose2,
+    dst: &RobotModel,
+    dst_pose: Pose2,
+) -> magfield::Wrench {
+    let touch = 0.5 * (src.size_m.x.min(src.size_m.y) + dst.size_m.x.min(dst.size_m.y));
+    let r = dst_pose.p_world - src_pose.p_world;
+    let p_src = if r.length() < touch {
+        let dir = if r.length() > 0.0 {
+            r / r.length()
+        } else {
+            Vec2::X
+        };
+        dst_pose.p_world - dir * touch
+    } else {
+        src_pose.p_world
+    };
+    let sp = src.magnet_pose(p_src, src_pose.heading_rad);
+    let dp = dst.magnet_pose(dst_pose.p_world, dst_pose.heading_rad);
+    let source = MagnetState {
+        magnet: &src.interaction_magnet,
+        pose: sp,
+        magnetization_world: src.magnet.actuation_magnetization_world(&sp),
+    };
+    let target = MagnetState {
+        magnet: &dst.interaction_magnet,
+        pose: dp,
+        magnetization_world: dst.magnet.actuation_magnetization_world(&dp),
+    };
+    magnet_interaction(&source, &target).unwrap_or_default()
+}
+
+/// Arc length along the polyline `path` of the point of it nearest to `p`.
+fn arc_projection(p: Vec2, path: &[Vec2]) -> f64 {
     let (mut best, mut best_s, mut s_acc) = (f64::INFINITY, 0.0, 0.0);
     for w in path.windows(2) {
         let ab = w[1] - w[0];
@@ -210,16 +244,21 @@ fn lead_point(p: Vec2, path: &[Vec2], lead: f64) -> (Vec2, Vec2) {
         }
         s_acc += len;
     }
-    let mut target = best_s + lead;
+    best_s
+}
+
+/// The point at arc length `s` along `path` and the unit tangent there (zero past the end).
+fn point_at(path: &[Vec2], s: f64) -> (Vec2, Vec2) {
+    let mut rest = s.max(0.0);
     for w in path.windows(2) {
         let ab = w[1] - w[0];
         let len = ab.length();
-        if target <= len && len > 0.0 {
-            return (w[0] + ab * (target / len), ab / len);
+        if rest < len && len > 0.0 {
+            return (w[0] + ab * (rest / len), ab / len);
         }
-        target -= len;
+        rest -= len;
     }
-    (path[path.len() - 1], Vec2::ZERO)
+    (path.last().copied().unwrap_or(Vec2::ZERO), Vec2::ZERO)
 }
 
 /// Distance from `p` to the polyline `path` (to its only point if it has one).
@@ -384,9 +423,11 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         let plant = PlantModel::from_dynamics(&model.dynamics);
         // Ask only for what the coils can make here: the integral then stays bounded
         // (anti-windup) instead of demanding forces no current can produce.
-        let max_force = 0.5
-            * crate::build::force_capacity_n(&rig, &model, start, spec.heading_deg.to_radians())
+        // At least enough to break the robot loose; the allocator scales what it cannot make.
+        let capacity =
+            crate::build::force_capacity_n(&rig, &model, start, spec.heading_deg.to_radians())
                 .map_err(SimError::Build)?;
+        let max_force = (0.5 * capacity).max(2.5 * plant.static_friction_n);
         let config: PidConfig = match scenario.controller {
             ControllerSpec::Auto => suggest_config(&plant, dt, sigma.max(1e-6), max_force)
                 .map_err(|e| SimError::Build(e.to_string()))?,
@@ -421,6 +462,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             dynamic_blocked: BTreeSet::new(),
             reached_at: None,
             planner_ok: false,
+            s_ref: 0.0,
             last_achieved: None,
             err_sq_sum: 0.0,
             err_count: 0,
@@ -532,6 +574,15 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                     let _ = a.planner.move_start(own);
                 }
                 let result = a.planner.plan();
+                if std::env::var_os("MAGNAV_DEBUG").is_some() && result.is_err() {
+                    eprintln!(
+                        "t {t} robot {k} start {:?} goal {:?} dyn {:?} changes {:?}",
+                        a.planner.start(),
+                        a.planner.goal(),
+                        a.dynamic_blocked,
+                        changes
+                    );
+                }
                 a.planner_ok = result.is_ok();
                 match result {
                     Ok(_) => {
@@ -543,6 +594,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                             if let Some(last) = a.path_world.last_mut() {
                                 *last = final_goal;
                             }
+                            a.s_ref = arc_projection(a.reference, &a.path_world);
                             if first_plans[k].is_empty() {
                                 first_plans[k] = a.path_world.clone();
                             }
@@ -567,8 +619,13 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         let mut demands = Vec::with_capacity(n);
         let mut forces = Vec::with_capacity(n);
         for (k, a) in agents.iter_mut().enumerate() {
+            // The reference moves along the path at the cruise speed, never more than `lead`
+            // ahead of the robot: a stuck robot is not asked for more, a robot thrown ahead by
+            // stiction waits for it.
             let (reference, tangent) = if a.planner_ok {
-                lead_point(measured[k], &a.path_world, lead)
+                let s_robot = arc_projection(measured[k], &a.path_world);
+                a.s_ref = (a.s_ref + cruise * dt).min(s_robot + lead);
+                point_at(&a.path_world, a.s_ref)
             } else {
                 (a.reference, Vec2::ZERO)
             };
@@ -593,7 +650,8 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             // body is closer, and expect the moment there.
             let mut heading = a.truth.pose.heading_rad;
             let motion = a.reference - measured[k];
-            if motion.length() > 1e-9 && motion.is_finite() {
+            // Below the noise level the direction is noise: keep the axis where it is.
+            if motion.length() > 3.0 * sigma.max(1e-6) && motion.is_finite() {
                 let want = motion.y.atan2(motion.x);
                 let d = (want - heading + std::f64::consts::FRAC_PI_2)
                     .rem_euclid(std::f64::consts::PI)
@@ -618,35 +676,15 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         if n > 1 {
             for k in 0..n {
                 let mut known = Vec3::ZERO;
-                for j in 0..n {
-                    if j == k {
-                        continue;
-                    }
-                    let src = MagnetState {
-                        magnet: &agents[j].model.magnet,
-                        pose: agents[j]
-                            .model
-                            .magnet_pose(measured[j], agents[j].truth.pose.heading_rad),
-                        magnetization_world: agents[j].model.magnet.actuation_magnetization_world(
-                            &agents[j]
-                                .model
-                                .magnet_pose(measured[j], agents[j].truth.pose.heading_rad),
-                        ),
-                    };
-                    let dst_pose = agents[k]
-                        .model
-                        .magnet_pose(measured[k], agents[k].truth.pose.heading_rad);
-                    let dst = MagnetState {
-                        magnet: &agents[k].model.magnet,
-                        pose: dst_pose,
-                        magnetization_world: agents[k]
-                            .model
-                            .magnet
-                            .actuation_magnetization_world(&dst_pose),
-                    };
-                    if let Ok(w) = magnet_interaction(&src, &dst) {
-                        known += w.force_world_n;
-                    }
+                for j in (0..n).filter(|j| *j != k) {
+                    let (src, dst) = (&agents[j], &agents[k]);
+                    known += robot_robot_wrench(
+                        &src.model,
+                        Pose2::new(measured[j], src.truth.pose.heading_rad),
+                        &dst.model,
+                        Pose2::new(measured[k], dst.truth.pose.heading_rad),
+                    )
+                    .force_world_n;
                 }
                 current_opt::subtract_feed_forward(&mut demands[k], known);
             }
@@ -727,30 +765,10 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                         what: e.to_string(),
                     }
                 })?;
-                for (j, b) in agents.iter().enumerate() {
-                    if j == k {
-                        continue;
-                    }
-                    let src_pose = b
-                        .model
-                        .magnet_pose(b.truth.pose.p_world, b.truth.pose.heading_rad);
-                    let src = MagnetState {
-                        magnet: &b.model.magnet,
-                        pose: src_pose,
-                        magnetization_world: b
-                            .model
-                            .magnet
-                            .actuation_magnetization_world(&src_pose),
-                    };
-                    let dst = MagnetState {
-                        magnet: &a.model.magnet,
-                        pose,
-                        magnetization_world: a.model.magnet.actuation_magnetization_world(&pose),
-                    };
-                    if let Ok(iw) = magnet_interaction(&src, &dst) {
-                        w.force_world_n += iw.force_world_n;
-                        w.torque_world_nm += iw.torque_world_nm;
-                    }
+                for (_, b) in agents.iter().enumerate().filter(|(j, _)| *j != k) {
+                    let iw = robot_robot_wrench(&b.model, b.truth.pose, &a.model, a.truth.pose);
+                    w.force_world_n += iw.force_world_n;
+                    w.torque_world_nm += iw.torque_world_nm;
                 }
                 if s == 0 {
                     true_force[k] = w.force_world_n.truncate();

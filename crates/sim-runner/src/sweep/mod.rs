@@ -83,6 +83,8 @@ pub struct SweepReport {
     pub paired: Vec<PairedComparison>,
     /// Files written.
     pub files: Vec<PathBuf>,
+    /// Warnings about the base scenario (`file:line:col: warning: ...`), for the user.
+    pub warnings: Vec<String>,
 }
 
 impl SweepReport {
@@ -142,7 +144,7 @@ pub fn run_sweep(spec: &SweepSpec, progress: bool) -> Result<SweepReport, SweepE
             })
         })
         .transpose()?;
-    let (base, _warnings) = Scenario::load(&spec.file)?;
+    let (base, warnings) = Scenario::load(&spec.file)?;
     let plan = SweepPlan::new(
         spec.file.display().to_string(),
         fingerprint(&base),
@@ -180,10 +182,12 @@ pub fn run_sweep(spec: &SweepSpec, progress: bool) -> Result<SweepReport, SweepE
     let executed = jobs.len();
     run_all(jobs, spec.jobs, timeout, &runs_dir, progress)?;
 
-    let (records, missing) = collect(std::slice::from_ref(&spec.out_dir), &keys)?;
+    let (found, missing) = collect(std::slice::from_ref(&spec.out_dir), &keys)?;
+    let records = found.into_iter().map(|(r, _)| r).collect();
     let mut report = summarise(plan, spec.shard, &spec.out_dir, records, missing)?;
     report.executed = executed;
     report.reused = reused;
+    report.warnings = warnings.iter().map(ToString::to_string).collect();
     Ok(report)
 }
 
@@ -211,14 +215,22 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path) -> Result<SweepReport, SweepError
         }
     }
     let keys: Vec<RunKey> = plan.runs().collect();
-    let (records, missing) = collect(dirs, &keys)?;
+    let (found, missing) = collect(dirs, &keys)?;
+    let (records, sources): (Vec<RunRecord>, Vec<PathBuf>) = found.into_iter().unzip();
     let runs_dir = out_dir.join("runs");
     std::fs::create_dir_all(&runs_dir).map_err(SweepError::io(&runs_dir))?;
-    for r in &records {
-        let bytes = serde_json::to_vec_pretty(r).map_err(|e| SweepError::Output {
-            path: runs_dir.join(&r.id),
-            reason: e.to_string(),
-        })?;
+    let out_runs = std::fs::canonicalize(&runs_dir).map_err(SweepError::io(&runs_dir))?;
+    for (r, source) in records.iter().zip(&sources) {
+        // Merging a directory into itself copies nothing.
+        if source
+            .parent()
+            .and_then(|d| std::fs::canonicalize(d).ok())
+            .is_some_and(|d| d == out_runs)
+        {
+            continue;
+        }
+        // The bytes as the shard wrote them, not a re-serialisation.
+        let bytes = std::fs::read(source).map_err(SweepError::io(source))?;
         write_atomic(&runs_dir.join(format!("{}.json", r.id)), &bytes)?;
     }
     write_manifest(out_dir, &plan, None)?;
@@ -251,8 +263,13 @@ fn read_manifest(dir: &Path) -> Result<Manifest, SweepError> {
     })
 }
 
-/// The records of `keys` found in `dirs` (first directory wins), and the ids of those missing.
-fn collect(dirs: &[PathBuf], keys: &[RunKey]) -> Result<(Vec<RunRecord>, Vec<String>), SweepError> {
+/// The records of `keys` found in `dirs` (first directory wins) with their files, and the ids of
+/// those missing.
+#[allow(clippy::type_complexity)]
+fn collect(
+    dirs: &[PathBuf],
+    keys: &[RunKey],
+) -> Result<(Vec<(RunRecord, PathBuf)>, Vec<String>), SweepError> {
     let mut records = Vec::with_capacity(keys.len());
     let mut missing = Vec::new();
     for key in keys {
@@ -266,7 +283,7 @@ fn collect(dirs: &[PathBuf], keys: &[RunKey]) -> Result<(Vec<RunRecord>, Vec<Str
                         reason: format!("holds run {} instead of {}", r.id, key.id()),
                     });
                 }
-                found = Some(r);
+                found = Some((r, path));
                 break;
             }
         }
@@ -309,5 +326,6 @@ fn summarise(
         settings,
         paired,
         files,
+        warnings: Vec::new(),
     })
 }

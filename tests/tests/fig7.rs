@@ -1,0 +1,46 @@
+//! The seed's Fig. 7 end to end: one nickel robot under the 4-coil system reaches its goal
+//! around two walls under 20 um tracking noise, for several seeds, and replays bit for bit.
+#![allow(clippy::unwrap_used)]
+
+use std::path::PathBuf;
+
+use sim_runner::scenario::Scenario;
+
+fn fig7() -> Scenario {
+    let path =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/fig7_single_robot_4coil.ron");
+    Scenario::load(&path).unwrap().0
+}
+
+#[test]
+fn fig7_reaches_the_goal_for_several_seeds() {
+    for seed in [1, 2, 3] {
+        let mut s = fig7();
+        s.seed = seed;
+        let run = sim_runner::sim::run(&s, |_| {}).unwrap();
+        let m = &run.summary;
+        assert!(m.success, "seed {seed}: {m:#?}");
+        assert_eq!(m.collisions, 0, "seed {seed}");
+        assert_eq!(m.current_limit_violations, 0, "seed {seed}");
+        let r = &m.robots[0];
+        // 3.5 sigma of the tracking noise, RMS over the run.
+        assert!(r.rms_tracking_error_m < 70e-6, "seed {seed}: {r:?}");
+        assert!(m.max_current_a <= 5.0, "seed {seed}");
+    }
+}
+
+#[test]
+fn same_seed_same_trace_other_seed_other_noise() {
+    let mut s = fig7();
+    s.duration_s = 2.0;
+    let a = sim_runner::sim::run(&s, |_| {}).unwrap();
+    let b = sim_runner::sim::run(&s, |_| {}).unwrap();
+    assert_eq!(a.trace.len(), b.trace.len());
+    for (x, y) in a.trace.iter().zip(&b.trace) {
+        assert_eq!(x.x_m.to_bits(), y.x_m.to_bits());
+        assert_eq!(x.meas_y_m.to_bits(), y.meas_y_m.to_bits());
+    }
+    s.seed += 1;
+    let c = sim_runner::sim::run(&s, |_| {}).unwrap();
+    assert_ne!(a.trace[0].meas_x_m.to_bits(), c.trace[0].meas_x_m.to_bits());
+}
