@@ -16,7 +16,7 @@ use std::io::IsTerminal;
 #[derive(Parser)]
 #[command(name = "sim-runner", version, about)]
 struct Cli {
-    /// What to do (default: run the built-in fig8 scenario).
+    /// What to do (default: run the built-in fig7 scenario).
     #[command(subcommand)]
     command: Option<Command>,
 }
@@ -146,11 +146,14 @@ fn dispatch(command: Command) -> Result<()> {
 }
 
 /// The default scenario, built in so that `cargo run --release` works from any directory.
-const DEFAULT_SCENARIO: &str = include_str!("../../../scenarios/fig8_three_robots_64coil.ron");
+///
+/// The seed's Fig. 7 (one robot, 4-coil system) until the three-robot Fig. 8 scenario meets its
+/// goals reliably (see the runner's open issue).
+const DEFAULT_SCENARIO: &str = include_str!("../../../scenarios/fig7_single_robot_4coil.ron");
 
 fn run_default() -> Result<()> {
     let (scenario, warnings) =
-        Scenario::load_str(DEFAULT_SCENARIO, "scenarios/fig8_three_robots_64coil.ron")?;
+        Scenario::load_str(DEFAULT_SCENARIO, "scenarios/fig7_single_robot_4coil.ron")?;
     for w in &warnings {
         eprintln!("{w}");
     }
