@@ -121,6 +121,17 @@ fn merged_shards_reproduce_the_unsharded_summary_byte_for_byte() {
     assert!(lines[1].starts_with("0,20,5,5,0,0,"), "{}", lines[1]);
     assert!(lines[2].starts_with("1,80,5,5,0,0,"), "{}", lines[2]);
     assert!(merged.table().contains("tracker.noise_um=80"));
+
+    // The merged directory is a complete sweep: the original command pointed at it runs nothing.
+    let rerun = run_sweep(&spec(&file, &merged_dir, &sets, "0..5"), false).unwrap();
+    assert_eq!((rerun.executed, rerun.reused), (0, 10));
+    assert_eq!(
+        read(&merged_dir.join("summary.csv")),
+        read(&dir.join("whole/summary.csv"))
+    );
+    // Merging a directory into itself is harmless.
+    let again = merge(std::slice::from_ref(&merged_dir), &merged_dir).unwrap();
+    assert_eq!(again.records, merged.records);
 }
 
 #[test]
