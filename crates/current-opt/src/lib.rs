@@ -47,6 +47,7 @@
 //! ```
 
 mod config;
+mod constrained;
 mod dense;
 mod direction;
 mod dual_newton;
@@ -60,6 +61,10 @@ mod report;
 mod sparse_l1;
 
 pub use config::{ConfigError, RowWeights};
+pub use constrained::{
+    ConstrainedAllocator, ConstrainedReport, ConstraintCheck, ConstraintOptions, FieldDirection,
+    HoldConstraint,
+};
 pub use direction::DirectionPreserving;
 pub use feed_forward::subtract_feed_forward;
 pub use four_adjacent::FourAdjacent;

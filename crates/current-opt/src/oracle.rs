@@ -60,17 +60,17 @@ pub enum OracleAccuracy {
 }
 
 /// A conic program `min 1/2 x^T P x + q^T x  s.t.  b - A x in K` in triplet form.
-struct Conic {
-    n_vars: usize,
-    p: Vec<(usize, usize, f64)>,
-    q: Vec<f64>,
-    a: Vec<(usize, usize, f64)>,
-    b: Vec<f64>,
-    cones: Vec<SupportedConeT<f64>>,
+pub(crate) struct Conic {
+    pub(crate) n_vars: usize,
+    pub(crate) p: Vec<(usize, usize, f64)>,
+    pub(crate) q: Vec<f64>,
+    pub(crate) a: Vec<(usize, usize, f64)>,
+    pub(crate) b: Vec<f64>,
+    pub(crate) cones: Vec<SupportedConeT<f64>>,
 }
 
 impl Conic {
-    fn new(n_vars: usize) -> Self {
+    pub(crate) fn new(n_vars: usize) -> Self {
         Self {
             n_vars,
             p: Vec::new(),
@@ -82,7 +82,7 @@ impl Conic {
     }
 
     /// Appends the constraint row `sum coeffs x = / <= rhs`; returns its index.
-    fn push_row(&mut self, coeffs: &[(usize, f64)], rhs: f64) -> usize {
+    pub(crate) fn push_row(&mut self, coeffs: &[(usize, f64)], rhs: f64) -> usize {
         let row = self.b.len();
         for &(col, v) in coeffs {
             if v != 0.0 {
@@ -94,7 +94,7 @@ impl Conic {
     }
 
     /// Stacked rows `A_norm x (+ extra column) = rhs` as a zero cone.
-    fn push_equalities(
+    pub(crate) fn push_equalities(
         &mut self,
         problem: &StackedProblem,
         a_n: &[f64],
@@ -115,7 +115,7 @@ impl Conic {
     }
 
     /// The box `lo <= x <= hi` on the coil variables as a nonnegative cone.
-    fn push_box(&mut self, problem: &StackedProblem) {
+    pub(crate) fn push_box(&mut self, problem: &StackedProblem) {
         let n = problem.n_coils;
         for l in 0..n {
             self.push_row(&[(l, 1.0)], problem.upper_a[l]);
@@ -124,7 +124,10 @@ impl Conic {
         self.cones.push(SupportedConeT::NonnegativeConeT(2 * n));
     }
 
-    fn solve(self, accuracy: OracleAccuracy) -> Result<(Vec<f64>, OracleStatus, u32), OracleError> {
+    pub(crate) fn solve(
+        self,
+        accuracy: OracleAccuracy,
+    ) -> Result<(Vec<f64>, OracleStatus, u32), OracleError> {
         let m = self.b.len();
         let split = |t: &[(usize, usize, f64)]| {
             let rows = t.iter().map(|e| e.0).collect::<Vec<_>>();
