@@ -181,6 +181,14 @@ fn restart_redoes_nothing_and_fills_only_the_gaps() {
     assert_eq!(before, after);
     let runs_csv = String::from_utf8(read(&out.join("runs.csv"))).unwrap();
     assert_eq!(runs_csv.lines().count(), 1 + 6);
+    // Regression: the flattened summary repeated `seed`, giving runs.csv two seed columns.
+    let header: Vec<&str> = runs_csv.lines().next().unwrap().split(',').collect();
+    assert_eq!(
+        header.iter().filter(|c| **c == "seed").count(),
+        1,
+        "{header:?}"
+    );
+    assert!(header.contains(&"robots.0.time_to_goal_s") && header.contains(&"energy_j"));
 
     // An interrupted sweep: two records never written, one left half-written by hand.
     std::fs::remove_file(out.join("runs/s0000-seed1.json")).unwrap();
