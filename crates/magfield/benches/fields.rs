@@ -1,7 +1,8 @@
 //! (a) B + gradient of one loop at one generic point; (b) actuation of one 300 um NdFeB cuboid
 //! over the 64-coil array (8 x 8 seed microcoils, pitch 500 um) at z = 275 um, with the same-run
 //! baselines (point dipole, one spiral per node) that say where the time goes, and the
-//! error-controlled `actuation` against the brute-force `actuation_volume` in the same run.
+//! error-controlled `actuation` (exact coils, then with field tables) against the brute-force
+//! `actuation_volume` in the same run, for one robot and for four.
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use std::hint::black_box;

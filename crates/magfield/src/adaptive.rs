@@ -124,16 +124,18 @@ fn rule_order(k: f64, allow: f64, delta_m: f64, half_m: f64) -> usize {
         return MAX_ORDER;
     }
     let t = delta_m / half_m;
-    let ln_rho = (t + (1.0 + t * t).sqrt()).ln();
-    let first = ((k / allow).ln() / (2.0 * ln_rho)).ceil();
-    if first.is_nan() || first >= MAX_ORDER as f64 {
-        return MAX_ORDER;
+    let rho = t + (1.0 + t * t).sqrt();
+    // k (QUAD_SAFETY / n) rho^(-2n) falls monotonically in n: step n up from 1 with products
+    // (no ln / exp, which cost as much as the table lookups of a far coil's face).
+    let inv_rho2 = 1.0 / (rho * rho);
+    let mut decay = 1.0;
+    for n in 1..MAX_ORDER {
+        decay *= inv_rho2;
+        if k * QUAD_SAFETY / n as f64 * decay <= allow {
+            return n;
+        }
     }
-    let mut n = (first as usize).max(1);
-    while n < MAX_ORDER && k * QUAD_SAFETY / n as f64 * (-2.0 * n as f64 * ln_rho).exp() > allow {
-        n += 1;
-    }
-    n
+    MAX_ORDER
 }
 
 /// B per ampere of `source` at `p_world`.

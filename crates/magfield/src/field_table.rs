@@ -34,7 +34,7 @@ const MAX_CELLS: usize = 20_000;
 
 /// Cells whose measured error exceeds this times the largest |B| per ampere of the table are
 /// left to the exact field.
-pub const TABLE_RELATIVE_ERROR: f64 = 1e-9;
+pub const TABLE_RELATIVE_ERROR: f64 = 2e-10;
 
 /// The table's error bound is its largest measured error (on a grid of (NW+1) x (NZ+1) points per
 /// cell, edges included, where a Chebyshev interpolant's error peaks) times this.
@@ -248,7 +248,7 @@ impl FieldTable {
         let octaves = (w_max / w_min).log2().ceil().max(0.0) as usize;
         let n_w = 1 + (octaves << CELL_BITS);
         let height = domain.z_max_m - domain.z_min_m;
-        let hz_target = (z_abs_min.max(0.1 * r_min)) / 3.0;
+        let hz_target = (z_abs_min.max(0.1 * r_min)) / 5.0;
         let n_z = ((height / hz_target).ceil() as usize).max(1);
         if n_w * n_z > MAX_CELLS {
             return Err(FieldError::InvalidGeometry {
@@ -589,6 +589,59 @@ mod tests {
         }
         assert_eq!(pow2_floor(3.0), 2.0);
         assert_eq!(pow2_floor(0.3), 0.25);
+    }
+
+    fn seed() -> Vec<Filament> {
+        (0..10)
+            .map(|i| Filament::new((24.0 + 14.0 * f64::from(i)) * 1e-6, 1.0))
+            .collect()
+    }
+
+    fn seed_table() -> &'static FieldTable {
+        static T: std::sync::OnceLock<FieldTable> = std::sync::OnceLock::new();
+        T.get_or_init(|| {
+            FieldTable::build(&seed(), &TableDomain::new(150e-6, 400e-6, 3e-3).unwrap()).unwrap()
+        })
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
+
+        /// The build-time bound holds at random points (not the check grid), for the 2D lookup
+        /// and for the collapsed slices the face integrals use.
+        #[test]
+        fn table_is_within_its_bound_of_the_closed_form(
+            rho in 0.0f64..3e-3, z in 150e-6f64..400e-6
+        ) {
+            let t = seed_table();
+            let w = rho * rho;
+            let (q, bz) = exact_parts(&seed(), rho, z).unwrap();
+            // Cells left to the exact field decline; everywhere else the bound must hold.
+            let Some((tq, tbz)) = t.lookup(w, z) else {
+                proptest::prop_assert!(t.slice(z).eval(w).is_none());
+                return Ok(());
+            };
+            let err = (rho * (tq - q)).hypot(tbz - bz);
+            proptest::prop_assert!(err <= t.error_bound(), "{err:e} > {:e}", t.error_bound());
+            let (sq, sbz) = t.slice(z).eval(w).unwrap();
+            let err = (rho * (sq - q)).hypot(sbz - bz);
+            proptest::prop_assert!(err <= t.error_bound(), "slice {err:e} > {:e}", t.error_bound());
+            // And the bound is meaningful: far below the field itself near the coil.
+            proptest::prop_assert!(t.error_bound() < 1e-8 * t.report().reference_field_t_per_a);
+        }
+    }
+
+    #[test]
+    fn outside_the_domain_the_table_declines() {
+        let t = seed_table();
+        assert!(t.lookup(1e-8, 100e-6).is_none());
+        assert!(t.lookup(1e-8, 401e-6).is_none());
+        assert!(t.lookup(9.1e-6 * 2.0, 200e-6).is_none());
+        assert!(t.lookup(f64::NAN, 200e-6).is_none());
+        assert!(t.slice(100e-6).eval(1e-8).is_none());
+        let r = t.report();
+        assert!(r.exact_cells * 100 < r.cells, "{r:?}");
+        assert!(r.build_seconds < 1.0, "{r:?}");
     }
 
     #[test]

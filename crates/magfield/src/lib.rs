@@ -7,7 +7,9 @@
 //! and magnets (point dipole or volume-integrated cuboid, hard or soft) with the force
 //! `F = (m . grad) B`, the torque `m x B`, the linear map from coil currents to both
 //! ([`actuation`], error-controlled to the magnet's [`Magnet::tolerance`]; [`actuation_volume`] is
-//! the brute-force reference) and magnet-magnet interaction. See `docs/physics.md` for the formulas.
+//! the brute-force reference; [`CoilSet::with_field_tables`] tabulates each distinct coil
+//! geometry once, with a checked error bound, for about a tenth of the cost) and magnet-magnet
+//! interaction. See `docs/physics.md` for the formulas.
 //!
 //! ```
 //! use magfield::CircularLoop;

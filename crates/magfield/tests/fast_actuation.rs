@@ -228,20 +228,28 @@ fn table_path_over_the_64_coil_array_meets_1e_6() {
     println!("tables over {domain:?}: {reports:?}");
     assert_eq!(reports.len(), 1);
     assert_eq!(reports[0].coils, 64);
-    assert_eq!(
-        reports[0].exact_cells, 0,
-        "the faces are 150 um from the turns"
+    // The faces are 150 um from the turns: a handful of cells (next to the axis, at the lowest
+    // face) miss the 2e-10 target and stay exact.
+    assert!(
+        reports[0].exact_cells * 100 < reports[0].cells,
+        "{reports:?}"
     );
     assert!(reports[0].build_seconds < 1.0);
-    for (p, heading) in [
-        (Vec3::new(0.0, 0.0, 275e-6), 0.4),
-        (Vec3::new(250e-6, 250e-6, 275e-6), 0.0),
-        (Vec3::new(-1.6e-3, 1.1e-3, 275e-6), 1.3),
-        (Vec3::new(2.9e-3, -2.5e-3, 275e-6), 2.0),
+    // Off the array's edge every column is small against the table's bound (relative to the
+    // field next to a coil), so the exact path serves it.
+    for (p, heading, uses_table) in [
+        (Vec3::new(0.0, 0.0, 275e-6), 0.4, true),
+        (Vec3::new(250e-6, 250e-6, 275e-6), 0.0, true),
+        (Vec3::new(-1.6e-3, 1.1e-3, 275e-6), 1.3, true),
+        (Vec3::new(2.9e-3, -2.5e-3, 275e-6), 2.0, false),
     ] {
         let pose = MagnetPose::new(p, heading);
         let brute = reference(&plain, &magnet, &pose);
-        let errs = relative_errors(&actuation(&set, &magnet, &pose).unwrap(), &brute);
+        let tabled = actuation(&set, &magnet, &pose).unwrap();
+        // Whether the tables were used shows in the rounding.
+        let exact = actuation(&plain, &magnet, &pose).unwrap();
+        assert_eq!(tabled != exact, uses_table, "{p:?}");
+        let errs = relative_errors(&tabled, &brute);
         println!("table path at {p:?}: force/field/torque errors {errs:?}");
         assert!(errs.iter().all(|e| *e <= 1e-6), "{errs:?}");
     }
@@ -255,7 +263,7 @@ fn table_cells_near_the_turns_fall_back_to_the_exact_field() {
         .with_tolerance(1e-5)
         .unwrap();
     let plain = array(2);
-    let domain = TableDomain::new(10e-6, 400e-6, 1.5e-3).unwrap();
+    let domain = TableDomain::new(40e-6, 400e-6, 1.5e-3).unwrap();
     let set = plain.clone().with_field_tables(&domain).unwrap();
     let report = set.field_table_reports()[0];
     println!("{report:?}");
