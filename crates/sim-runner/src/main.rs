@@ -34,6 +34,10 @@ enum Command {
         #[arg(long)]
         seed: Option<u64>,
     },
+    /// Many seeded runs of a scenario in parallel (overrides x seeds), with statistics and plots.
+    Sweep(sim_runner::sweep::SweepArgs),
+    /// Combine the outputs of sweep shards into one summary.
+    Merge(sim_runner::sweep::MergeArgs),
     /// Check scenario files: every problem as file:line:col; exit status 2 on any error.
     Validate {
         /// Scenario files.
@@ -119,6 +123,22 @@ fn dispatch(command: Command) -> Result<()> {
             run_scenario(scenario, out, seed)
         }
         Command::Validate { files } => run_validate(&files),
+        Command::Sweep(args) => {
+            let report = sim_runner::sweep::run_sweep(&args.to_spec(), true)?;
+            for w in &report.warnings {
+                eprintln!("{w}");
+            }
+            println!("{}", report.table());
+            Ok(())
+        }
+        Command::Merge(args) => {
+            let report = sim_runner::sweep::merge(&args.dirs, &args.out_dir())?;
+            for w in &report.warnings {
+                eprintln!("{w}");
+            }
+            println!("{}", report.table());
+            Ok(())
+        }
         Command::Mapf {
             map,
             scen,
