@@ -8,7 +8,7 @@
 //! `F = (m . grad) B`, the torque `m x B`, the linear map from coil currents to both
 //! ([`actuation`], error-controlled to the magnet's [`Magnet::tolerance`]; [`actuation_volume`] is
 //! the brute-force reference; [`CoilSet::with_field_tables`] tabulates each distinct coil
-//! geometry once, with a checked error bound, for about a tenth of the cost) and magnet-magnet
+//! geometry once, with a checked error bound, for about an eighth of the cost) and magnet-magnet
 //! interaction. See `docs/physics.md` for the formulas.
 //!
 //! ```
