@@ -14,6 +14,9 @@
 //! * [`DirectionPreserving`]: the largest `alpha <= 1` with `A I = alpha d` reachable, then min
 //!   power at that alpha: a saturated robot slows down instead of drifting sideways.
 //! * [`SparseL1`]: `min sum |I|` (the seed's Eq. 11 posed properly), an LP with clarabel.
+//! * [`ConstrainedAllocator`]: min power with the optional constraints of
+//!   [`ConstraintOptions`] (total power, supply current, field direction for soft-magnetic
+//!   robots, friction-cone hold), through clarabel when `MinPower`'s optimum breaks one.
 //! * [`FourAdjacent`]: the seed's heuristic (nearest four coils per robot, the rest off), kept
 //!   for comparison.
 //!
