@@ -1,11 +1,11 @@
-//! A coil-device emulator that speaks the wire protocol over TCP (std::net, threads).
+//! A coil-device emulator that speaks the wire protocol over TCP (std::net, threads) and,
+//! through [`EmulatorHandle::serve_stream`], over any byte stream (a pty, a serial port).
 //!
 //! It applies the same current dynamics and heating as [`SimDriver`] against its own clock,
 //! runs a watchdog that zeroes and disables the outputs when no valid frame arrives within its
 //! timeout, and can inject faults: dropped requests or replies, delayed and corrupted replies,
 //! and disconnects.
 
-use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream, ToSocketAddrs};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
@@ -22,6 +22,7 @@ use crate::protocol::{
 };
 use crate::sim_driver::{SimDriver, SimDriverConfig};
 use crate::thermal::ThermalModel;
+use crate::transport::ByteStream;
 
 /// Faults the emulator injects (all probabilities per frame, from its seeded generator).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -334,35 +335,48 @@ fn accept_loop(listener: &TcpListener, shared: &Arc<Shared>) {
 
 fn serve(mut stream: TcpStream, shared: &Shared) {
     let generation = shared.generation.load(Ordering::SeqCst);
-    if stream.set_nonblocking(false).is_err()
-        || stream
-            .set_read_timeout(Some(Duration::from_millis(5)))
-            .is_err()
-    {
+    if stream.set_nonblocking(false).is_err() {
         return;
     }
     let _ = stream.set_nodelay(true);
+    serve_lines(&mut stream, shared, Some(generation));
+}
+
+/// Answers frames on `stream` until shutdown. With a `generation` it is a connection: it ends
+/// on end of stream, an I/O error, `kill_connections` or the disconnect fault. Without, it is a
+/// line (a serial port): a hang-up or I/O error is waited out, since the other end may come
+/// back (a replugged cable, a reopened pty), and there is no connection to disconnect.
+fn serve_lines<S: ByteStream>(stream: &mut S, shared: &Shared, generation: Option<u64>) {
+    if stream.set_read_timeout(Duration::from_millis(5)).is_err() {
+        return;
+    }
+    let is_connection = generation.is_some();
     let mut lines = LineBuffer::new();
     let mut buf = vec![0u8; 16 * 1024];
     let mut replies = 0u64;
     loop {
         if shared.shutdown.load(Ordering::Relaxed)
-            || shared.generation.load(Ordering::SeqCst) != generation
+            || generation.is_some_and(|g| shared.generation.load(Ordering::SeqCst) != g)
         {
             return;
         }
         match stream.read(&mut buf) {
-            Ok(0) => return,
-            Ok(k) => lines.push(&buf[..k]),
+            Ok(k) if k > 0 => lines.push(&buf[..k]),
             Err(e)
                 if matches!(
                     e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    std::io::ErrorKind::WouldBlock
+                        | std::io::ErrorKind::TimedOut
+                        | std::io::ErrorKind::Interrupted
                 ) =>
             {
                 continue;
             }
-            Err(_) => return,
+            _ if is_connection => return,
+            _ => {
+                std::thread::sleep(Duration::from_millis(5));
+                continue;
+            }
         }
         while let Some(line) = lines.next_line() {
             let faults = shared.faults();
@@ -378,12 +392,16 @@ fn serve(mut stream: TcpStream, shared: &Shared) {
                 frame[at] ^= 0x01;
             }
             if stream.write_all(&frame).is_err() {
-                return;
+                if is_connection {
+                    return;
+                }
+                continue;
             }
             replies += 1;
-            if faults
-                .disconnect_after_replies
-                .is_some_and(|n| replies >= n)
+            if is_connection
+                && faults
+                    .disconnect_after_replies
+                    .is_some_and(|n| replies >= n)
             {
                 return;
             }
@@ -399,6 +417,11 @@ fn respond(
     faults: &FaultConfig,
     line: Result<String, ProtocolError>,
 ) -> Option<Response> {
+    // A blank line is not a frame: hosts send one to end a partial frame left on a serial
+    // line. It neither feeds the watchdog nor draws from the fault generator.
+    if line.as_ref().is_ok_and(|l| l.trim().is_empty()) {
+        return None;
+    }
     let mut d = shared.device();
     let now = Instant::now();
     if d.rng.random::<f64>() < faults.drop_request_probability {
@@ -447,6 +470,23 @@ impl EmulatorHandle {
             faults: d.faults,
             last_watchdog_delay_s: d.last_watchdog_delay_s,
         }
+    }
+
+    /// Also serves the protocol on `stream` (a serial port, one end of a pty, a pipe), on its
+    /// own thread, against the same device: a device reachable over TCP and serial at once.
+    /// The stream is a line, not a connection: `disconnect_after_replies` and
+    /// [`EmulatorHandle::kill_connections`] do not apply, and a hang-up is waited out.
+    ///
+    /// # Errors
+    /// The stream's error when its read timeout cannot be set.
+    pub fn serve_stream<S: ByteStream + 'static>(&mut self, mut stream: S) -> std::io::Result<()> {
+        // Fail here rather than silently in the thread.
+        stream.set_read_timeout(Duration::from_millis(5))?;
+        let shared = Arc::clone(&self.shared);
+        self.threads.push(std::thread::spawn(move || {
+            serve_lines(&mut stream, &shared, None);
+        }));
+        Ok(())
     }
 
     /// Replaces the injected faults.

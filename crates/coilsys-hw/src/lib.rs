@@ -35,10 +35,14 @@ mod emulator;
 pub mod protocol;
 mod recording;
 mod safety;
+#[cfg(feature = "serial")]
+mod serial_driver;
+mod session;
 mod sim_driver;
 mod sim_tracker;
 mod tcp_driver;
 mod thermal;
+mod transport;
 
 pub use channel_map::{ChannelMap, ChannelMapError};
 pub use coil_system::{CoilChannel, CoilSystem, SpiralTrack, SystemError, Workspace};
@@ -47,5 +51,9 @@ pub use recording::{RecordingDriver, ReplayDriver, SessionEntry, read_session};
 pub use safety::{SafetyConfig, SafetyEvent, SafetyEventKind, SafetyGuard, TripCause};
 pub use sim_driver::{SimDriver, SimDriverConfig, first_order_step};
 pub use sim_tracker::{SimTracker, TrackerConfig};
-pub use tcp_driver::{LinkStats, TcpDriver, TcpDriverConfig};
+#[cfg(feature = "serial")]
+pub use serial_driver::{SerialDriver, SerialDriverConfig, SerialStream, SerialTransport};
+pub use session::{LinkConfig, LinkStats, ProtocolDriver, fresh_session_id};
+pub use tcp_driver::{TcpDriver, TcpDriverConfig};
 pub use thermal::ThermalModel;
+pub use transport::{ByteStream, TcpTransport, Transport};

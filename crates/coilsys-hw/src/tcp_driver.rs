@@ -1,16 +1,14 @@
-//! A [`CoilDriver`] that talks to a coil device over TCP with the wire protocol.
+//! A [`CoilDriver`](magnav_core::CoilDriver) that talks to a coil device over TCP with the
+//! wire protocol: the protocol session over [`TcpTransport`].
 
-use std::io::{Read, Write};
-use std::net::{SocketAddr, TcpStream};
-use std::time::{Duration, Instant};
+use std::net::SocketAddr;
 
-use magnav_core::{CoilDriver, DriverStatus, HardwareError};
+use magnav_core::HardwareError;
 use serde::{Deserialize, Serialize};
 
 use crate::channel_map::ChannelMap;
-use crate::protocol::{
-    DeviceStats, DeviceStatus, LineBuffer, NakReason, Reply, Request, decode_reply, encode_request,
-};
+use crate::session::{LinkConfig, ProtocolDriver, fresh_session_id};
+use crate::transport::TcpTransport;
 
 /// How to reach a device and how hard to try.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -33,337 +31,39 @@ impl TcpDriverConfig {
     /// identifier from the clock and the process id.
     #[must_use]
     pub fn new(addr: SocketAddr, n: usize) -> Self {
-        let nanos = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos() as u64);
         Self {
             addr,
             channel_map: ChannelMap::identity(n),
             reply_timeout_s: 0.02,
             max_attempts: 20,
-            session: nanos ^ (u64::from(std::process::id()) << 32),
+            session: fresh_session_id(),
+        }
+    }
+
+    /// The session settings, without the address.
+    #[must_use]
+    pub fn link_config(&self) -> LinkConfig {
+        LinkConfig {
+            channel_map: self.channel_map.clone(),
+            reply_timeout_s: self.reply_timeout_s,
+            max_attempts: self.max_attempts,
+            session: self.session,
         }
     }
 }
 
-/// Link counters of a [`TcpDriver`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub struct LinkStats {
-    /// Frames written (retransmissions included).
-    pub frames_sent: u64,
-    /// Retransmissions.
-    pub retransmits: u64,
-    /// Replies rejected for their checksum or syntax.
-    pub bad_replies: u64,
-    /// Replies to older frames (late duplicates), ignored.
-    pub stale_replies: u64,
-    /// Connections opened after the first.
-    pub reconnects: u64,
-}
+/// The TCP client: [`ProtocolDriver`] over [`TcpTransport`] (see there for retransmission
+/// and reconnection).
+pub type TcpDriver = ProtocolDriver<TcpTransport>;
 
-struct Conn {
-    stream: TcpStream,
-    lines: LineBuffer,
-}
-
-enum ReadFailure {
-    Timeout,
-    Closed,
-}
-
-/// The TCP client. Each command gets the next sequence number; on a timeout, a damaged reply
-/// or a dropped connection it reconnects when needed, says `HELLO` and sends the *same* frame
-/// again, so the device executes every command exactly once (it answers a repeated sequence
-/// number without executing it again).
-pub struct TcpDriver {
-    config: TcpDriverConfig,
-    conn: Option<Conn>,
-    next_seq: u64,
-    connected_once: bool,
-    stats: LinkStats,
-    scratch: Vec<f64>,
-}
-
-impl std::fmt::Debug for TcpDriver {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("TcpDriver")
-            .field("addr", &self.config.addr)
-            .field("next_seq", &self.next_seq)
-            .field("stats", &self.stats)
-            .finish_non_exhaustive()
-    }
-}
-
-fn link(e: impl std::fmt::Display) -> HardwareError {
-    HardwareError::Link(e.to_string())
-}
-
-impl TcpDriver {
+impl ProtocolDriver<TcpTransport> {
     /// Connects and opens the session (the device's output stays as it is: call
-    /// [`TcpDriver::enable`]).
+    /// [`ProtocolDriver::enable`]).
     ///
     /// # Errors
     /// [`HardwareError::Link`] when the device cannot be reached or has another channel count.
     pub fn connect(config: TcpDriverConfig) -> Result<Self, HardwareError> {
-        if !(config.reply_timeout_s.is_finite() && config.reply_timeout_s > 0.0) {
-            return Err(link("reply timeout must be > 0"));
-        }
-        let n = config.channel_map.len();
-        let mut d = Self {
-            config,
-            conn: None,
-            next_seq: 1,
-            connected_once: false,
-            stats: LinkStats::default(),
-            scratch: vec![0.0; n],
-        };
-        let mut last = link("no attempt");
-        for _ in 0..d.config.max_attempts.max(1) {
-            match d.ensure_connected() {
-                Ok(()) => return Ok(d),
-                Err(e) => last = e,
-            }
-        }
-        Err(last)
-    }
-
-    /// Link counters.
-    #[must_use]
-    pub fn link_stats(&self) -> LinkStats {
-        self.stats
-    }
-
-    /// The sequence number the next command will carry.
-    #[must_use]
-    pub fn next_seq(&self) -> u64 {
-        self.next_seq
-    }
-
-    /// Closes the connection (the next command reconnects), as a pulled cable would.
-    pub fn drop_connection(&mut self) {
-        self.conn = None;
-    }
-
-    /// Enables or disables the device's output (enabling clears its latched faults).
-    ///
-    /// # Errors
-    /// [`HardwareError`] on a link failure or a refusal.
-    pub fn enable(&mut self, on: bool) -> Result<DeviceStatus, HardwareError> {
-        self.expect_status(Request::Enable(on))
-    }
-
-    /// Feeds the device watchdog.
-    ///
-    /// # Errors
-    /// [`HardwareError`] on a link failure.
-    pub fn heartbeat(&mut self) -> Result<DeviceStatus, HardwareError> {
-        self.expect_status(Request::Heartbeat)
-    }
-
-    /// The device's status, channel order.
-    ///
-    /// # Errors
-    /// [`HardwareError`] on a link failure.
-    pub fn device_status(&mut self) -> Result<DeviceStatus, HardwareError> {
-        self.expect_status(Request::Status)
-    }
-
-    /// The device's frame counters.
-    ///
-    /// # Errors
-    /// [`HardwareError`] on a link failure.
-    pub fn device_stats(&mut self) -> Result<DeviceStats, HardwareError> {
-        match self.transact(Request::Stats)? {
-            Reply::Stats(s) => Ok(s),
-            other => Err(link(format!("unexpected reply {other:?}"))),
-        }
-    }
-
-    fn expect_status(&mut self, request: Request) -> Result<DeviceStatus, HardwareError> {
-        match self.transact(request)? {
-            Reply::Status(s) => Ok(s),
-            other => Err(link(format!("unexpected reply {other:?}"))),
-        }
-    }
-
-    fn timeout(&self) -> Duration {
-        Duration::from_secs_f64(self.config.reply_timeout_s)
-    }
-
-    fn ensure_connected(&mut self) -> Result<(), HardwareError> {
-        if self.conn.is_some() {
-            return Ok(());
-        }
-        let stream = TcpStream::connect_timeout(&self.config.addr, self.timeout()).map_err(link)?;
-        stream.set_nodelay(true).map_err(link)?;
-        let mut conn = Conn {
-            stream,
-            lines: LineBuffer::new(),
-        };
-        let hello = encode_request(
-            0,
-            &Request::Hello {
-                session: self.config.session,
-            },
-        );
-        conn.stream.write_all(hello.as_bytes()).map_err(link)?;
-        self.stats.frames_sent += 1;
-        let deadline = Instant::now() + self.timeout();
-        match read_reply(&mut conn, 0, deadline, &mut self.stats) {
-            Ok(Reply::Hello { n_channels, .. }) => {
-                if n_channels != self.config.channel_map.len() {
-                    return Err(link(format!(
-                        "device has {n_channels} channels, expected {}",
-                        self.config.channel_map.len()
-                    )));
-                }
-            }
-            Ok(other) => return Err(link(format!("unexpected reply to HELLO: {other:?}"))),
-            Err(_) => return Err(link("no reply to HELLO")),
-        }
-        if self.connected_once {
-            self.stats.reconnects += 1;
-        }
-        self.connected_once = true;
-        self.conn = Some(conn);
-        Ok(())
-    }
-
-    /// Sends one command until it is answered; the sequence number is fixed before the first
-    /// transmission and reused for every retransmission.
-    fn transact(&mut self, request: Request) -> Result<Reply, HardwareError> {
-        let seq = self.next_seq;
-        self.next_seq += 1;
-        let frame = encode_request(seq, &request);
-        let mut last = link("no attempt");
-        for attempt in 0..self.config.max_attempts.max(1) {
-            if attempt > 0 {
-                self.stats.retransmits += 1;
-            }
-            if let Err(e) = self.ensure_connected() {
-                last = e;
-                std::thread::sleep(Duration::from_millis(2));
-                continue;
-            }
-            let deadline = Instant::now() + self.timeout();
-            let Some(conn) = self.conn.as_mut() else {
-                continue;
-            };
-            if conn.stream.write_all(frame.as_bytes()).is_err() {
-                self.conn = None;
-                last = link("write failed");
-                continue;
-            }
-            self.stats.frames_sent += 1;
-            match read_reply(conn, seq, deadline, &mut self.stats) {
-                Ok(Reply::Nak(NakReason::Checksum)) => last = link("device saw a damaged frame"),
-                Ok(Reply::Nak(NakReason::Stale)) => {
-                    return Err(link(format!(
-                        "device refused sequence number {seq} as stale"
-                    )));
-                }
-                Ok(Reply::Nak(r)) => return Err(HardwareError::Fault(format!("refused: {r:?}"))),
-                Ok(reply) => return Ok(reply),
-                Err(ReadFailure::Timeout) => last = link("reply timeout"),
-                Err(ReadFailure::Closed) => {
-                    self.conn = None;
-                    last = link("connection closed");
-                }
-            }
-        }
-        Err(last)
-    }
-}
-
-/// Reads until the reply to `seq` (or a checksum NAK, which carries no usable sequence number).
-fn read_reply(
-    conn: &mut Conn,
-    seq: u64,
-    deadline: Instant,
-    stats: &mut LinkStats,
-) -> Result<Reply, ReadFailure> {
-    let mut buf = [0u8; 16 * 1024];
-    loop {
-        while let Some(line) = conn.lines.next_line() {
-            match line.map(|l| decode_reply(&l)) {
-                Ok(Ok((s, reply))) if s == seq => return Ok(reply),
-                Ok(Ok((_, Reply::Nak(NakReason::Checksum)))) => {
-                    return Ok(Reply::Nak(NakReason::Checksum));
-                }
-                Ok(Ok(_)) => stats.stale_replies += 1,
-                _ => stats.bad_replies += 1,
-            }
-        }
-        let now = Instant::now();
-        if now >= deadline {
-            return Err(ReadFailure::Timeout);
-        }
-        if conn
-            .stream
-            .set_read_timeout(Some((deadline - now).max(Duration::from_millis(1))))
-            .is_err()
-        {
-            return Err(ReadFailure::Closed);
-        }
-        match conn.stream.read(&mut buf) {
-            Ok(0) => return Err(ReadFailure::Closed),
-            Ok(k) => conn.lines.push(&buf[..k]),
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                ) =>
-            {
-                return Err(ReadFailure::Timeout);
-            }
-            Err(_) => return Err(ReadFailure::Closed),
-        }
-    }
-}
-
-impl CoilDriver for TcpDriver {
-    fn n_coils(&self) -> usize {
-        self.config.channel_map.len()
-    }
-
-    fn apply(&mut self, t_s: f64, commanded_a: &[f64]) -> Result<DriverStatus, HardwareError> {
-        let n = self.n_coils();
-        if commanded_a.len() != n {
-            return Err(HardwareError::Shape {
-                expected: n,
-                got: commanded_a.len(),
-            });
-        }
-        let mut channels = std::mem::take(&mut self.scratch);
-        self.config
-            .channel_map
-            .coil_to_channel(commanded_a, &mut channels);
-        let result = self.expect_status(Request::Set(channels.clone()));
-        self.scratch = channels;
-        let s = result?;
-        if s.measured_a.len() != n {
-            return Err(link(format!("status with {} currents", s.measured_a.len())));
-        }
-        let mut measured_a = vec![0.0; n];
-        self.config
-            .channel_map
-            .channel_to_coil(&s.measured_a, &mut measured_a);
-        let temperature_c = (s.temperature_c.len() == n).then(|| {
-            let mut t = vec![0.0; n];
-            self.config
-                .channel_map
-                .channel_to_coil(&s.temperature_c, &mut t);
-            t
-        });
-        Ok(DriverStatus {
-            t_s,
-            measured_a,
-            temperature_c,
-            enabled: s.enabled,
-        })
-    }
-
-    fn emergency_stop(&mut self) -> Result<(), HardwareError> {
-        self.expect_status(Request::EmergencyStop).map(|_| ())
+        let link = config.link_config();
+        Self::connect_with(TcpTransport { addr: config.addr }, link)
     }
 }
