@@ -17,6 +17,9 @@ use crate::report::{AllocationReport, allocation_of, report_of};
 /// Relative margin by which every inequality is tightened before clarabel sees it, so that its
 /// feasibility tolerance (about 1e-9 relative at the tight setting) never shows as a violation.
 const MARGIN: f64 = 1e-6;
+/// Absolute margin on the unit-scaled field and hold rows (amperes of the scaled row): covers a
+/// limit at zero (`B_min = 0`, a weightless held robot), where a relative margin is no margin.
+const ABS_MARGIN: f64 = 1e-12;
 
 /// Keep a soft-magnetic robot's field along its body axis (its moment must stay saturated there,
 /// which is what keeps its force linear in the currents).
@@ -455,7 +458,8 @@ fn build_conic(
         let s = norm_or_one(along);
         let coeffs: Vec<(usize, f64)> =
             along.iter().enumerate().map(|(l, v)| (l, -v / s)).collect();
-        c.push_row(&coeffs, -(b_min * (1.0 + MARGIN) + 1e-300) / s);
+        // Plus an absolute margin of ABS_MARGIN amperes' worth of field, for B_min = 0.
+        c.push_row(&coeffs, -(b_min * (1.0 + MARGIN)) / s - ABS_MARGIN);
         nonneg += 1;
     }
     c.cones.push(SupportedConeT::NonnegativeConeT(nonneg));
@@ -491,7 +495,8 @@ fn build_conic(
             .enumerate()
             .map(|(l, v)| (l, mu * v / s))
             .collect();
-        c.push_row(&t, mu * w / s);
+        // The absolute margin keeps the apex (W = 0) strict as well.
+        c.push_row(&t, mu * w / s - ABS_MARGIN);
         for f in [fx, fy] {
             let coeffs: Vec<(usize, f64)> =
                 f.iter().enumerate().map(|(l, v)| (l, -v / s)).collect();

@@ -308,3 +308,27 @@ fn invalid_options_and_unknown_robots_are_errors() {
         Err(magnav_core::AllocError::Shape { .. })
     ));
 }
+
+/// Regression: a weightless held robot (W = 0, the cone's apex) came back 1e-22 N outside its
+/// cone, because the relative margin on the cone is no margin at zero. The field and hold rows
+/// now also carry an absolute margin.
+#[test]
+fn regression_weightless_hold_at_the_cone_apex() {
+    let (n, seed) = (16, 14108779359050902453u64);
+    let case = case(seed, n, true, 3.0);
+    let options = ConstraintOptions {
+        max_supply_a: Some(0.4728957496222451 * 0.3 * n as f64),
+        holds: vec![HoldConstraint {
+            robot: 1,
+            friction_coefficient: 0.1,
+            weight_n: 0.0,
+        }],
+        ..ConstraintOptions::default()
+    };
+    let out = ConstrainedAllocator::new(options)
+        .unwrap()
+        .allocate_report(&case.request())
+        .unwrap();
+    assert_ne!(out.report.allocation.outcome, AllocationOutcome::Infeasible);
+    assert!(out.check.hold_tangential_n[0] <= out.check.hold_capacity_n[0]);
+}
