@@ -49,11 +49,11 @@ pub use coil_system::{CoilChannel, CoilSystem, SpiralTrack, SystemError, Workspa
 pub use emulator::{EmulatorConfig, EmulatorHandle, EmulatorSnapshot, FaultConfig, spawn_emulator};
 pub use recording::{RecordingDriver, ReplayDriver, SessionEntry, read_session};
 pub use safety::{SafetyConfig, SafetyEvent, SafetyEventKind, SafetyGuard, TripCause};
-pub use sim_driver::{SimDriver, SimDriverConfig, first_order_step};
-pub use sim_tracker::{SimTracker, TrackerConfig};
 #[cfg(feature = "serial")]
 pub use serial_driver::{SerialDriver, SerialDriverConfig, SerialStream, SerialTransport};
 pub use session::{LinkConfig, LinkStats, ProtocolDriver, fresh_session_id};
+pub use sim_driver::{SimDriver, SimDriverConfig, first_order_step};
+pub use sim_tracker::{SimTracker, TrackerConfig};
 pub use tcp_driver::{TcpDriver, TcpDriverConfig};
 pub use thermal::ThermalModel;
 pub use transport::{ByteStream, TcpTransport, Transport};

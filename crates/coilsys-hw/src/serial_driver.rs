@@ -134,7 +134,8 @@ impl ByteStream for SerialStream {
 #[cfg(unix)]
 impl ByteStream for serialport::TTYPort {
     fn set_read_timeout(&mut self, timeout: Duration) -> io::Result<()> {
-        SerialPort::set_timeout(self, timeout.max(Duration::from_millis(1))).map_err(io::Error::from)
+        SerialPort::set_timeout(self, timeout.max(Duration::from_millis(1)))
+            .map_err(io::Error::from)
     }
 }
 
