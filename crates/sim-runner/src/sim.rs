@@ -386,7 +386,7 @@ fn static_grid(
 #[allow(clippy::too_many_lines)]
 pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutput, SimError> {
     let wall_start = std::time::Instant::now();
-    let rig = coil_rig(&scenario.coil_system).map_err(SimError::Build)?;
+    let mut rig = coil_rig(&scenario.coil_system).map_err(SimError::Build)?;
     let obstacles = obstacle_polygons(scenario);
     let dt = 1.0 / scenario.rates.control_hz;
     let plan_every = (scenario.rates.control_hz / scenario.rates.planner_hz)
@@ -477,6 +477,23 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         });
     }
 
+    // Identical spirals share one field table (exact to 2e-10, checked when built): each face
+    // node then costs a few multiply-adds instead of ten elliptic-integral loops.
+    if matches!(
+        scenario.coil_system,
+        crate::scenario::CoilSystemSpec::MicrocoilArray { .. }
+    ) && let Some(a) = agents.first()
+    {
+        let z = a.model.magnet_z_m;
+        let domain =
+            magfield::TableDomain::for_planar_robot(&rig.coils, &a.model.magnet, z, z, 1e-3)
+                .map_err(|e| SimError::Build(e.to_string()))?;
+        rig.coils = rig
+            .coils
+            .clone()
+            .with_field_tables(&domain)
+            .map_err(|e| SimError::Build(e.to_string()))?;
+    }
     let mut allocator: Box<dyn CurrentAllocator> = match scenario.allocator {
         AllocatorSpec::MinPower => Box::new(current_opt::MinPower::new()),
         AllocatorSpec::DirectionPreserving => Box::new(current_opt::DirectionPreserving::new()),
