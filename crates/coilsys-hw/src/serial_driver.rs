@@ -131,6 +131,13 @@ impl ByteStream for SerialStream {
     }
 }
 
+impl ByteStream for Box<dyn SerialPort> {
+    fn set_read_timeout(&mut self, timeout: Duration) -> io::Result<()> {
+        self.set_timeout(timeout.max(Duration::from_millis(1)))
+            .map_err(io::Error::from)
+    }
+}
+
 #[cfg(unix)]
 impl ByteStream for serialport::TTYPort {
     fn set_read_timeout(&mut self, timeout: Duration) -> io::Result<()> {

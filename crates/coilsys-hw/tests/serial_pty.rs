@@ -201,9 +201,10 @@ fn watchdog_zeroes_currents_when_commands_stop() {
     let b = bench(emulator_config(2, FaultConfig::default(), 15));
     let mut d = driver(&b, 2);
     d.enable(true).unwrap();
+    // Taken before the last frame leaves, so it is no later than the device's record of it.
+    let silent_since = Instant::now();
     d.apply(0.0, &[0.8, -0.8]).unwrap();
     // From here the host is silent with the port still open: only the device's watchdog acts.
-    let silent_since = Instant::now();
     assert!(wait_for(&b.emu, Duration::from_millis(500), |s| (s
         .currents_a[0]
         - 0.8)
@@ -298,4 +299,50 @@ fn currents_cross_the_serial_line_bit_for_bit() {
             Ok(())
         })
         .unwrap();
+}
+
+/// Kills the child process when the test ends, however it ends.
+struct Reap(std::process::Child);
+
+impl Drop for Reap {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+#[test]
+fn the_emulator_binary_serves_a_pty() {
+    use std::process::{Command, Stdio};
+    let child = Command::new(env!("CARGO_BIN_EXE_coil-device-emu"))
+        .args([
+            "--channels",
+            "2",
+            "--watchdog-ms",
+            "80",
+            "--pty",
+            "--run-for-s",
+            "30",
+        ])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut child = Reap(child);
+    let mut out = BufReader::new(child.0.stdout.take().unwrap());
+    let mut line = String::new();
+    out.read_line(&mut line).unwrap();
+    assert!(line.starts_with("listening on "), "{line}");
+    line.clear();
+    out.read_line(&mut line).unwrap();
+    let path = line.trim().strip_prefix("serial on ").unwrap().to_owned();
+    let mut d = SerialDriver::open(SerialDriverConfig::new(path, 2)).unwrap();
+    assert!(d.enable(true).unwrap().enabled);
+    d.apply(0.0, &[0.3, -0.3]).unwrap();
+    std::thread::sleep(Duration::from_millis(20));
+    let st = d.apply(0.02, &[0.3, -0.3]).unwrap();
+    assert!((st.measured_a[0] - 0.3).abs() < 1e-6 && (st.measured_a[1] + 0.3).abs() < 1e-6);
+    // Silence past the 80 ms watchdog: the device disables itself.
+    std::thread::sleep(Duration::from_millis(200));
+    let st = d.device_status().unwrap();
+    assert!(!st.enabled && st.measured_a.iter().all(|&i| i == 0.0));
 }

@@ -1,7 +1,9 @@
 //! `coil-device-emu`: a coil-device emulator speaking the magnav wire protocol over TCP.
 //!
 //! Prints `listening on ADDR` once bound, then serves until `--run-for-s` elapses (forever
-//! without it). See `docs/hardware.md` for the protocol.
+//! without it). With the `serial` feature it also serves a serial port (`--serial PATH`,
+//! `--baud`) or a fresh pseudo-terminal (`--pty`, Unix; prints `serial on PATH`, the path to
+//! give `SerialDriver`). See `docs/hardware.md` for the protocol.
 
 use std::io::Write;
 use std::time::{Duration, Instant};
@@ -52,6 +54,18 @@ struct Args {
     /// Exit after this many seconds.
     #[arg(long)]
     run_for_s: Option<f64>,
+    /// Also serve this serial port (8N1, no flow control).
+    #[cfg(feature = "serial")]
+    #[arg(long)]
+    serial: Option<String>,
+    /// Baud rate of `--serial`.
+    #[cfg(feature = "serial")]
+    #[arg(long, default_value_t = 115_200)]
+    baud: u32,
+    /// Also serve a new pseudo-terminal and print `serial on PATH`.
+    #[cfg(all(feature = "serial", unix))]
+    #[arg(long)]
+    pty: bool,
 }
 
 fn main() -> std::io::Result<()> {
@@ -73,9 +87,35 @@ fn main() -> std::io::Result<()> {
         },
         seed: args.seed,
     };
-    let handle = spawn_emulator(args.bind.as_str(), config)?;
+    #[allow(unused_mut)] // mutated only with the serial feature
+    let mut handle = spawn_emulator(args.bind.as_str(), config)?;
     let mut out = std::io::stdout();
     writeln!(out, "listening on {}", handle.local_addr())?;
+    #[cfg(feature = "serial")]
+    if let Some(path) = &args.serial {
+        use serialport::{DataBits, FlowControl, Parity, StopBits};
+        let port = serialport::new(path.as_str(), args.baud)
+            .data_bits(DataBits::Eight)
+            .parity(Parity::None)
+            .stop_bits(StopBits::One)
+            .flow_control(FlowControl::None)
+            .open()
+            .map_err(std::io::Error::from)?;
+        handle.serve_stream(port)?;
+        writeln!(out, "serial on {path} at {} baud", args.baud)?;
+    }
+    // Held to the end: while the slave end is open the master never reads a hang-up.
+    #[cfg(all(feature = "serial", unix))]
+    let _pty_slave = if args.pty {
+        use serialport::SerialPort;
+        let (master, slave) = serialport::TTYPort::pair().map_err(std::io::Error::from)?;
+        let path = slave.name().unwrap_or_default();
+        handle.serve_stream(master)?;
+        writeln!(out, "serial on {path}")?;
+        Some(slave)
+    } else {
+        None
+    };
     out.flush()?;
     let start = Instant::now();
     loop {
