@@ -64,3 +64,13 @@ impl Transport for TcpTransport {
         format!("tcp://{}", self.addr)
     }
 }
+
+#[cfg(unix)]
+impl ByteStream for std::os::unix::net::UnixStream {
+    fn set_read_timeout(&mut self, timeout: Duration) -> io::Result<()> {
+        std::os::unix::net::UnixStream::set_read_timeout(
+            self,
+            Some(timeout.max(Duration::from_millis(1))),
+        )
+    }
+}
