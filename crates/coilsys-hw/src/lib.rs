@@ -5,8 +5,10 @@
 //! coil) and everything behind the [`magnav_core::CoilDriver`] and [`magnav_core::Tracker`]
 //! traits: a simulated driver with L/R current dynamics ([`SimDriver`]), a simulated camera
 //! ([`SimTracker`]), the [`SafetyGuard`] that every command should pass through, a line-based
-//! wire protocol with a TCP client ([`TcpDriver`]) and a device emulator, and CSV recording and
-//! replay. See `docs/hardware.md`.
+//! wire protocol whose session ([`ProtocolDriver`]) runs over any byte-stream [`Transport`]:
+//! TCP ([`TcpDriver`]) and, with the `serial` feature, serial ports (`SerialDriver`); a device
+//! emulator serving TCP and any byte stream (a pty); and CSV recording and replay. See
+//! `docs/hardware.md`.
 //!
 //! ```
 //! use coilsys_hw::{CoilSystem, SafetyConfig, SafetyGuard, SimDriver};

@@ -183,6 +183,26 @@ impl Transport for SerialTransport {
 
 /// The serial client: [`ProtocolDriver`] over [`SerialTransport`] (see there for
 /// retransmission and reconnection).
+///
+/// Against the emulator behind a pseudo-terminal (a real device: its path instead):
+///
+/// ```
+/// # #[cfg(unix)] {
+/// use coilsys_hw::{EmulatorConfig, SerialDriver, SerialDriverConfig, spawn_emulator};
+/// use magnav_core::CoilDriver;
+/// use serialport::SerialPort;
+///
+/// let mut emu = spawn_emulator("127.0.0.1:0", EmulatorConfig::default())?;
+/// let (master, slave) = serialport::TTYPort::pair()?;
+/// emu.serve_stream(master)?;
+/// let path = slave.name().unwrap_or_default();
+/// let mut driver = SerialDriver::open(SerialDriverConfig::new(path, 4))?;
+/// driver.enable(true)?;
+/// driver.apply(0.0, &[0.5, 0.0, -0.5, 0.25])?;
+/// assert_eq!(emu.snapshot().commanded_a, vec![0.5, 0.0, -0.5, 0.25]);
+/// # }
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub type SerialDriver = ProtocolDriver<SerialTransport>;
 
 impl ProtocolDriver<SerialTransport> {
