@@ -141,7 +141,9 @@ impl AStar {
         if self.start == self.goal {
             return Ok((0, 0));
         }
-        if self.grid.is_blocked(self.start) || self.grid.is_blocked(self.goal) {
+        // A blocked start is fine: the robot's own cell can always be left (see
+        // `OccupancyGrid::departure_cost`). A blocked goal can never be entered.
+        if self.grid.is_blocked(self.goal) {
             return Err(no_path);
         }
         self.next_generation();
@@ -170,7 +172,11 @@ impl AStar {
             expansions += 1;
             let generation = self.generation;
             let mut buf = [(0usize, 0); 8];
-            let n = self.grid.neighbours_into(u, &mut buf);
+            let n = if u == s {
+                self.grid.departures_into(u, &mut buf)
+            } else {
+                self.grid.neighbours_into(u, &mut buf)
+            };
             for &(v, c) in &buf[..n] {
                 let g_new = g_u + c;
                 let node = &mut self.nodes[v];

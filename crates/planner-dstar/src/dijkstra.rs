@@ -13,8 +13,9 @@ use crate::grid::OccupancyGrid;
 
 /// Exact cost from every cell to `target` (row-major `y * width + x`, [`INF`] when unreachable).
 ///
-/// The graph is undirected, so this is also the cost from `target` to every cell. A blocked
-/// target is reached only by itself.
+/// The graph between ordinary cells is undirected, so this is also the cost from `target` to every
+/// cell. A blocked target is reached only by itself, and a blocked cell reaches nothing: for the
+/// robot's own cell, which may be left even when blocked, use [`shortest_cost`].
 #[must_use]
 pub fn cost_field(grid: &OccupancyGrid, target: Cell) -> Vec<Cost> {
     let w = grid.width() as usize;
@@ -41,15 +42,30 @@ pub fn cost_field(grid: &OccupancyGrid, target: Cell) -> Vec<Cost> {
     dist
 }
 
-/// Exact shortest-path cost between two cells, `None` if unreachable (0 when they are equal).
+/// Exact cost of the robot's shortest path from its cell `from` to `to`, `None` if unreachable
+/// (0 when they are equal).
+///
+/// The robot's own cell is traversable to itself: a blocked `from` is left as if it were free at
+/// unit multiplier. The oracle gets there its own way, without the planners' departure rule: it
+/// frees `from` on a copy of the grid. That cannot shorten anything but the first step, because a
+/// shortest path never re-enters `from`, and the only diagonals `from` could newly allow pass
+/// between two of its orthogonal neighbours, each of which `from` reaches more cheaply directly.
 #[must_use]
 pub fn shortest_cost(grid: &OccupancyGrid, from: Cell, to: Cell) -> Option<Cost> {
     if from == to {
         return Some(0);
     }
-    if !grid.contains(from) {
+    if !grid.contains(from) || !grid.contains(to) || grid.is_blocked(to) {
         return None;
     }
+    let mut freed;
+    let grid = if grid.is_blocked(from) {
+        freed = grid.clone();
+        freed.set_blocked(from, false).ok()?;
+        &freed
+    } else {
+        grid
+    };
     let d = cost_field(grid, to)[from.y as usize * grid.width() as usize + from.x as usize];
     (d != INF).then_some(d)
 }

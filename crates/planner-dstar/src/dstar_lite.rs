@@ -240,32 +240,59 @@ impl DStarLite {
         }
     }
 
+    /// The moves out of `i`: the robot's own cell has its own rule (a blocked start can be left).
+    #[inline(always)]
+    fn successors(&self, i: usize, out: &mut [(usize, Cost); 8]) -> usize {
+        if i == self.start {
+            self.grid.departures_into(i, out)
+        } else {
+            self.grid.neighbours_into(i, out)
+        }
+    }
+
     /// min over successors of c(i, s') + g(s').
     #[inline(always)]
     fn lookahead(&self, i: usize) -> Cost {
-        let mut best = INF;
-        self.grid.for_each_neighbour(i, |v, c| {
-            best = best.min(c.saturating_add(self.g_at(v)));
-        });
-        best
+        let mut buf = [(0usize, 0); 8];
+        let n = self.successors(i, &mut buf);
+        buf[..n].iter().fold(INF, |best, &(v, c)| {
+            best.min(c.saturating_add(self.g_at(v)))
+        })
     }
 
     /// The successor minimising c(i, s') + g(s'), if finite.
     fn best_successor(&self, i: usize) -> Option<usize> {
+        let mut buf = [(0usize, 0); 8];
+        let n = self.successors(i, &mut buf);
         let mut best = INF;
         let mut arg = None;
-        self.grid.for_each_neighbour(i, |v, c| {
+        for &(v, c) in &buf[..n] {
             let total = c.saturating_add(self.g_at(v));
             if total < best {
                 best = total;
                 arg = Some(v);
             }
-        });
+        }
         arg
+    }
+
+    /// Re-derives `rhs` of `u` from its successors and requeues it if inconsistent.
+    fn refresh(&mut self, u: usize) {
+        if u != self.goal {
+            let r = self.lookahead(u);
+            if r != self.rhs_at(u) {
+                self.node_mut(u).rhs = r;
+            }
+        }
+        self.update_vertex(u);
     }
 
     fn compute_shortest_path(&mut self) -> Result<u64, PlanError> {
         let mut expansions = 0u64;
+        // A blocked start is nobody's successor, so the symmetric-edge trick below misses it as a
+        // predecessor of its neighbours: it is handled on its own (the grid is fixed during the loop).
+        let escape_start =
+            (self.start != self.goal && self.grid.is_blocked_idx(self.start)).then_some(self.start);
         loop {
             let s = self.start;
             let top = self.queue.top_key();
@@ -291,14 +318,18 @@ impl DStarLite {
             expansions += 1;
             let g_u = self.g_at(u);
             let rhs_u = self.rhs_at(u);
-            // Edges are symmetric, so u's successors with c(u, s) are its predecessors with c(s, u).
+            // Edges are symmetric, so u's successors with c(u, s) are its predecessors with c(s, u);
+            // the one exception is a blocked start, which may leave towards u but not be entered.
             let mut buf = [(0usize, 0); 8];
             let n = self.grid.neighbours_into(u, &mut buf);
-            let preds = &buf[..n];
+            let start_pred = escape_start
+                .map(|s| (s, self.grid.departure_step_idx(s, u)))
+                .filter(|&(_, c)| c != INF);
+            let preds = buf[..n].iter().copied().chain(start_pred);
             if g_u > rhs_u {
                 self.node_mut(u).g = rhs_u;
                 self.queue.remove(u);
-                for &(s, c) in preds {
+                for (s, c) in preds {
                     let cand = c.saturating_add(rhs_u);
                     // UpdateVertex on an unchanged vertex would only refresh a stale key, which
                     // the stored-key check does lazily anyway: skip it.
@@ -310,7 +341,7 @@ impl DStarLite {
             } else {
                 let g_old = g_u;
                 self.node_mut(u).g = INF;
-                for &(s, c) in preds {
+                for (s, c) in preds {
                     if s != self.goal && self.rhs_at(s) == c.saturating_add(g_old) {
                         let r = self.lookahead(s);
                         self.node_mut(s).rhs = r;
@@ -368,13 +399,7 @@ impl Planner for DStarLite {
         affected.sort_unstable();
         affected.dedup();
         for u in affected {
-            if u != self.goal {
-                let r = self.lookahead(u);
-                if r != self.rhs_at(u) {
-                    self.node_mut(u).rhs = r;
-                }
-            }
-            self.update_vertex(u);
+            self.refresh(u);
         }
         self.status = Status::Stale;
         Ok(())
@@ -384,8 +409,17 @@ impl Planner for DStarLite {
         self.grid.check(cell)?;
         let i = self.grid.index_unchecked(cell);
         if i != self.start {
+            let old = self.start;
             self.start = i;
             self.status = Status::Stale;
+            // The robot's own cell is left as if free, so a blocked old or new start changes the
+            // out-edges of both: repair their rhs like any edge change (k_m first, as Fig. 4 does
+            // before edge changes; a key from the old k_m would only be low, so safe but re-keyed).
+            if self.grid.is_blocked_idx(old) || self.grid.is_blocked_idx(i) {
+                self.sync_start();
+                self.refresh(old);
+                self.refresh(i);
+            }
         }
         Ok(())
     }

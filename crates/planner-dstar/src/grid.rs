@@ -299,14 +299,42 @@ impl OccupancyGrid {
         (c != INF).then_some(c)
     }
 
-    /// The legal moves out of `cell` with their costs.
+    /// Cost of the robot's move out of its own cell `start` to the adjacent cell `b`, `None` if
+    /// not a legal move.
+    ///
+    /// The robot's own cell is traversable to itself: a blocked `start` is left as if it were free
+    /// at unit multiplier (a free start keeps its multiplier, so this equals [`Self::edge_cost`]
+    /// then). `b` must be free and a diagonal still needs both orthogonal neighbours free. Moves
+    /// *into* a blocked start stay illegal.
+    #[must_use]
+    pub fn departure_cost(&self, start: Cell, b: Cell) -> Option<Cost> {
+        if !self.contains(start) || !self.contains(b) {
+            return None;
+        }
+        let c = self.departure_step_idx(self.index_unchecked(start), self.index_unchecked(b));
+        (c != INF).then_some(c)
+    }
+
+    /// The legal moves out of `cell` with their costs (none when `cell` is blocked).
     #[must_use]
     pub fn neighbours(&self, cell: Cell) -> Vec<(Cell, Cost)> {
         let mut out = Vec::with_capacity(8);
         if self.contains(cell) {
-            self.for_each_neighbour(self.index_unchecked(cell), |v, c| {
-                out.push((self.cell_of(v), c));
-            });
+            let mut buf = [(0usize, 0); 8];
+            let n = self.neighbours_into(self.index_unchecked(cell), &mut buf);
+            out.extend(buf[..n].iter().map(|&(v, c)| (self.cell_of(v), c)));
+        }
+        out
+    }
+
+    /// The robot's legal moves out of its own cell `start` (see [`Self::departure_cost`]).
+    #[must_use]
+    pub fn departures(&self, start: Cell) -> Vec<(Cell, Cost)> {
+        let mut out = Vec::with_capacity(8);
+        if self.contains(start) {
+            let mut buf = [(0usize, 0); 8];
+            let n = self.departures_into(self.index_unchecked(start), &mut buf);
+            out.extend(buf[..n].iter().map(|&(v, c)| (self.cell_of(v), c)));
         }
         out
     }
@@ -385,11 +413,44 @@ impl OccupancyGrid {
         dy as isize * self.stride() as isize + dx as isize
     }
 
+    /// True when the flat index is blocked (an obstacle or the border).
+    #[inline(always)]
+    pub(crate) fn is_blocked_idx(&self, i: usize) -> bool {
+        self.multipliers[i] == BLOCKED
+    }
+
+    /// The multiplier the robot leaves its own cell with: its own, or unit cost when blocked.
+    #[inline(always)]
+    fn departure_multiplier(&self, u: usize) -> u32 {
+        match self.multipliers[u] {
+            BLOCKED => COST_ONE,
+            m => m,
+        }
+    }
+
+    /// Cost of the robot's move from its own cell `start` to flat index `v`, [`INF`] if `v` is
+    /// not adjacent or the move is illegal.
+    #[inline(always)]
+    pub(crate) fn departure_step_idx(&self, start: usize, v: usize) -> Cost {
+        let Some(dir) = (0..self.connectivity.directions())
+            .find(|&d| start.wrapping_add_signed(self.offset(d)) == v)
+        else {
+            return INF;
+        };
+        self.step_with(start, dir, self.departure_multiplier(start))
+    }
+
     /// Cost of the move from flat index `u` in direction `dir`, [`INF`] if illegal.
     #[inline(always)]
     pub(crate) fn step(&self, u: usize, dir: usize) -> Cost {
+        let mu = self.multipliers[u];
+        self.step_with(u, dir, mu)
+    }
+
+    /// [`Self::step`] with `mu` standing in for the multiplier of `u`.
+    #[inline(always)]
+    fn step_with(&self, u: usize, dir: usize, mu: u32) -> Cost {
         let m = &self.multipliers;
-        let mu = m[u];
         let v = u.wrapping_add_signed(self.offset(dir));
         let mv = m[v];
         if mu == BLOCKED || mv == BLOCKED {
@@ -407,27 +468,30 @@ impl OccupancyGrid {
         step_cost(DIAGONAL, mu, mv)
     }
 
-    /// Calls `f(v, cost)` for every legal move out of flat index `u` (none if `u` is blocked).
-    #[inline(always)]
-    pub(crate) fn for_each_neighbour(&self, u: usize, mut f: impl FnMut(usize, Cost)) {
-        let mut buf = [(0usize, 0); 8];
-        let n = self.neighbours_into(u, &mut buf);
-        for &(v, c) in &buf[..n] {
-            f(v, c);
-        }
-    }
-
     /// Writes the legal moves out of flat index `u` into `out`; returns how many.
     ///
     /// A plain loop over the result beats a callback here: in the unoptimised-incremental test
     /// profile closures are often not inlined.
     #[inline(always)]
     pub(crate) fn neighbours_into(&self, u: usize, out: &mut [(usize, Cost); 8]) -> usize {
-        let m = &self.multipliers;
-        let mu = m[u];
+        let mu = self.multipliers[u];
         if mu == BLOCKED {
             return 0;
         }
+        self.neighbours_with(u, mu, out)
+    }
+
+    /// Writes the robot's legal moves out of its own cell `u` into `out` (see
+    /// [`Self::departure_cost`]); returns how many.
+    #[inline(always)]
+    pub(crate) fn departures_into(&self, u: usize, out: &mut [(usize, Cost); 8]) -> usize {
+        self.neighbours_with(u, self.departure_multiplier(u), out)
+    }
+
+    /// The moves out of `u` with `mu` (not [`BLOCKED`]) standing in for its multiplier.
+    #[inline(always)]
+    fn neighbours_with(&self, u: usize, mu: u32, out: &mut [(usize, Cost); 8]) -> usize {
+        let m = &self.multipliers;
         let s = self.stride();
         // Orthogonal neighbours: E, N, W, S (same order as DELTAS).
         let orth = [u + 1, u + s, u - 1, u - s];
@@ -587,6 +651,53 @@ mod tests {
                     }
                 }
                 assert_eq!(count, n.len());
+            }
+        }
+    }
+
+    #[test]
+    fn blocked_start_can_be_left_but_not_entered() {
+        // (1,1) blocked; (1,0) blocked too, so diagonals from (1,1) through it are corner cuts.
+        let mut g = grid(&[".#.", ".#.", "..."], Connectivity::Eight);
+        let s = Cell::new(1, 1);
+        assert!(g.neighbours(s).is_empty());
+        let mut out: Vec<(Cell, Cost)> = g.departures(s);
+        out.sort_by_key(|&(c, _)| (c.y, c.x));
+        assert_eq!(
+            out,
+            vec![
+                (Cell::new(0, 1), STRAIGHT),
+                (Cell::new(2, 1), STRAIGHT),
+                (Cell::new(0, 2), DIAGONAL),
+                (Cell::new(1, 2), STRAIGHT),
+                (Cell::new(2, 2), DIAGONAL),
+            ]
+        );
+        for &(b, c) in &out {
+            assert_eq!(g.departure_cost(s, b), Some(c));
+            assert_eq!(g.edge_cost(b, s), None, "a blocked start is never entered");
+        }
+        assert_eq!(g.departure_cost(s, Cell::new(0, 0)), None, "corner cut");
+        assert_eq!(
+            g.departure_cost(s, Cell::new(1, 0)),
+            None,
+            "into a blocked cell"
+        );
+        assert_eq!(g.departure_cost(s, s), None, "no self loop");
+        // The neighbour's multiplier still counts; a free start keeps its own.
+        g.apply(CellChange::Cost(Cell::new(0, 1), 3 * COST_ONE))
+            .unwrap();
+        assert_eq!(g.departure_cost(s, Cell::new(0, 1)), Some(3 * STRAIGHT));
+        g.apply(CellChange::Cost(s, 2 * COST_ONE)).unwrap();
+        assert_eq!(g.departure_cost(s, Cell::new(2, 1)), Some(2 * STRAIGHT));
+        for y in 0..3 {
+            for x in 0..3 {
+                let b = Cell::new(x, y);
+                assert_eq!(
+                    g.departure_cost(s, b),
+                    g.edge_cost(s, b),
+                    "free start: {b:?}"
+                );
             }
         }
     }

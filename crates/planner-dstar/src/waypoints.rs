@@ -24,7 +24,8 @@ pub enum PathViolation {
         /// Expected goal.
         goal: Cell,
     },
-    /// A step is not a legal move (not adjacent, into or out of a blocked cell, or a corner cut).
+    /// A step is not a legal move (not adjacent, into a blocked cell, out of a blocked cell other
+    /// than the start, or a corner cut).
     #[error("step {index} from {from:?} to {to:?} is not a legal move")]
     IllegalMove {
         /// Index of the step's first cell.
@@ -36,18 +37,32 @@ pub enum PathViolation {
     },
 }
 
-/// Sum of the step costs of a path, `None` if some step is not a legal move.
+/// The cost of step `index` of a path: the first step leaves the robot's own cell, which may be
+/// blocked ([`OccupancyGrid::departure_cost`]); every later one is an ordinary move.
+fn step_cost_at(grid: &OccupancyGrid, index: usize, from: Cell, to: Cell) -> Option<Cost> {
+    if index == 0 {
+        grid.departure_cost(from, to)
+    } else {
+        grid.edge_cost(from, to)
+    }
+}
+
+/// Sum of the step costs of a path that starts at the robot's cell, `None` if some step is not a
+/// legal move.
 #[must_use]
 pub fn path_cost(grid: &OccupancyGrid, path: &[Cell]) -> Option<Cost> {
     path.windows(2)
-        .map(|w| grid.edge_cost(w[0], w[1]))
+        .enumerate()
+        .map(|(k, w)| step_cost_at(grid, k, w[0], w[1]))
         .sum::<Option<Cost>>()
 }
 
 /// Checks that `path` runs from `start` to `goal` through legal moves; returns its cost.
 ///
-/// Legal moves never touch a blocked cell and never cut a corner, so this also checks both. The
-/// one-cell path `[start]` with `start == goal` is legal even on a blocked cell (the robot is there).
+/// Legal moves never enter a blocked cell and never cut a corner, so this also checks both. The
+/// robot's own cell is traversable to itself: the first step may leave a blocked `start`, and the
+/// one-cell path `[start]` with `start == goal` is legal even on a blocked cell. Re-entering a
+/// blocked `start` later is illegal.
 ///
 /// # Errors
 /// The first [`PathViolation`] found.
@@ -70,13 +85,11 @@ pub fn validate_path(
     }
     let mut total: Cost = 0;
     for (index, w) in path.windows(2).enumerate() {
-        let c = grid
-            .edge_cost(w[0], w[1])
-            .ok_or(PathViolation::IllegalMove {
-                index,
-                from: w[0],
-                to: w[1],
-            })?;
+        let c = step_cost_at(grid, index, w[0], w[1]).ok_or(PathViolation::IllegalMove {
+            index,
+            from: w[0],
+            to: w[1],
+        })?;
         total += c;
     }
     Ok(total)
@@ -160,5 +173,25 @@ mod tests {
         assert_eq!(validate_path(&g, &[], a, a), Err(PathViolation::Empty));
         g.set_blocked(a, true).unwrap();
         assert_eq!(validate_path(&g, &[a], a, a), Ok(0));
+    }
+
+    #[test]
+    fn a_path_may_leave_a_blocked_start_but_never_reenter_it() {
+        let mut g = open_grid();
+        let (s, b, c) = (Cell::new(2, 2), Cell::new(3, 2), Cell::new(3, 3));
+        g.set_blocked(s, true).unwrap();
+        assert_eq!(validate_path(&g, &[s, b, c], s, c), Ok(2 * STRAIGHT));
+        assert_eq!(path_cost(&g, &[s, c]), Some(DIAGONAL));
+        assert!(matches!(
+            validate_path(&g, &[b, s, c], b, c),
+            Err(PathViolation::IllegalMove { index: 0, .. })
+        ));
+        assert!(matches!(
+            validate_path(&g, &[s, b, s], s, s),
+            Err(PathViolation::IllegalMove { index: 1, .. })
+        ));
+        // Leaving still obeys the corner rule.
+        g.set_blocked(b, true).unwrap();
+        assert!(validate_path(&g, &[s, c], s, c).is_err());
     }
 }

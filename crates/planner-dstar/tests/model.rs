@@ -34,6 +34,27 @@ fn random_cell(rng: &mut ChaCha8Rng, g: &OccupancyGrid) -> Cell {
     )
 }
 
+/// A random blocked cell, if the grid has one (so start moves land on obstacles often).
+fn random_blocked_cell(rng: &mut ChaCha8Rng, g: &OccupancyGrid) -> Option<Cell> {
+    let blocked: Vec<Cell> = (0..g.height())
+        .flat_map(|y| (0..g.width()).map(move |x| Cell::new(x, y)))
+        .filter(|&c| g.is_blocked(c))
+        .collect();
+    (!blocked.is_empty()).then(|| blocked[rng.random_range(0..blocked.len())])
+}
+
+/// A random start move: mostly along the path (the robot's case), often onto an obstacle (a robot
+/// pushed into an inflated cell), sometimes anywhere.
+fn random_move(rng: &mut ChaCha8Rng, d: &DStarLite) -> Cell {
+    match d.next_step() {
+        Some(n) if rng.random_bool(0.5) => n,
+        _ if rng.random_bool(0.5) => {
+            random_blocked_cell(rng, d.grid()).unwrap_or_else(|| random_cell(rng, d.grid()))
+        }
+        _ => random_cell(rng, d.grid()),
+    }
+}
+
 fn random_change(rng: &mut ChaCha8Rng, g: &OccupancyGrid) -> CellChange {
     let c = random_cell(rng, g);
     match rng.random_range(0..10) {
@@ -99,7 +120,8 @@ fn check_following(d: &DStarLite) -> Result<(), TestCaseError> {
     let mut total: Cost = 0;
     while walker.start() != walker.goal() {
         let next = walker.next_step().unwrap();
-        total += grid.edge_cost(walker.start(), next).unwrap();
+        // Each step leaves the robot's own cell (only the first one can be blocked).
+        total += grid.departure_cost(walker.start(), next).unwrap();
         prop_assert!(seen.insert(next), "revisited {next:?}");
         walker.move_start(next).unwrap();
         walker.plan().unwrap();
@@ -134,18 +156,54 @@ proptest! {
         for _ in 0..steps {
             if rng.random_bool(0.5) {
                 let n = rng.random_range(1..6);
-                let changes: Vec<CellChange> = (0..n).map(|_| random_change(&mut rng, d.grid())).collect();
+                let mut changes: Vec<CellChange> = (0..n).map(|_| random_change(&mut rng, d.grid())).collect();
+                if rng.random_bool(0.2) {
+                    // An obstacle appears on the robot itself.
+                    changes.push(CellChange::Block(d.start()));
+                }
                 d.update_cells(&changes).unwrap();
             } else {
-                // Mostly walk the path (the robot's case), sometimes jump anywhere.
-                let next = match d.next_step() {
-                    Some(n) if rng.random_bool(0.7) => n,
-                    _ => random_cell(&mut rng, d.grid()),
-                };
+                let next = random_move(&mut rng, &d);
                 d.move_start(next).unwrap();
             }
             check_against_oracle(&mut d)?;
         }
+        check_following(&d)?;
+    }
+
+    /// Dense maps where the robot keeps landing on obstacles: each blocked start escapes exactly
+    /// as Dijkstra says, and leaving it restores the obstacle for everybody else (the old start's
+    /// rhs must be repaired on move_start, with k_m up to date).
+    #[test]
+    fn moves_onto_blocked_cells_match_dijkstra(
+        seed in any::<u64>(),
+        w in 3u32..14, h in 3u32..14,
+        density in 0.2f64..0.5,
+        eight in any::<bool>(),
+        steps in 1usize..30,
+    ) {
+        let conn = if eight { Connectivity::Eight } else { Connectivity::Four };
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let grid = random_grid(&mut rng, w, h, density, conn);
+        let start = random_blocked_cell(&mut rng, &grid).unwrap_or(Cell::new(0, 0));
+        let goal = random_cell(&mut rng, &grid);
+        let mut d = DStarLite::new(grid, start, goal).unwrap();
+        check_against_oracle(&mut d)?;
+        for _ in 0..steps {
+            if rng.random_bool(0.25) {
+                let c = random_cell(&mut rng, d.grid());
+                let ch = if d.grid().is_blocked(c) { CellChange::Unblock(c) } else { CellChange::Block(c) };
+                d.update_cells(&[ch]).unwrap();
+            } else {
+                let next = random_move(&mut rng, &d);
+                d.move_start(next).unwrap();
+            }
+            // Several moves between plans too: k_m must stay right across unplanned moves.
+            if rng.random_bool(0.7) {
+                check_against_oracle(&mut d)?;
+            }
+        }
+        check_against_oracle(&mut d)?;
         check_following(&d)?;
     }
 
@@ -180,8 +238,13 @@ proptest! {
         let wall: Vec<CellChange> = ring.iter().map(|&c| CellChange::Block(c)).collect();
         d.update_cells(&wall).unwrap();
         let r = d.plan();
-        if start == goal {
-            prop_assert!(r.is_ok());
+        // A start on the ring is the robot's own cell: it may still step orthogonally into the
+        // goal (a diagonal step would cut a blocked corner).
+        let ring_escape = shortest_cost(d.grid(), start, goal);
+        if let Some(c) = ring_escape {
+            prop_assert!(start == goal || ring.contains(&start));
+            prop_assert!(r.is_ok(), "{r:?}");
+            prop_assert_eq!(d.path_cost(), Some(c));
         } else {
             prop_assert!(is_no_path(&r), "{r:?}");
             prop_assert!(d.last_expansions() <= 2 * reachable as u64,
@@ -264,7 +327,7 @@ fn regression_empty_queue_terminates_with_no_path() {
 }
 
 #[test]
-fn regression_false_no_path_after_unblock_and_blocked_start() {
+fn regression_false_no_path_after_unblock() {
     let mut d = DStarLite::new(corridor(8), Cell::new(0, 0), Cell::new(7, 0)).unwrap();
     d.plan().unwrap();
     d.update_cells(&[CellChange::Block(Cell::new(3, 0))])
@@ -274,14 +337,113 @@ fn regression_false_no_path_after_unblock_and_blocked_start() {
         .unwrap();
     d.plan().unwrap();
     assert_eq!(d.path().unwrap().len(), 8);
-    // A blocked start has no moves out: NoPath, not a panic; freeing it restores the path.
+}
+
+/// The robot's own cell is traversable to itself: a blocked start used to give a false NoPath.
+#[test]
+fn regression_blocked_start_reaches_the_goal() {
+    let mut d = DStarLite::new(corridor(8), Cell::new(0, 0), Cell::new(7, 0)).unwrap();
+    d.plan().unwrap();
     d.update_cells(&[CellChange::Block(Cell::new(0, 0))])
         .unwrap();
-    assert!(matches!(d.plan(), Err(PlanError::NoPath { .. })));
+    d.plan().unwrap();
+    let path = d.path().unwrap();
+    assert_eq!(path.len(), 8);
+    assert_eq!(
+        validate_path(d.grid(), &path, Cell::new(0, 0), Cell::new(7, 0)),
+        Ok(7 * planner_dstar::cost::STRAIGHT)
+    );
+    assert_eq!(d.next_step(), Some(Cell::new(1, 0)));
+    let mut a = AStar::new(d.grid().clone(), Cell::new(0, 0), Cell::new(7, 0)).unwrap();
+    a.plan().unwrap();
+    assert_eq!(a.path(), Some(path));
     d.update_cells(&[CellChange::Unblock(Cell::new(0, 0))])
         .unwrap();
     d.plan().unwrap();
     assert_eq!(d.path().unwrap().len(), 8);
+}
+
+/// Moving onto an obstacle escapes it (the new start's rhs must be re-derived from its departures
+/// on move_start, even after a search that exhausted the queue); moving off it again makes it an
+/// obstacle for the new start (a stale rhs through the old start would be a false path).
+#[test]
+fn regression_move_onto_and_off_a_blocked_cell() {
+    let mut grid = corridor(8);
+    grid.set_blocked(Cell::new(3, 0), true).unwrap();
+    let goal = Cell::new(7, 0);
+    let mut d = DStarLite::new(grid, Cell::new(2, 0), goal).unwrap();
+    assert!(matches!(d.plan(), Err(PlanError::NoPath { .. })));
+    assert_eq!(d.queue_len(), 0);
+    d.move_start(Cell::new(3, 0)).unwrap();
+    d.plan().unwrap();
+    assert_eq!(d.path_cost(), Some(4 * planner_dstar::cost::STRAIGHT));
+    assert_eq!(d.path().unwrap().len(), 5);
+    d.move_start(Cell::new(2, 0)).unwrap();
+    assert!(matches!(d.plan(), Err(PlanError::NoPath { .. })));
+    // A blocked cell that is not the robot's has no moves: rhs = min over none = INF.
+    assert_eq!(d.rhs(Cell::new(3, 0)), INF);
+    let mut a = AStar::new(d.grid().clone(), Cell::new(2, 0), goal).unwrap();
+    assert!(matches!(a.plan(), Err(PlanError::NoPath { .. })));
+    d.move_start(Cell::new(3, 0)).unwrap();
+    d.plan().unwrap();
+    assert_eq!(d.path_cost(), Some(4 * planner_dstar::cost::STRAIGHT));
+    d.move_start(Cell::new(4, 0)).unwrap();
+    d.plan().unwrap();
+    assert_eq!(d.path_cost(), Some(3 * planner_dstar::cost::STRAIGHT));
+}
+
+/// A blocked start walled in by blocked neighbours is a typed NoPath (no panic, no loop), and
+/// the corner rule still holds when leaving it: a free diagonal between two blocked orthogonals
+/// is no way out.
+#[test]
+fn regression_walled_in_blocked_start_is_no_path() {
+    let grid = OccupancyGrid::from_passable(5, 5, &[true; 25], Connectivity::Eight).unwrap();
+    let (start, goal) = (Cell::new(2, 2), Cell::new(4, 4));
+    let mut d = DStarLite::new(grid, start, goal).unwrap();
+    let mut wall = vec![CellChange::Block(start)];
+    for (dx, dy) in [
+        (-1i32, -1i32),
+        (0, -1),
+        (1, -1),
+        (-1, 0),
+        (1, 0),
+        (-1, 1),
+        (0, 1),
+        (1, 1),
+    ] {
+        let c = Cell::new((2 + dx) as u32, (2 + dy) as u32);
+        wall.push(CellChange::Block(c));
+    }
+    d.update_cells(&wall).unwrap();
+    assert!(matches!(d.plan(), Err(PlanError::NoPath { .. })));
+    d.update_cells(&[CellChange::Unblock(Cell::new(3, 3))])
+        .unwrap();
+    assert!(matches!(d.plan(), Err(PlanError::NoPath { .. })));
+    let mut a = AStar::new(d.grid().clone(), start, goal).unwrap();
+    assert!(matches!(a.plan(), Err(PlanError::NoPath { .. })));
+    assert_eq!(shortest_cost(d.grid(), start, goal), None);
+    d.update_cells(&[CellChange::Unblock(Cell::new(3, 2))])
+        .unwrap();
+    d.plan().unwrap();
+    let expect = shortest_cost(d.grid(), start, goal);
+    // (2,2) -> (3,2) -> (4,3) -> (4,4).
+    assert_eq!(
+        expect,
+        Some(2 * planner_dstar::cost::STRAIGHT + planner_dstar::cost::DIAGONAL)
+    );
+    assert_eq!(d.path_cost(), expect);
+    // With a budget the walled-in case still ends typed.
+    d.update_cells(&[CellChange::Block(Cell::new(3, 2))])
+        .unwrap();
+    d.set_budget(Some(1));
+    let mut r = d.plan();
+    let mut rounds = 0;
+    while matches!(r, Err(PlanError::BudgetExceeded { budget: 1 })) {
+        rounds += 1;
+        assert!(rounds < 100);
+        r = d.plan();
+    }
+    assert!(matches!(r, Err(PlanError::NoPath { .. })), "{r:?}");
 }
 
 /// Changes right after the start moved must see the updated k_m: a seeded walk with dense
