@@ -6,14 +6,6 @@ use crate::cost::{Cost, INF};
 use crate::grid::OccupancyGrid;
 use crate::queue::{IndexedHeap, Key};
 
-/// Per-node search state; valid only when `generation` matches the planner's current search.
-#[derive(Debug, Clone, Copy, Default)]
-struct Node {
-    g: Cost,
-    generation: u32,
-    parent: u32,
-}
-
 /// The result of the latest [`Planner::plan`] call.
 #[derive(Debug, Clone, PartialEq)]
 enum Outcome {
@@ -27,13 +19,20 @@ enum Outcome {
 
 /// A* with the octile (8-connected) or Manhattan (4-connected) heuristic, flat arrays and an
 /// indexed 4-ary heap; every [`Planner::plan`] searches from scratch.
+///
+/// Search state is a bare `g` array plus one "reached" bit per node. A search of a large grid
+/// first-touches most of it, and what it costs is those cache misses: with the bits (33 KB for
+/// 512x512) the test for an unreached node stays in cache and its `g` is only written. There is no
+/// parent array: the path is recovered by descending `g` from the goal.
 #[derive(Debug, Clone)]
 pub struct AStar {
     grid: OccupancyGrid,
     start: Cell,
     goal: Cell,
-    nodes: Vec<Node>,
-    generation: u32,
+    /// `g` of the nodes reached by the current search (garbage elsewhere).
+    g: Vec<Cost>,
+    /// Bit `i` set: node `i` was reached by the current search.
+    reached: Vec<u64>,
     open: IndexedHeap,
     budget: Option<u64>,
     outcome: Outcome,
@@ -53,8 +52,8 @@ impl AStar {
             grid,
             start,
             goal,
-            nodes: vec![Node::default(); n],
-            generation: 0,
+            g: vec![INF; n],
+            reached: vec![0; n.div_ceil(64)],
             open: IndexedHeap::new(n),
             budget: None,
             outcome: Outcome::Stale,
@@ -113,24 +112,26 @@ impl AStar {
         self.total_expansions
     }
 
-    fn next_generation(&mut self) {
-        self.generation = self.generation.wrapping_add(1);
-        if self.generation == 0 {
-            // Wrapped: stale stamps could collide, so really clear once every 2^32 searches.
-            self.nodes.fill(Node::default());
-            self.generation = 1;
-        }
+    /// Forgets the previous search (n/8 bytes of bits, not the `g` array).
+    fn clear_search(&mut self) {
+        self.reached.fill(0);
         self.open.clear();
     }
 
-    #[inline]
+    #[inline(always)]
+    fn is_reached(&self, i: usize) -> bool {
+        self.reached[i >> 6] & (1 << (i & 63)) != 0
+    }
+
+    #[inline(always)]
     fn g(&self, i: usize) -> Cost {
-        let n = self.nodes[i];
-        if n.generation == self.generation {
-            n.g
-        } else {
-            INF
-        }
+        if self.is_reached(i) { self.g[i] } else { INF }
+    }
+
+    #[inline(always)]
+    fn set_g(&mut self, i: usize, g: Cost) {
+        self.reached[i >> 6] |= 1 << (i & 63);
+        self.g[i] = g;
     }
 
     fn search(&mut self) -> Result<(Cost, u64), PlanError> {
@@ -146,19 +147,15 @@ impl AStar {
         if self.grid.is_blocked(self.goal) {
             return Err(no_path);
         }
-        self.next_generation();
+        self.clear_search();
         let s = self.grid.index_unchecked(self.start);
         let t = self.grid.index_unchecked(self.goal);
-        self.nodes[s] = Node {
-            g: 0,
-            generation: self.generation,
-            parent: s as u32,
-        };
+        self.set_g(s, 0);
         self.open
             .push_or_update(s, Key(self.grid.heuristic_idx(s, t), INF));
         let mut expansions = 0u64;
         while let Some((u, _)) = self.open.pop() {
-            let g_u = self.nodes[u].g;
+            let g_u = self.g[u];
             if u == t {
                 self.total_expansions += expansions;
                 return Ok((g_u, expansions));
@@ -170,7 +167,6 @@ impl AStar {
                 });
             }
             expansions += 1;
-            let generation = self.generation;
             let mut buf = [(0usize, 0); 8];
             let n = if u == s {
                 self.grid.departures_into(u, &mut buf)
@@ -179,13 +175,9 @@ impl AStar {
             };
             for &(v, c) in &buf[..n] {
                 let g_new = g_u + c;
-                let node = &mut self.nodes[v];
-                if node.generation != generation || g_new < node.g {
-                    *node = Node {
-                        g: g_new,
-                        generation,
-                        parent: u as u32,
-                    };
+                // Unreached: g[v] is not read, so its cache line is only written.
+                if !self.is_reached(v) || g_new < self.g[v] {
+                    self.set_g(v, g_new);
                     // Ties on f go to the deeper node (larger g): fewer expansions in open areas.
                     let f = g_new + self.grid.heuristic_idx(v, t);
                     self.open.push_or_update(v, Key(f, INF - g_new));
@@ -196,16 +188,35 @@ impl AStar {
         Err(no_path)
     }
 
-    fn reconstruct(&self) -> Vec<Cell> {
+    /// The path to the goal, by descending `g`: from each node, a reached neighbour `v` with
+    /// g(v) + c(v, i) = g(i).
+    ///
+    /// One always exists: the node that last lowered g(i) was being expanded, hence closed, and
+    /// with a consistent heuristic a closed node's `g` never changes again. Costs are positive,
+    /// so `g` falls strictly and the descent ends at the start (the only node with g = 0).
+    fn reconstruct(&self) -> Option<Vec<Cell>> {
         let s = self.grid.index_unchecked(self.start);
+        let escape_start = self.grid.is_blocked_idx(s);
         let mut i = self.grid.index_unchecked(self.goal);
         let mut path = vec![self.goal];
         while i != s {
-            i = self.nodes[i].parent as usize;
+            let g_i = self.g(i);
+            let mut buf = [(0usize, 0); 8];
+            let n = self.grid.neighbours_into(i, &mut buf);
+            // Edges are symmetric except out of a blocked start, which neighbours_into omits.
+            let from_start = escape_start.then(|| (s, self.grid.departure_step_idx(s, i)));
+            i = buf[..n]
+                .iter()
+                .copied()
+                .chain(from_start)
+                .find(|&(v, c)| {
+                    c != INF && self.is_reached(v) && self.g[v].checked_add(c) == Some(g_i)
+                })?
+                .0;
             path.push(self.grid.cell_of(i));
         }
         path.reverse();
-        path
+        Some(path)
     }
 }
 
@@ -217,7 +228,11 @@ impl Planner for AStar {
             vec![self.start]
         } else {
             debug_assert!(self.g(self.grid.index_unchecked(self.goal)) == cost);
-            self.reconstruct()
+            // Cannot fail (see `reconstruct`); were it to, report no path rather than a wrong one.
+            self.reconstruct().ok_or(PlanError::NoPath {
+                start: self.start,
+                goal: self.goal,
+            })?
         };
         self.outcome = Outcome::Found(path, cost);
         Ok(PlanStats { expansions })

@@ -13,12 +13,12 @@ use crate::cost::{Cost, INF};
 use crate::grid::OccupancyGrid;
 use crate::queue::{IndexedHeap, Key};
 
-/// Per-node values; `g = rhs = INF` unless `generation` matches the current search.
-#[derive(Debug, Clone, Copy, Default)]
+/// Per-node values, meaningful only for nodes whose bit in `DStarLite::known` is set (`g = rhs =
+/// INF` otherwise).
+#[derive(Debug, Clone, Copy)]
 struct Node {
     g: Cost,
     rhs: Cost,
-    generation: u32,
 }
 
 /// Whether the stored values answer path queries.
@@ -37,7 +37,10 @@ enum Status {
 pub struct DStarLite {
     grid: OccupancyGrid,
     nodes: Vec<Node>,
-    generation: u32,
+    /// Bit `i` set: `nodes[i]` belongs to the current search. A first search touches most of a
+    /// large grid, and these bits (33 KB for 512x512) answer "INF" for an unknown node from cache,
+    /// without a miss on its 16-byte node.
+    known: Vec<u64>,
     queue: IndexedHeap,
     start: usize,
     goal: usize,
@@ -60,8 +63,8 @@ impl DStarLite {
         grid.check(goal)?;
         let n = grid.padded_len();
         let mut planner = Self {
-            nodes: vec![Node::default(); n],
-            generation: 0,
+            nodes: vec![Node { g: INF, rhs: INF }; n],
+            known: vec![0; n.div_ceil(64)],
             queue: IndexedHeap::new(n),
             start: 0,
             goal: 0,
@@ -78,18 +81,14 @@ impl DStarLite {
     }
 
     /// Forgets all search state and starts over with a new start and goal (allocations are kept,
-    /// so this is cheap: no per-cell clearing).
+    /// so this is cheap: one bit per cell is cleared).
     ///
     /// # Errors
     /// [`PlanError::OutOfBounds`].
     pub fn reset(&mut self, start: Cell, goal: Cell) -> Result<(), PlanError> {
         self.grid.check(start)?;
         self.grid.check(goal)?;
-        self.generation = self.generation.wrapping_add(1);
-        if self.generation == 0 {
-            self.nodes.fill(Node::default());
-            self.generation = 1;
-        }
+        self.known.fill(0);
         self.queue.clear();
         self.start = self.grid.index_unchecked(start);
         self.goal = self.grid.index_unchecked(goal);
@@ -177,10 +176,14 @@ impl DStarLite {
     // ---- internals ----
 
     #[inline(always)]
+    fn is_known(&self, i: usize) -> bool {
+        self.known[i >> 6] & (1 << (i & 63)) != 0
+    }
+
+    #[inline(always)]
     fn g_at(&self, i: usize) -> Cost {
-        let n = self.nodes[i];
-        if n.generation == self.generation {
-            n.g
+        if self.is_known(i) {
+            self.nodes[i].g
         } else {
             INF
         }
@@ -188,9 +191,8 @@ impl DStarLite {
 
     #[inline(always)]
     fn rhs_at(&self, i: usize) -> Cost {
-        let n = self.nodes[i];
-        if n.generation == self.generation {
-            n.rhs
+        if self.is_known(i) {
+            self.nodes[i].rhs
         } else {
             INF
         }
@@ -198,16 +200,12 @@ impl DStarLite {
 
     #[inline(always)]
     fn node_mut(&mut self, i: usize) -> &mut Node {
-        let generation = self.generation;
-        let n = &mut self.nodes[i];
-        if n.generation != generation {
-            *n = Node {
-                g: INF,
-                rhs: INF,
-                generation,
-            };
+        if !self.is_known(i) {
+            self.known[i >> 6] |= 1 << (i & 63);
+            // Written whole, never read first: no wait on the line's old contents.
+            self.nodes[i] = Node { g: INF, rhs: INF };
         }
-        n
+        &mut self.nodes[i]
     }
 
     #[inline(always)]
