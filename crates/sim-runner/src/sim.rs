@@ -16,7 +16,10 @@
 
 use std::collections::BTreeSet;
 
-use controller::{AppliedLoads, PidConfig, PidController, PlantModel, suggest_config};
+use controller::{
+    AlphaBeta, AlphaBetaFilter, AppliedLoads, MeasurementFilter, PidConfig, PidController,
+    PlantModel, suggest_config,
+};
 use magfield::{MagnetState, actuation, magnet_interaction, wrench};
 use magnav_core::{
     Actuation, AllocationOutcome, AllocationRequest, Cell, CellChange, ControlInput, Controller,
@@ -180,6 +183,7 @@ struct Agent {
     reached_at: Option<f64>,
     planner_ok: bool,
     s_ref: f64,
+    estimator: AlphaBetaFilter,
     last_achieved: Option<Vec2>,
     err_sq_sum: f64,
     err_count: usize,
@@ -445,6 +449,11 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                 c
             }
         };
+        let estimator_gains = match config.filter {
+            MeasurementFilter::AlphaBeta(g) => g,
+            MeasurementFilter::None => AlphaBeta::from_noise(sigma.max(1e-6), 1.0, dt)
+                .map_err(|e| SimError::Build(e.to_string()))?,
+        };
         let controller = PidController::new(config).map_err(|e| SimError::Build(e.to_string()))?;
         agents.push(Agent {
             name: spec.name.clone(),
@@ -463,6 +472,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             reached_at: None,
             planner_ok: false,
             s_ref: 0.0,
+            estimator: AlphaBetaFilter::new(estimator_gains),
             last_achieved: None,
             err_sq_sum: 0.0,
             err_count: 0,
@@ -528,6 +538,14 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             })
             .collect();
 
+        // The pose every model-based stage uses (actuation, planning, feed-forward) is filtered:
+        // the force per ampere changes by tens of percent over 20 um between two coils.
+        let estimated: Vec<Vec2> = agents
+            .iter_mut()
+            .zip(&measured)
+            .map(|(a, z)| a.estimator.update(*z, dt).0)
+            .collect();
+
         // 2. Replan.
         if tick % plan_every == 0 {
             let plan_start = std::time::Instant::now();
@@ -561,7 +579,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                     if j != k {
                         let radius = agents[j].model.bounding_radius_m()
                             + agents[k].model.bounding_radius_m();
-                        cover(measured[j], radius, grid);
+                        cover(estimated[j], radius, grid);
                     }
                 }
                 for m in &scenario.moving_obstacles {
@@ -570,7 +588,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                     cover(moving_center(&m.path, t), radius, grid);
                 }
                 let a = &mut agents[k];
-                let own = a.planner.grid().cell_at_world(measured[k]);
+                let own = a.planner.grid().cell_at_world(estimated[k]);
                 if let Some(own) = own {
                     blocked.remove(&own);
                 }
@@ -619,7 +637,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                     }
                     Err(e) => {
                         // Hold position until a path opens (another robot moves away).
-                        a.reference = measured[k];
+                        a.reference = estimated[k];
                         events.push(Event {
                             t_s: t,
                             kind: "no_path".into(),
@@ -640,7 +658,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             // ahead of the robot: a stuck robot is not asked for more, a robot thrown ahead by
             // stiction waits for it.
             let (reference, tangent) = if a.planner_ok {
-                let s_robot = arc_projection(measured[k], &a.path_world);
+                let s_robot = arc_projection(estimated[k], &a.path_world);
                 a.s_ref = (a.s_ref + cruise * dt).min(s_robot + lead);
                 point_at(&a.path_world, a.s_ref)
             } else {
@@ -666,7 +684,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             // milliseconds: hold the field along the direction of motion, on whichever end of the
             // body is closer, and expect the moment there.
             let mut heading = a.truth.pose.heading_rad;
-            let motion = a.reference - measured[k];
+            let motion = a.reference - estimated[k];
             // Below the noise level the direction is noise: keep the axis where it is.
             if motion.length() > 3.0 * sigma.max(1e-6) && motion.is_finite() {
                 let want = motion.y.atan2(motion.x);
@@ -676,7 +694,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                 heading += d;
             }
             let target_heading = heading;
-            let pose = a.model.magnet_pose(measured[k], heading);
+            let pose = a.model.magnet_pose(estimated[k], heading);
             let act: Actuation =
                 actuation(&rig.coils, &a.model.magnet, &pose).map_err(|e| SimError::Runtime {
                     t_s: t,
@@ -697,9 +715,9 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                     let (src, dst) = (&agents[j], &agents[k]);
                     known += robot_robot_wrench(
                         &src.model,
-                        Pose2::new(measured[j], src.truth.pose.heading_rad),
+                        Pose2::new(estimated[j], src.truth.pose.heading_rad),
                         &dst.model,
-                        Pose2::new(measured[k], dst.truth.pose.heading_rad),
+                        Pose2::new(estimated[k], dst.truth.pose.heading_rad),
                     )
                     .force_world_n;
                 }
