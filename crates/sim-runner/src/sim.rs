@@ -507,6 +507,9 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
     let mut allocator: Box<dyn CurrentAllocator> = match scenario.allocator {
         AllocatorSpec::MinPower => Box::new(current_opt::MinPower::new()),
         AllocatorSpec::DirectionPreserving => Box::new(current_opt::DirectionPreserving::new()),
+        AllocatorSpec::Regularised => Box::new(
+            current_opt::Regularised::new(1e-6, 0.0).map_err(|e| SimError::Build(e.to_string()))?,
+        ),
     };
     let n_coils = rig.coils.len();
     let mut currents = vec![0.0; n_coils];

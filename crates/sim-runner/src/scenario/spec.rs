@@ -181,6 +181,8 @@ pub enum AllocatorSpec {
     MinPower,
     /// Scale the demands down rather than bend them when the coils saturate.
     DirectionPreserving,
+    /// Least squares with a power penalty: always answers, trades force accuracy for current.
+    Regularised,
 }
 
 /// Loop rates.
