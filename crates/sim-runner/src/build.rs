@@ -214,11 +214,12 @@ impl RobotModel {
                 (RowKind::FieldX, SOFT_ALIGN_FIELD_T * heading_rad.cos()),
                 (RowKind::FieldY, SOFT_ALIGN_FIELD_T * heading_rad.sin()),
             ],
-            // F_z is left free: holding it at zero as well takes large, opposing currents whose
-            // force swings by a micronewton over the 20 um of tracking noise.
+            // F_z held at zero: left free, the cheapest currents often lift the robot, which then
+            // loses its friction and races off; pulled down, it sticks harder.
             RobotKind::NdFeB => vec![
                 (RowKind::ForceX, force_world.x),
                 (RowKind::ForceY, force_world.y),
+                (RowKind::ForceZ, 0.0),
             ],
         }
     }
