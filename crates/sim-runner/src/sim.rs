@@ -182,6 +182,7 @@ struct Agent {
     dynamic_blocked: BTreeSet<Cell>,
     reached_at: Option<f64>,
     planner_ok: bool,
+    planner_ok_before: bool,
     s_ref: f64,
     estimator: AlphaBetaFilter,
     last_achieved: Option<Vec2>,
@@ -471,6 +472,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             dynamic_blocked: BTreeSet::new(),
             reached_at: None,
             planner_ok: false,
+            planner_ok_before: true,
             s_ref: 0.0,
             estimator: AlphaBetaFilter::new(estimator_gains),
             last_achieved: None,
@@ -612,15 +614,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                     let _ = a.planner.move_start(own);
                 }
                 let result = a.planner.plan();
-                if std::env::var_os("MAGNAV_DEBUG").is_some() && result.is_err() {
-                    eprintln!(
-                        "t {t} robot {k} start {:?} goal {:?} dyn {:?} changes {:?}",
-                        a.planner.start(),
-                        a.planner.goal(),
-                        a.dynamic_blocked,
-                        changes
-                    );
-                }
+                a.planner_ok_before = a.planner_ok;
                 a.planner_ok = result.is_ok();
                 match result {
                     Ok(_) => {
@@ -639,8 +633,12 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                         }
                     }
                     Err(e) => {
-                        // Hold position until a path opens (another robot moves away).
-                        a.reference = estimated[k];
+                        // Hold where the path was lost until one opens (another robot moves
+                        // away). Re-anchoring to the estimate every replan would let the robot
+                        // drift with nothing pulling it back.
+                        if a.planner_ok_before {
+                            a.reference = estimated[k];
+                        }
                         events.push(Event {
                             t_s: t,
                             kind: "no_path".into(),
