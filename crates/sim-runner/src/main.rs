@@ -34,6 +34,11 @@ enum Command {
         #[arg(long)]
         seed: Option<u64>,
     },
+    /// Redraw a run's figures from its output files (scenario.ron, trace.csv, currents.csv, ...).
+    Plot {
+        /// The run's output directory.
+        dir: PathBuf,
+    },
     /// Many seeded runs of a scenario in parallel (overrides x seeds), with statistics and plots.
     Sweep(sim_runner::sweep::SweepArgs),
     /// Combine the outputs of sweep shards into one summary.
@@ -123,6 +128,11 @@ fn dispatch(command: Command) -> Result<()> {
             run_scenario(scenario, out, seed)
         }
         Command::Validate { files } => run_validate(&files),
+        Command::Plot { dir } => {
+            let files = sim_runner::outputs::redraw(&dir)?;
+            println!("wrote {}", files.join(", "));
+            Ok(())
+        }
         Command::Sweep(args) => {
             let report = sim_runner::sweep::run_sweep(&args.to_spec(), true)?;
             for w in &report.warnings {
@@ -208,7 +218,7 @@ fn run_scenario(mut scenario: Scenario, out: Option<PathBuf>, seed: Option<u64>)
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    let files = sim_runner::outputs::write_all(&run, &dir)?;
+    let files = sim_runner::outputs::write_all(&run, &scenario, &dir)?;
     let s = &run.summary;
     println!(
         "scenario {} (seed {}): {}",

@@ -1,19 +1,40 @@
-//! Writing a run's files: `trace.csv`, `currents.csv`, `events.csv`, `summary.json`, figures.
+//! Writing a run's files (`trace.csv`, `currents.csv`, `events.csv`, `plans.csv`,
+//! `summary.json`, `scenario.ron`, figures) and reading them back to redraw the figures.
 
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
+use magnav_core::Vec2;
 
 use crate::numfmt::shortest;
-use crate::sim::RunOutput;
+use crate::scenario::{Scenario, obstacle_polygons};
+use crate::sim::{RunOutput, Summary, TraceRow};
 
-/// Writes every output of `run` into `dir` (created if needed) and returns the files written.
+/// Writes every output of `run` of `scenario` into `dir` (created if needed) and returns the
+/// files written.
 ///
 /// # Errors
 /// When a file cannot be written.
-pub fn write_all(run: &RunOutput, dir: &Path) -> Result<Vec<String>> {
+pub fn write_all(run: &RunOutput, scenario: &Scenario, dir: &Path) -> Result<Vec<String>> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let mut written = Vec::new();
+
+    // The scenario as run (seed included), so that `sim-runner plot DIR` can redraw from files.
+    let path = dir.join("scenario.ron");
+    let text = ron::ser::to_string_pretty(scenario, ron::ser::PrettyConfig::default())?;
+    std::fs::write(&path, text + "\n").with_context(|| path.display().to_string())?;
+    written.push(path.display().to_string());
+
+    let path = dir.join("plans.csv");
+    let mut w = csv::Writer::from_path(&path).with_context(|| path.display().to_string())?;
+    w.write_record(["robot", "x_m", "y_m"])?;
+    for (k, plan) in run.first_plans.iter().enumerate() {
+        for p in plan {
+            w.write_record([k.to_string(), shortest(p.x), shortest(p.y)])?;
+        }
+    }
+    w.flush()?;
+    written.push(path.display().to_string());
 
     let path = dir.join("trace.csv");
     let mut w = csv::Writer::from_path(&path).with_context(|| path.display().to_string())?;
@@ -58,4 +79,71 @@ pub fn write_all(run: &RunOutput, dir: &Path) -> Result<Vec<String>> {
 
     written.extend(crate::plot::write_figures(run, dir)?);
     Ok(written)
+}
+
+/// Reads a run's files back from `dir` (as [`write_all`] wrote them) and redraws its figures
+/// there; returns the figure files.
+///
+/// # Errors
+/// A missing or malformed file, named with its path.
+pub fn redraw(dir: &Path) -> Result<Vec<String>> {
+    let scenario_path = dir.join("scenario.ron");
+    let (scenario, _) = Scenario::load(&scenario_path)?;
+    let rig = crate::build::coil_rig(&scenario.coil_system).map_err(anyhow::Error::msg)?;
+
+    let path = dir.join("summary.json");
+    let summary: Summary = serde_json::from_str(
+        &std::fs::read_to_string(&path).with_context(|| path.display().to_string())?,
+    )
+    .with_context(|| path.display().to_string())?;
+
+    let path = dir.join("trace.csv");
+    let mut r = csv::Reader::from_path(&path).with_context(|| path.display().to_string())?;
+    let trace = r
+        .deserialize::<TraceRow>()
+        .collect::<Result<Vec<_>, _>>()
+        .with_context(|| path.display().to_string())?;
+
+    let path = dir.join("currents.csv");
+    let mut r = csv::Reader::from_path(&path).with_context(|| path.display().to_string())?;
+    let mut currents = Vec::new();
+    for (line, rec) in r.records().enumerate() {
+        let rec = rec.with_context(|| path.display().to_string())?;
+        let values: Vec<f64> = rec
+            .iter()
+            .map(str::parse)
+            .collect::<Result<_, _>>()
+            .with_context(|| format!("{}: row {}", path.display(), line + 1))?;
+        if values.len() != rig.limits.len() + 1 {
+            bail!(
+                "{}: row {} has {} columns, expected {}",
+                path.display(),
+                line + 1,
+                values.len(),
+                rig.limits.len() + 1
+            );
+        }
+        currents.push((values[0], values[1..].to_vec()));
+    }
+
+    let path = dir.join("plans.csv");
+    let mut r = csv::Reader::from_path(&path).with_context(|| path.display().to_string())?;
+    let mut first_plans = vec![Vec::new(); summary.robots.len()];
+    for rec in r.deserialize::<(usize, f64, f64)>() {
+        let (k, x, y) = rec.with_context(|| path.display().to_string())?;
+        if let Some(plan) = first_plans.get_mut(k) {
+            plan.push(Vec2::new(x, y));
+        }
+    }
+
+    let run = RunOutput {
+        obstacles: obstacle_polygons(&scenario),
+        summary,
+        trace,
+        currents,
+        events: Vec::new(),
+        first_plans,
+        rig,
+    };
+    crate::plot::write_figures(&run, dir)
 }

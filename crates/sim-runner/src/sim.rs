@@ -29,7 +29,7 @@ use planner_dstar::{DStarLite, Footprint, Obstacle, OccupancyGrid, inflate};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::build::{CoilRig, RobotModel, coil_rig, robot_model};
@@ -53,7 +53,7 @@ pub enum SimError {
 }
 
 /// One row of `trace.csv`: one robot at one tick.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TraceRow {
     /// Time, s.
     pub t_s: f64,
@@ -86,7 +86,7 @@ pub struct TraceRow {
 }
 
 /// One row of `events.csv`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Event {
     /// Time, s.
     pub t_s: f64,
@@ -99,7 +99,7 @@ pub struct Event {
 }
 
 /// Per-robot results in `summary.json`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RobotSummary {
     /// Robot name.
     pub name: String,
@@ -116,7 +116,7 @@ pub struct RobotSummary {
 }
 
 /// `summary.json`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Summary {
     /// Scenario name.
     pub scenario: String,
