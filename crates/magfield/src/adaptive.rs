@@ -50,8 +50,9 @@ enum Source<'a> {
     Filaments(&'a [Filament]),
     /// A point dipole of this world moment per ampere at the coil centre.
     Dipole(Vec3),
-    /// The coil's field table (id, table), exact where the table does not apply.
-    Table(usize, &'a FieldTable),
+    /// The coil's field table (id, table, whether its loose cells serve), exact where the table
+    /// does not apply.
+    Table(usize, &'a FieldTable, bool),
 }
 
 /// One face of the cuboid that carries magnetic charge (M.n != 0).
@@ -162,10 +163,10 @@ fn source_b(
             }
             Ok(frame.vector_to_world(Vec3::new(p.x * q, p.y * q, bz)))
         }
-        Source::Table(_, table) => {
+        Source::Table(_, table, loose) => {
             let p = frame.coil_from_world(p_world);
             let w = p.x * p.x + p.y * p.y;
-            let (q, bz) = match table.lookup(w, p.z) {
+            let (q, bz) = match table.lookup(w, p.z, loose) {
                 Some(parts) => parts,
                 None => exact_parts(table.filaments(), w.sqrt(), p.z)
                     .ok_or_else(|| on_wire(coil, p_world))?,
@@ -184,7 +185,7 @@ fn source_sample(
 ) -> Result<FieldSample, FieldError> {
     match source {
         Source::Dipole(moment) => dipole_field(moment, p_world - frame.center_world()),
-        Source::Table(_, table) => {
+        Source::Table(_, table, _) => {
             source_sample(Source::Filaments(table.filaments()), frame, p_world, coil)
         }
         Source::Filaments(filaments) => {
@@ -270,8 +271,8 @@ pub(crate) fn columns(
     let total_charge: f64 = faces.iter().map(|f| f.charge.abs()).sum();
     // The table's error enters every node with weight |charge| dA (and lever arm <= rho_mag):
     // it takes the model's half of the allowance.
-    let table_fits = |t: &FieldTable| {
-        let e = t.error_bound();
+    let table_fits = |t: &FieldTable, loose: bool| {
+        let e = t.error_bound(loose);
         !faces.is_empty()
             && total_charge * e <= 0.5 * allow.force
             && total_charge * e * rho_mag <= 0.5 * allow.torque
@@ -301,24 +302,37 @@ pub(crate) fn columns(
             e_f <= 0.5 * allow.force && e_t <= 0.5 * allow.torque && eb_c <= 0.5 * allow.field
         };
         let coil_moment = coil.moment_per_ampere();
-        let (source, r_lo, r_hi, s1, exact) =
-            if let Some((id, table)) = coils.table(i).filter(|(_, t)| table_fits(t)) {
-                (Source::Table(id, table), mp.r_min, mp.r_max, mp.s1, true)
-            } else if model_fits(1) {
-                (Source::Dipole(coil_moment), 0.0, 0.0, 0.0, false)
-            } else if let Some(eq) = mp.equivalent.as_ref().filter(|_| model_fits(2)) {
-                let a = eq.radius();
-                let s1 = eq.turns().abs() * a;
-                (Source::Filaments(std::slice::from_ref(eq)), a, a, s1, false)
-            } else {
-                (
-                    Source::Filaments(filaments),
-                    mp.r_min,
-                    mp.r_max,
-                    mp.s1,
-                    true,
-                )
-            };
+        // The loose cells (a few where the fit is marginal) serve when their bound fits too:
+        // otherwise every node there costs the closed form over all turns.
+        let tabled = coils.table(i).and_then(|(id, t)| {
+            [true, false]
+                .into_iter()
+                .find(|&loose| table_fits(t, loose))
+                .map(|loose| (id, t, loose))
+        });
+        let (source, r_lo, r_hi, s1, exact) = if let Some((id, table, loose)) = tabled {
+            (
+                Source::Table(id, table, loose),
+                mp.r_min,
+                mp.r_max,
+                mp.s1,
+                true,
+            )
+        } else if model_fits(1) {
+            (Source::Dipole(coil_moment), 0.0, 0.0, 0.0, false)
+        } else if let Some(eq) = mp.equivalent.as_ref().filter(|_| model_fits(2)) {
+            let a = eq.radius();
+            let s1 = eq.turns().abs() * a;
+            (Source::Filaments(std::slice::from_ref(eq)), a, a, s1, false)
+        } else {
+            (
+                Source::Filaments(filaments),
+                mp.r_min,
+                mp.r_max,
+                mp.s1,
+                true,
+            )
+        };
         // |B| near a face: Biot-Savart at the wire distance, or, farther out, the dipole's plus
         // the multipole remainder at the distance from the centre.
         let b_max = |face: &Face, delta: f64| {
@@ -359,9 +373,9 @@ pub(crate) fn columns(
             let n1 = rule_order(k, per_axis, delta, face.half_m[1]);
             let [e0, e1] = face.axes_world;
             let [h0, h1] = face.half_m;
-            if let Source::Table(id, table) = source {
+            if let Source::Table(id, table, loose) = source {
                 let (force, torque) =
-                    table_face(face, [n0, n1], frame, (id, table), &mut slices, p, i)?;
+                    table_face(face, [n0, n1], frame, (id, table, loose), &mut slices, p, i)?;
                 col.force += force;
                 col.torque += torque;
                 continue;
@@ -387,7 +401,7 @@ fn table_face<'a>(
     face: &Face,
     orders: [usize; 2],
     frame: &CoilFrame,
-    (id, table): (usize, &'a FieldTable),
+    (id, table, loose): (usize, &'a FieldTable, bool),
     slices: &mut SliceCache<'a>,
     p_world: Vec3,
     coil: usize,
@@ -403,7 +417,7 @@ fn table_face<'a>(
         for &(v, wv) in cached_rule(orders[1]) {
             let n = row + (v * h1) * e1_coil;
             let w = n.x * n.x + n.y * n.y;
-            let (q, bz) = match slices.get(id, table, n.z).eval(w) {
+            let (q, bz) = match slices.get(id, table, n.z, loose).eval(w) {
                 Some(parts) => parts,
                 None => exact_parts(table.filaments(), w.sqrt(), n.z).ok_or_else(|| {
                     on_wire(coil, frame.center_world() + frame.vector_to_world(n))

@@ -33,8 +33,13 @@ const CELL_BITS: u32 = 3;
 const MAX_CELLS: usize = 20_000;
 
 /// Cells whose measured error exceeds this times the largest |B| per ampere of the table are
-/// left to the exact field.
+/// *loose*: used only when the looser bound [`TableReport::loose_error_bound_t_per_a`] fits the
+/// call's allowance, left to the exact field otherwise.
 pub const TABLE_RELATIVE_ERROR: f64 = 2e-10;
+
+/// Cells whose measured error exceeds this times the largest |B| per ampere of the table are
+/// always left to the exact field.
+pub const TABLE_LOOSE_RELATIVE_ERROR: f64 = 1e-9;
 
 /// The table's error bound is its largest measured error (on a grid of (NW+1) x (NZ+1) points per
 /// cell, edges included, where a Chebyshev interpolant's error peaks) times this.
@@ -144,8 +149,15 @@ pub struct TableReport {
     pub cells: usize,
     /// Cells left to the exact field because their fit missed the target.
     pub exact_cells: usize,
-    /// Bound on |B_table - B| per ampere over the tabulated cells, T/A.
+    /// Bound on |B_table - B| per ampere over the tabulated cells but the loose ones, T/A.
     pub error_bound_t_per_a: f64,
+    /// Cells between [`TABLE_RELATIVE_ERROR`] and [`TABLE_LOOSE_RELATIVE_ERROR`] of the
+    /// reference field (a few, where the degree-5 fit in w is marginal).
+    #[serde(default)]
+    pub loose_cells: usize,
+    /// Bound on |B_table - B| per ampere over every tabulated cell, loose ones included, T/A.
+    #[serde(default)]
+    pub loose_error_bound_t_per_a: f64,
     /// Largest |B| per ampere seen in the domain, T/A (the target is relative to it).
     pub reference_field_t_per_a: f64,
     /// Wall-clock build time, s.
@@ -167,7 +179,10 @@ pub(crate) struct FieldTable {
     /// Coefficients [Q, B_z][k (z)][j (w)] of cell iz * n_w + iw.
     coeffs: Vec<[[[f64; NW]; NZ]; 2]>,
     exact: Vec<bool>,
+    /// Cells that missed [`TABLE_RELATIVE_ERROR`] but met [`TABLE_LOOSE_RELATIVE_ERROR`].
+    loose: Vec<bool>,
     error_bound: f64,
+    loose_error_bound: f64,
     report: TableReport,
 }
 
@@ -283,12 +298,16 @@ impl FieldTable {
             n_z,
             coeffs: vec![[[[0.0; NW]; NZ]; 2]; n_w * n_z],
             exact: vec![false; n_w * n_z],
+            loose: vec![false; n_w * n_z],
             error_bound: 0.0,
+            loose_error_bound: 0.0,
             report: TableReport {
                 coils: 0,
                 cells: n_w * n_z,
                 exact_cells: 0,
                 error_bound_t_per_a: 0.0,
+                loose_cells: 0,
+                loose_error_bound_t_per_a: 0.0,
                 reference_field_t_per_a: 0.0,
                 build_seconds: 0.0,
             },
@@ -308,17 +327,26 @@ impl FieldTable {
             }
         }
         let target = TABLE_RELATIVE_ERROR * b_ref;
-        let mut worst = 0.0_f64;
+        let loose_target = TABLE_LOOSE_RELATIVE_ERROR * b_ref;
+        let (mut worst, mut worst_loose) = (0.0_f64, 0.0_f64);
         for (cell, &err) in errors.iter().enumerate() {
-            if table.exact[cell] || err.is_nan() || err > target {
+            if table.exact[cell] || err.is_nan() || err > loose_target {
                 table.exact[cell] = true;
+                continue;
+            }
+            worst_loose = worst_loose.max(err);
+            if err > target {
+                table.loose[cell] = true;
             } else {
                 worst = worst.max(err);
             }
         }
         table.error_bound = TABLE_ERROR_SAFETY * worst;
+        table.loose_error_bound = TABLE_ERROR_SAFETY * worst_loose;
         table.report.exact_cells = table.exact.iter().filter(|e| **e).count();
+        table.report.loose_cells = table.loose.iter().filter(|e| **e).count();
         table.report.error_bound_t_per_a = table.error_bound;
+        table.report.loose_error_bound_t_per_a = table.loose_error_bound;
         table.report.reference_field_t_per_a = b_ref;
         table.report.build_seconds = start.elapsed().as_secs_f64();
         Ok(table)
@@ -420,21 +448,32 @@ impl FieldTable {
         Some((iz, 2.0 * (s - iz as f64) - 1.0))
     }
 
+    /// Whether cell `cell` is left to the exact field (loose cells too unless `loose`).
+    #[inline]
+    fn declines(&self, cell: usize, loose: bool) -> bool {
+        self.exact[cell] || (!loose && self.loose[cell])
+    }
+
     /// (Q, B_z) per ampere at (w = r^2, z) from the table, or `None` where it does not apply
-    /// (outside the domain, or a cell left to the exact field).
-    pub(crate) fn lookup(&self, w: f64, z: f64) -> Option<(f64, f64)> {
+    /// (outside the domain, or a cell left to the exact field; loose cells serve only if `loose`).
+    pub(crate) fn lookup(&self, w: f64, z: f64, loose: bool) -> Option<(f64, f64)> {
         let (iz, tz) = self.z_cell(z)?;
         let iw = self.w_cell(w)?;
-        if self.exact[iz * self.n_w + iw] {
+        if self.declines(iz * self.n_w + iw, loose) {
             return None;
         }
         let (w0, scale) = self.w_cells[iw];
         Some(self.eval_cell(iw, iz, (w - w0) * scale - 1.0, tz))
     }
 
-    /// Bound on |B_table - B| per ampere wherever the table applies, T/A.
-    pub(crate) fn error_bound(&self) -> f64 {
-        self.error_bound
+    /// Bound on |B_table - B| per ampere wherever the table applies, T/A (with its loose cells
+    /// if `loose`).
+    pub(crate) fn error_bound(&self, loose: bool) -> f64 {
+        if loose {
+            self.loose_error_bound
+        } else {
+            self.error_bound
+        }
     }
 
     pub(crate) fn filaments(&self) -> &[Filament] {
@@ -445,8 +484,9 @@ impl FieldTable {
         self.report
     }
 
-    /// A slice of the table at height `z`, collapsed lazily cell by cell.
-    pub(crate) fn slice(&self, z: f64) -> Slice<'_> {
+    /// A slice of the table at height `z`, collapsed lazily cell by cell (loose cells serve only
+    /// if `loose`).
+    pub(crate) fn slice(&self, z: f64, loose: bool) -> Slice<'_> {
         let (iz, tzk) = match self.z_cell(z) {
             Some((iz, tz)) => (Some(iz), cheb_basis(tz)),
             None => (None, [0.0; NZ]),
@@ -454,6 +494,7 @@ impl FieldTable {
         Slice {
             table: self,
             z_bits: z.to_bits(),
+            loose,
             iz,
             tzk,
             state: vec![CellState::Pending; if iz.is_some() { self.n_w } else { 0 }],
@@ -475,6 +516,7 @@ enum CellState {
 pub(crate) struct Slice<'a> {
     table: &'a FieldTable,
     z_bits: u64,
+    loose: bool,
     iz: Option<usize>,
     tzk: [f64; NZ],
     state: Vec<CellState>,
@@ -510,7 +552,7 @@ impl Slice<'_> {
             CellState::Exact => return None,
             CellState::Pending => {
                 let cell = iz * self.table.n_w + iw;
-                if self.table.exact[cell] {
+                if self.table.declines(cell, self.loose) {
                     self.state[iw] = CellState::Exact;
                     return None;
                 }
@@ -554,16 +596,23 @@ pub(crate) struct SliceCache<'a> {
 }
 
 impl<'a> SliceCache<'a> {
-    /// The slice of table `id` (`table`) at height `z`, made on first use.
+    /// The slice of table `id` (`table`) at height `z`, made on first use (loose cells serve
+    /// only if `loose`).
     #[inline]
-    pub(crate) fn get(&mut self, id: usize, table: &'a FieldTable, z: f64) -> &mut Slice<'a> {
+    pub(crate) fn get(
+        &mut self,
+        id: usize,
+        table: &'a FieldTable,
+        z: f64,
+        loose: bool,
+    ) -> &mut Slice<'a> {
         let bits = z.to_bits();
-        let hit = |(i, s): &(usize, Slice<'a>)| *i == id && s.z_bits == bits;
+        let hit = |(i, s): &(usize, Slice<'a>)| *i == id && s.z_bits == bits && s.loose == loose;
         if !self.slices.get(self.last).is_some_and(hit) {
             self.last = match self.slices.iter().position(hit) {
                 Some(k) => k,
                 None => {
-                    self.slices.push((id, table.slice(z)));
+                    self.slices.push((id, table.slice(z, loose)));
                     self.slices.len() - 1
                 }
             };
@@ -611,34 +660,37 @@ mod tests {
         /// and for the collapsed slices the face integrals use.
         #[test]
         fn table_is_within_its_bound_of_the_closed_form(
-            rho in 0.0f64..3e-3, z in 150e-6f64..400e-6
+            rho in 0.0f64..3e-3, z in 150e-6f64..400e-6, loose in proptest::bool::ANY
         ) {
             let t = seed_table();
             let w = rho * rho;
             let (q, bz) = exact_parts(&seed(), rho, z).unwrap();
+            let bound = t.error_bound(loose);
             // Cells left to the exact field decline; everywhere else the bound must hold.
-            let Some((tq, tbz)) = t.lookup(w, z) else {
-                proptest::prop_assert!(t.slice(z).eval(w).is_none());
+            let Some((tq, tbz)) = t.lookup(w, z, loose) else {
+                proptest::prop_assert!(t.slice(z, loose).eval(w).is_none());
                 return Ok(());
             };
             let err = (rho * (tq - q)).hypot(tbz - bz);
-            proptest::prop_assert!(err <= t.error_bound(), "{err:e} > {:e}", t.error_bound());
-            let (sq, sbz) = t.slice(z).eval(w).unwrap();
+            proptest::prop_assert!(err <= bound, "{err:e} > {bound:e}");
+            let (sq, sbz) = t.slice(z, loose).eval(w).unwrap();
             let err = (rho * (sq - q)).hypot(sbz - bz);
-            proptest::prop_assert!(err <= t.error_bound(), "slice {err:e} > {:e}", t.error_bound());
+            proptest::prop_assert!(err <= bound, "slice {err:e} > {bound:e}");
             // And the bound is meaningful: far below the field itself near the coil.
-            proptest::prop_assert!(t.error_bound() < 1e-8 * t.report().reference_field_t_per_a);
+            proptest::prop_assert!(bound < 1e-8 * t.report().reference_field_t_per_a);
         }
     }
 
     #[test]
     fn outside_the_domain_the_table_declines() {
         let t = seed_table();
-        assert!(t.lookup(1e-8, 100e-6).is_none());
-        assert!(t.lookup(1e-8, 401e-6).is_none());
-        assert!(t.lookup(9.1e-6 * 2.0, 200e-6).is_none());
-        assert!(t.lookup(f64::NAN, 200e-6).is_none());
-        assert!(t.slice(100e-6).eval(1e-8).is_none());
+        for loose in [false, true] {
+            assert!(t.lookup(1e-8, 100e-6, loose).is_none());
+            assert!(t.lookup(1e-8, 401e-6, loose).is_none());
+            assert!(t.lookup(9.1e-6 * 2.0, 200e-6, loose).is_none());
+            assert!(t.lookup(f64::NAN, 200e-6, loose).is_none());
+            assert!(t.slice(100e-6, loose).eval(1e-8).is_none());
+        }
         let r = t.report();
         assert!(r.exact_cells * 100 < r.cells, "{r:?}");
         assert!(r.build_seconds < 1.0, "{r:?}");

@@ -235,6 +235,15 @@ fn table_path_over_the_64_coil_array_meets_1e_6() {
         "{reports:?}"
     );
     assert!(reports[0].build_seconds < 1.0);
+    // Regression (the 120 exact fallbacks that cost a third of the seed pose's time): the few
+    // cells whose degree-5 fit is marginal (r ~ 350 and 500 um at the lowest face) are loose,
+    // not exact, and their looser bound stays within a few times the tight one.
+    assert_eq!(reports[0].exact_cells, 0, "{reports:?}");
+    assert!(reports[0].loose_cells > 0, "{reports:?}");
+    assert!(
+        reports[0].loose_error_bound_t_per_a <= 5.0 * reports[0].error_bound_t_per_a,
+        "{reports:?}"
+    );
     // Off the array's edge every column is small against the table's bound (relative to the
     // field next to a coil), so the exact path serves it.
     for (p, heading, uses_table) in [
