@@ -15,7 +15,11 @@ fn every_shipped_scenario_validates() {
     let mut n = 0;
     for entry in std::fs::read_dir(&dir).unwrap() {
         let path = entry.unwrap().path();
-        if path.extension().is_some_and(|e| e == "ron") {
+        if path.file_name().is_some_and(|n| n == "table2.ron") {
+            let text = std::fs::read_to_string(&path).unwrap();
+            sim_runner::table2::load_str(&text, "table2.ron").unwrap();
+            n += 1;
+        } else if path.extension().is_some_and(|e| e == "ron") {
             let (_, diagnostics) = Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
             assert!(
                 diagnostics.iter().all(|d| d.severity != Severity::Error),

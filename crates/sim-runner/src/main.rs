@@ -54,6 +54,9 @@ enum Command {
         /// Print one JSON object instead of the table.
         #[arg(long)]
         json: bool,
+        /// The cases (default: the shipped scenarios/table2.ron, built in).
+        #[arg(long)]
+        file: Option<PathBuf>,
     },
     /// Run a planner on a MovingAI map and scenario file: one CSV line per row, then a summary.
     BenchPlanner {
@@ -164,7 +167,7 @@ fn dispatch(command: Command) -> Result<()> {
             time_limit,
             plan_out.as_deref(),
         ),
-        Command::Table2 { json } => run_table2(json),
+        Command::Table2 { json, file } => run_table2(json, file.as_deref()),
         Command::Field { input, output } => run_field(&input, output.as_deref()),
         Command::BenchPlanner {
             map,
@@ -262,6 +265,18 @@ fn run_scenario(mut scenario: Scenario, out: Option<PathBuf>, seed: Option<u64>)
 fn run_validate(files: &[PathBuf]) -> Result<()> {
     let mut errors = 0;
     for f in files {
+        // The Table 2 file has its own format.
+        if std::fs::read_to_string(f).is_ok_and(|t| t.contains("Table2File(")) {
+            let text = std::fs::read_to_string(f)?;
+            match table2::load_str(&text, &f.display().to_string()) {
+                Ok(_) => println!("{}: ok", f.display()),
+                Err(e) => {
+                    errors += 1;
+                    println!("{e}");
+                }
+            }
+            continue;
+        }
         match Scenario::load(f) {
             Ok((_, warnings)) => {
                 for w in &warnings {
@@ -369,11 +384,19 @@ fn um_str(v: f64) -> String {
     format!("{:.1}", v * 1e6)
 }
 
-fn run_table2(json: bool) -> Result<()> {
-    let cases = table2::cases();
+fn run_table2(json: bool, file: Option<&std::path::Path>) -> Result<()> {
+    let cases = match file {
+        None => table2::load_str(table2::SHIPPED, "scenarios/table2.ron"),
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))?;
+            table2::load_str(&text, &path.display().to_string())
+        }
+    }
+    .map_err(anyhow::Error::msg)?;
     let results = cases
         .iter()
-        .map(|c| table2::evaluate(c).with_context(|| c.name.to_owned()))
+        .map(|c| table2::evaluate(c).with_context(|| c.name.clone()))
         .collect::<Result<Vec<_>>>()?;
     if json {
         let doc = serde_json::json!({ "cases": results });

@@ -14,7 +14,7 @@ use magnav_core::{
     Actuation, AllocationRequest, CoilLimits, CurrentAllocator, FieldError, FieldSample,
     RobotDemand, RowKind, Vec3, units::um,
 };
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// One coil of a Table 2 case: one or more coaxial filaments carrying the same current.
 #[derive(Debug, Clone)]
@@ -29,9 +29,9 @@ pub struct Table2Coil {
 #[derive(Debug, Clone)]
 pub struct Table2Case {
     /// The `case_id` of the reconstruction file.
-    pub name: &'static str,
+    pub name: String,
     /// What the case is, for people.
-    pub description: &'static str,
+    pub description: String,
     /// The coils, in `coil_id` order.
     pub coils: Vec<Table2Coil>,
     /// Robot centroid, world frame, m.
@@ -80,95 +80,178 @@ impl Table2Case {
     }
 }
 
-fn loop_or_panic(center: Vec3, axis: Vec3, radius_m: f64, turns: f64) -> CircularLoop {
-    // The built-in geometry is constant and valid; a failure here is a programming error.
-    CircularLoop::new(center, axis, radius_m, turns).expect("built-in Table 2 geometry is valid")
-}
-
-/// The 4-coil system of the reconstruction: four 250-turn coils of radius 10 mm, centred 15 mm
-/// from the workspace centre on -x, -y, +x, +y, axes -x, -y, -x, -y (so I1 = -I3 is an
-/// anti-Helmholtz gradient pair). Robot: 450 x 150 x 50.5 um nickel-coated SU-8 at the centre,
-/// M = 4.85e5 A/m (Ni saturation) along +x.
-#[must_use]
-pub fn four_coil_case() -> Table2Case {
-    let spec = [
-        (1, Vec3::new(-15e-3, 0.0, 0.0), Vec3::NEG_X),
-        (2, Vec3::new(0.0, -15e-3, 0.0), Vec3::NEG_Y),
-        (3, Vec3::new(15e-3, 0.0, 0.0), Vec3::NEG_X),
-        (4, Vec3::new(0.0, 15e-3, 0.0), Vec3::NEG_Y),
-    ];
-    Table2Case {
-        name: "4coil_table2",
-        description: "4-coil system, Ni-coated SU-8 robot 450 x 150 x 50.5 um at the centre",
-        coils: spec
-            .iter()
-            .map(|&(coil_id, c, a)| Table2Coil {
-                coil_id,
-                filaments: vec![loop_or_panic(c, a, 10e-3, 250.0)],
-            })
-            .collect(),
-        robot_p_world: Vec3::ZERO,
-        robot_size_m: Vec3::new(um(450.0), um(150.0), um(50.5)),
-        robot_magnetisation_a_per_m: Vec3::new(4.85e5, 0.0, 0.0),
-        paper_currents_a: vec![0.8, 0.0, -0.8, 0.0],
-        paper_force_n: [0.9e-6, 0.0],
-        // 0-5 A (Table 1); 250 turns of 0.5 mm copper on a 10 mm radius.
-        limits: vec![CoilLimits::new(5.0, 1.379); 4],
-    }
-}
-
-/// Radii of the ten turns of one microcoil: 150 um outermost, 14 um pitch (7 um track, 7 um gap).
+/// Radii of the ten turns of one seed microcoil: 150 um outermost, 14 um pitch (7 um track,
+/// 7 um gap).
 #[must_use]
 pub fn microcoil_radii_m() -> Vec<f64> {
     (0..10).map(|t| um(150.0 - 14.0 * f64::from(t))).collect()
 }
 
-fn microcoil_case(name: &'static str, description: &'static str, mz: f64) -> Table2Case {
-    let centres = [
-        (1, -250.0, -250.0),
-        (2, -250.0, 250.0),
-        (3, 250.0, -250.0),
-        (4, 250.0, 250.0),
-    ];
-    Table2Case {
-        name,
-        description,
-        coils: centres
-            .iter()
-            .map(|&(coil_id, x, y)| Table2Coil {
-                coil_id,
-                filaments: microcoil_radii_m()
+/// A coil of a Table 2 file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum CoilSpec {
+    /// One circular loop of `turns` co-located turns.
+    Loop {
+        /// Centre, um.
+        center_um: (f64, f64, f64),
+        /// Axis (any length; normalised).
+        axis: (f64, f64, f64),
+        /// Radius, um.
+        radius_um: f64,
+        /// Turns.
+        turns: f64,
+    },
+    /// The seed's microcoil facing +z: ten one-turn loops of radii 150, 136, ..., 24 um.
+    SeedMicrocoil {
+        /// Centre, um.
+        center_um: (f64, f64, f64),
+    },
+}
+
+/// One case of a Table 2 file (lengths in um, forces in uN as the paper prints them).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaseSpec {
+    /// The `case_id`.
+    pub name: String,
+    /// What the case is.
+    pub description: String,
+    /// The coils, in `coil_id` order.
+    pub coils: Vec<CoilSpec>,
+    /// Robot centroid, um.
+    pub robot_center_um: (f64, f64, f64),
+    /// Robot size, um.
+    pub robot_size_um: (f64, f64, f64),
+    /// Robot magnetisation, world frame, A/m.
+    pub robot_magnetisation_a_per_m: (f64, f64, f64),
+    /// The paper's currents, A.
+    pub paper_currents_a: Vec<f64>,
+    /// The paper's force (x, y), uN.
+    pub paper_force_un: (f64, f64),
+    /// Current limit of every coil, A.
+    pub max_current_a: f64,
+    /// Resistance of every coil, ohm.
+    pub resistance_ohm: f64,
+}
+
+/// A Table 2 file: `scenarios/table2.ron`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Table2File {
+    /// The cases.
+    pub cases: Vec<CaseSpec>,
+}
+
+/// The shipped `scenarios/table2.ron`, built in.
+pub const SHIPPED: &str = include_str!("../../../scenarios/table2.ron");
+
+fn v3_um((x, y, z): (f64, f64, f64)) -> Vec3 {
+    Vec3::new(um(x), um(y), um(z))
+}
+
+impl CaseSpec {
+    /// Builds the case's coils and robot in SI.
+    ///
+    /// # Errors
+    /// A message naming the case and coil for an invalid loop or inconsistent lengths.
+    pub fn build(&self) -> Result<Table2Case, String> {
+        let err = |k: usize, e: FieldError| format!("case `{}`, coil {}: {e}", self.name, k + 1);
+        let mut coils = Vec::with_capacity(self.coils.len());
+        for (k, c) in self.coils.iter().enumerate() {
+            let filaments = match *c {
+                CoilSpec::Loop {
+                    center_um,
+                    axis,
+                    radius_um,
+                    turns,
+                } => {
+                    vec![
+                        CircularLoop::new(
+                            v3_um(center_um),
+                            Vec3::new(axis.0, axis.1, axis.2),
+                            um(radius_um),
+                            turns,
+                        )
+                        .map_err(|e| err(k, e))?,
+                    ]
+                }
+                CoilSpec::SeedMicrocoil { center_um } => microcoil_radii_m()
                     .into_iter()
-                    .map(|r| loop_or_panic(Vec3::new(um(x), um(y), 0.0), Vec3::Z, r, 1.0))
-                    .collect(),
-            })
-            .collect(),
-        robot_p_world: Vec3::new(0.0, 0.0, um(275.0)),
-        robot_size_m: Vec3::new(um(300.0), um(300.0), um(250.0)),
-        robot_magnetisation_a_per_m: Vec3::new(0.0, 0.0, mz),
-        paper_currents_a: vec![0.12, 0.12, -0.12, -0.12],
-        paper_force_n: [0.7e-6, 0.0],
-        // 1 A per microcoil (Table 1); 10 turns of 7 x 7 um copper track.
-        limits: vec![CoilLimits::new(1.0, 2.693); 4],
+                    .map(|r| {
+                        CircularLoop::new(v3_um(center_um), Vec3::Z, r, 1.0).map_err(|e| err(k, e))
+                    })
+                    .collect::<Result<_, _>>()?,
+            };
+            coils.push(Table2Coil {
+                coil_id: k + 1,
+                filaments,
+            });
+        }
+        if self.paper_currents_a.len() != coils.len() {
+            return Err(format!(
+                "case `{}`: {} paper currents for {} coils",
+                self.name,
+                self.paper_currents_a.len(),
+                coils.len()
+            ));
+        }
+        if !(self.max_current_a.is_finite()
+            && self.max_current_a > 0.0
+            && self.resistance_ohm.is_finite()
+            && self.resistance_ohm > 0.0)
+        {
+            return Err(format!(
+                "case `{}`: max_current_a and resistance_ohm must be positive",
+                self.name
+            ));
+        }
+        let (mx, my, mz) = self.robot_magnetisation_a_per_m;
+        Ok(Table2Case {
+            name: self.name.clone(),
+            description: self.description.clone(),
+            limits: vec![CoilLimits::new(self.max_current_a, self.resistance_ohm); coils.len()],
+            coils,
+            robot_p_world: v3_um(self.robot_center_um),
+            robot_size_m: v3_um(self.robot_size_um),
+            robot_magnetisation_a_per_m: Vec3::new(mx, my, mz),
+            paper_currents_a: self.paper_currents_a.clone(),
+            paper_force_n: [self.paper_force_un.0 * 1e-6, self.paper_force_un.1 * 1e-6],
+        })
     }
 }
 
-/// Every case of the reconstruction, in the file's order.
+/// Parses a Table 2 file (`file` names it in messages) and builds its cases.
+///
+/// # Errors
+/// `file:line:col: message` for malformed RON, or the case's message for invalid geometry.
+pub fn load_str(text: &str, file: &str) -> Result<Vec<Table2Case>, String> {
+    let parsed: Table2File = ron::Options::default().from_str(text).map_err(|e| {
+        format!(
+            "{file}:{}:{}: {}",
+            e.span.start.line, e.span.start.col, e.code
+        )
+    })?;
+    parsed.cases.iter().map(CaseSpec::build).collect()
+}
+
+/// Every case of the shipped file, in the reconstruction file's order.
 #[must_use]
 pub fn cases() -> Vec<Table2Case> {
-    vec![
-        four_coil_case(),
-        microcoil_case(
-            "64coil_table2_composite",
-            "four microcoils around a 300 x 300 x 250 um bonded-NdFeB robot, M = -5.1e4 A/m along z",
-            -5.1e4,
-        ),
-        microcoil_case(
-            "64coil_dense_ndfeb",
-            "the same with fully dense NdFeB, M = -1.0e6 A/m: 19.5 x the paper's force",
-            -1.0e6,
-        ),
-    ]
+    // The shipped file is checked by the tests; it cannot fail to build at run time.
+    load_str(SHIPPED, "scenarios/table2.ron").unwrap_or_default()
+}
+
+/// The 4-coil case of the shipped file.
+///
+/// # Panics
+/// Never for the shipped file (a test checks it has this case).
+#[must_use]
+pub fn four_coil_case() -> Table2Case {
+    cases()
+        .into_iter()
+        .next()
+        .expect("scenarios/table2.ron has the 4-coil case first")
 }
 
 /// One case's results, as `sim-runner table2 --json` prints them.
@@ -293,7 +376,7 @@ pub fn evaluate(case: &Table2Case) -> Result<Table2Result, FieldError> {
         .zip(&case.paper_currents_a)
         .fold(Vec3::ZERO, |acc, (f, i)| acc + *f * *i);
     Ok(Table2Result {
-        name: case.name.to_owned(),
+        name: case.name.clone(),
         paper_currents_a: case.paper_currents_a.clone(),
         force_from_paper_currents_n: total.to_array(),
         paper_force_n: case.paper_force_n,

@@ -42,7 +42,7 @@ fn every_case_matches_the_reconstruction_within_1e_6() {
     let cases = table2::cases();
     assert_eq!(cases.len(), file.len());
     for case in &cases {
-        let want = &file[case.name];
+        let want = &file[case.name.as_str()];
         let filaments: usize = case.coils.iter().map(|c| c.filaments.len()).sum();
         assert_eq!(filaments, want.filaments, "{}", case.name);
         let currents: Vec<f64> = want.coils.values().copied().collect();
@@ -156,4 +156,22 @@ fn every_allocator_makes_the_two_plus_two_pattern_on_the_microcoils() {
             a.achieved_force_n
         );
     }
+}
+
+#[test]
+fn the_shipped_file_has_every_case_and_malformed_files_say_where() {
+    let cases = table2::load_str(table2::SHIPPED, "scenarios/table2.ron").unwrap();
+    assert_eq!(cases.len(), 3);
+    let broken = table2::SHIPPED.replacen("radius_um: 10000.0", "radius_mm: 10.0", 1);
+    let err = table2::load_str(&broken, "t2.ron").unwrap_err();
+    assert!(
+        err.starts_with("t2.ron:") && err.contains("radius_mm"),
+        "{err}"
+    );
+    let bad_loop = table2::SHIPPED.replacen("radius_um: 10000.0", "radius_um: -1.0", 1);
+    let err = table2::load_str(&bad_loop, "t2.ron").unwrap_err();
+    assert!(
+        err.contains("4coil_table2") && err.contains("coil 1"),
+        "{err}"
+    );
 }
