@@ -411,21 +411,49 @@ fn table_face<'a>(
     let c_coil = frame.coil_from_world(face.center_world);
     let (e0_coil, e1_coil) = (frame.vector_from_world(e0), frame.vector_from_world(e1));
     let (mut sum, mut sum_u, mut sum_v) = (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO);
+    let exact = |n: Vec3, w: f64| {
+        exact_parts(table.filaments(), w.sqrt(), n.z)
+            .ok_or_else(|| on_wire(coil, frame.center_world() + frame.vector_to_world(n)))
+    };
+    // A row along e1 at constant coil-frame height (a horizontal face over a z-facing coil) has
+    // one slice: found once per row, and the row's nodes summed in scalars.
+    let flat_rows = e1_coil.z == 0.0;
     for &(u, wu) in cached_rule(orders[0]) {
         let row = c_coil + (u * h0) * e0_coil;
         let (mut row_sum, mut row_v) = (Vec3::ZERO, Vec3::ZERO);
-        for &(v, wv) in cached_rule(orders[1]) {
-            let n = row + (v * h1) * e1_coil;
-            let w = n.x * n.x + n.y * n.y;
-            let (q, bz) = match slices.get(id, table, n.z, loose).eval(w) {
-                Some(parts) => parts,
-                None => exact_parts(table.filaments(), w.sqrt(), n.z).ok_or_else(|| {
-                    on_wire(coil, frame.center_world() + frame.vector_to_world(n))
-                })?,
-            };
-            let b = Vec3::new(n.x * q, n.y * q, bz) * wv;
-            row_sum += b;
-            row_v += v * b;
+        if flat_rows {
+            let slice = slices.get(id, table, row.z, loose);
+            let (dx, dy) = (h1 * e1_coil.x, h1 * e1_coil.y);
+            let (mut sx, mut sy, mut sz, mut vx, mut vy, mut vz) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+            for &(v, wv) in cached_rule(orders[1]) {
+                let (x, y) = (row.x + v * dx, row.y + v * dy);
+                let w = x * x + y * y;
+                let (q, bz) = match slice.eval(w) {
+                    Some(parts) => parts,
+                    None => exact(Vec3::new(x, y, row.z), w)?,
+                };
+                let (bx, by, bz) = (wv * x * q, wv * y * q, wv * bz);
+                sx += bx;
+                sy += by;
+                sz += bz;
+                vx += v * bx;
+                vy += v * by;
+                vz += v * bz;
+            }
+            row_sum = Vec3::new(sx, sy, sz);
+            row_v = Vec3::new(vx, vy, vz);
+        } else {
+            for &(v, wv) in cached_rule(orders[1]) {
+                let n = row + (v * h1) * e1_coil;
+                let w = n.x * n.x + n.y * n.y;
+                let (q, bz) = match slices.get(id, table, n.z, loose).eval(w) {
+                    Some(parts) => parts,
+                    None => exact(n, w)?,
+                };
+                let b = Vec3::new(n.x * q, n.y * q, bz) * wv;
+                row_sum += b;
+                row_v += v * b;
+            }
         }
         sum += wu * row_sum;
         sum_u += (wu * u) * row_sum;

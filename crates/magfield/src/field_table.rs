@@ -178,6 +178,9 @@ pub(crate) struct FieldTable {
     n_z: usize,
     /// Coefficients [Q, B_z][k (z)][j (w)] of cell iz * n_w + iw.
     coeffs: Vec<[[[f64; NW]; NZ]; 2]>,
+    /// The same per cell in the monomial basis of the local t along w, [k (z)][p (t^p)][Q, B_z]:
+    /// a slice collapses a cell with NZ x NW x 2 contiguous multiply-adds.
+    mono: Vec<[[[f64; 2]; NW]; NZ]>,
     exact: Vec<bool>,
     /// Cells that missed [`TABLE_RELATIVE_ERROR`] but met [`TABLE_LOOSE_RELATIVE_ERROR`].
     loose: Vec<bool>,
@@ -297,6 +300,7 @@ impl FieldTable {
             inv_hz: 1.0 / hz,
             n_z,
             coeffs: vec![[[[0.0; NW]; NZ]; 2]; n_w * n_z],
+            mono: Vec::new(),
             exact: vec![false; n_w * n_z],
             loose: vec![false; n_w * n_z],
             error_bound: 0.0,
@@ -326,6 +330,24 @@ impl FieldTable {
                 }
             }
         }
+        let to_monomial = monomial_from_chebyshev();
+        table.mono = table
+            .coeffs
+            .iter()
+            .map(|c| {
+                let mut m = [[[0.0; 2]; NW]; NZ];
+                for (f, cf) in c.iter().enumerate() {
+                    for (k, ck) in cf.iter().enumerate() {
+                        for (j, cj) in ck.iter().enumerate() {
+                            for (p, o) in m[k].iter_mut().enumerate() {
+                                o[f] += cj * to_monomial[j][p];
+                            }
+                        }
+                    }
+                }
+                m
+            })
+            .collect();
         let target = TABLE_RELATIVE_ERROR * b_ref;
         let loose_target = TABLE_LOOSE_RELATIVE_ERROR * b_ref;
         let (mut worst, mut worst_loose) = (0.0_f64, 0.0_f64);
@@ -551,29 +573,9 @@ impl Slice<'_> {
             CellState::Ready => {}
             CellState::Exact => return None,
             CellState::Pending => {
-                let cell = iz * self.table.n_w + iw;
-                if self.table.declines(cell, self.loose) {
-                    self.state[iw] = CellState::Exact;
+                if !self.collapse(iz, iw) {
                     return None;
                 }
-                let c = &self.table.coeffs[cell];
-                let to_monomial = monomial_from_chebyshev();
-                let out = &mut self.coeffs[iw];
-                *out = [[0.0; 2]; NW];
-                for f in 0..2 {
-                    let mut row = [0.0; NW];
-                    for (k, tk) in self.tzk.iter().enumerate() {
-                        for j in 0..NW {
-                            row[j] += c[f][k][j] * tk;
-                        }
-                    }
-                    for (j, cj) in row.iter().enumerate() {
-                        for (p, o) in out.iter_mut().enumerate() {
-                            o[f] += cj * to_monomial[j][p];
-                        }
-                    }
-                }
-                self.state[iw] = CellState::Ready;
             }
         }
         let (w0, scale) = self.table.w_cells[iw];
@@ -585,6 +587,30 @@ impl Slice<'_> {
         let (p0, p1, p2) = (pair(c[0], c[1]), pair(c[2], c[3]), pair(c[4], c[5]));
         let hi = [p1[0] + t2 * p2[0], p1[1] + t2 * p2[1]];
         Some((p0[0] + t2 * hi[0], p0[1] + t2 * hi[1]))
+    }
+}
+
+impl Slice<'_> {
+    /// Collapses w cell `iw` at this height (first use only, so kept out of `eval`'s hot path);
+    /// false if the cell is left to the exact field.
+    #[cold]
+    #[inline(never)]
+    fn collapse(&mut self, iz: usize, iw: usize) -> bool {
+        let cell = iz * self.table.n_w + iw;
+        if self.table.declines(cell, self.loose) {
+            self.state[iw] = CellState::Exact;
+            return false;
+        }
+        let out = &mut self.coeffs[iw];
+        *out = [[0.0; 2]; NW];
+        for (mk, tk) in self.table.mono[cell].iter().zip(&self.tzk) {
+            for (o, m) in out.iter_mut().zip(mk) {
+                o[0] += m[0] * tk;
+                o[1] += m[1] * tk;
+            }
+        }
+        self.state[iw] = CellState::Ready;
+        true
     }
 }
 
