@@ -519,8 +519,19 @@ impl FieldTable {
             loose,
             iz,
             tzk,
-            state: vec![CellState::Pending; if iz.is_some() { self.n_w } else { 0 }],
-            coeffs: vec![[[0.0; 2]; NW]; if iz.is_some() { self.n_w } else { 0 }],
+            cells: if iz.is_some() {
+                self.w_cells
+                    .iter()
+                    .map(|&(w0, scale)| SliceCell {
+                        state: CellState::Pending,
+                        w0,
+                        scale,
+                        coeffs: [[0.0; 2]; NW],
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            },
         }
     }
 }
@@ -541,9 +552,19 @@ pub(crate) struct Slice<'a> {
     loose: bool,
     iz: Option<usize>,
     tzk: [f64; NZ],
-    state: Vec<CellState>,
+    /// One per w cell: what a lookup reads, side by side.
+    cells: Vec<SliceCell>,
+}
+
+/// One w cell of a [`Slice`].
+#[derive(Debug, Clone, Copy)]
+struct SliceCell {
+    state: CellState,
+    /// The cell's lower w and 2 / width: t = (w - w0) * scale - 1.
+    w0: f64,
+    scale: f64,
     /// Monomial coefficients in the cell's local t, (Q, B_z) pairs.
-    coeffs: Vec<[[f64; 2]; NW]>,
+    coeffs: [[f64; 2]; NW],
 }
 
 /// m[j][p]: the coefficient of t^p in T_j(t) (small integers, exact; degree 5 coefficients stay
@@ -569,19 +590,20 @@ impl Slice<'_> {
     pub(crate) fn eval(&mut self, w: f64) -> Option<(f64, f64)> {
         let iz = self.iz?;
         let iw = self.table.w_cell(w)?;
-        match self.state[iw] {
-            CellState::Ready => {}
+        let cell = self.cells.get(iw)?;
+        let cell = match cell.state {
+            CellState::Ready => cell,
             CellState::Exact => return None,
             CellState::Pending => {
                 if !self.collapse(iz, iw) {
                     return None;
                 }
+                &self.cells[iw]
             }
-        }
-        let (w0, scale) = self.table.w_cells[iw];
-        let t = (w - w0) * scale - 1.0;
+        };
+        let t = (w - cell.w0) * cell.scale - 1.0;
         // Estrin on the (Q, B_z) pairs: three dependent steps instead of Clenshaw's five.
-        let c = &self.coeffs[iw];
+        let c = &cell.coeffs;
         let t2 = t * t;
         let pair = |a: [f64; 2], b: [f64; 2]| [a[0] + t * b[0], a[1] + t * b[1]];
         let (p0, p1, p2) = (pair(c[0], c[1]), pair(c[2], c[3]), pair(c[4], c[5]));
@@ -597,19 +619,21 @@ impl Slice<'_> {
     #[inline(never)]
     fn collapse(&mut self, iz: usize, iw: usize) -> bool {
         let cell = iz * self.table.n_w + iw;
-        if self.table.declines(cell, self.loose) {
-            self.state[iw] = CellState::Exact;
+        let (table, tzk) = (self.table, self.tzk);
+        let slot = &mut self.cells[iw];
+        if table.declines(cell, self.loose) {
+            slot.state = CellState::Exact;
             return false;
         }
-        let out = &mut self.coeffs[iw];
+        let out = &mut slot.coeffs;
         *out = [[0.0; 2]; NW];
-        for (mk, tk) in self.table.mono[cell].iter().zip(&self.tzk) {
+        for (mk, tk) in table.mono[cell].iter().zip(&tzk) {
             for (o, m) in out.iter_mut().zip(mk) {
                 o[0] += m[0] * tk;
                 o[1] += m[1] * tk;
             }
         }
-        self.state[iw] = CellState::Ready;
+        slot.state = CellState::Ready;
         true
     }
 }
