@@ -51,7 +51,9 @@ pub mod quadrature;
 pub use actuation::{Wrench, actuation, actuation_volume, wrench, wrench_volume};
 pub use adaptive::SCALE_SAFETY;
 pub use dipole::{dipole_dipole_force, dipole_dipole_torque, dipole_field};
-pub use field_table::{TABLE_ERROR_SAFETY, TABLE_RELATIVE_ERROR, TableDomain, TableReport};
+pub use field_table::{
+    TABLE_ERROR_SAFETY, TABLE_LOOSE_RELATIVE_ERROR, TABLE_RELATIVE_ERROR, TableDomain, TableReport,
+};
 pub use interaction::{MagnetState, magnet_interaction};
 pub use magnet::{
     Body, DEFAULT_CUBOID_ORDER, DEFAULT_TOLERANCE, Magnet, MagnetPose, MagnetSpec, Material,
