@@ -734,12 +734,54 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             previous_a: &previous,
             dt_s: dt,
         };
-        let allocation = allocator
+        let mut allocation = allocator
             .allocate(&request)
             .map_err(|e| SimError::Runtime {
                 t_s: t,
                 what: e.to_string(),
             })?;
+        // One robot the coils cannot serve (off the array, say) must not spoil the others: when
+        // the joint problem is not exact, the robots that cannot be served alone are dropped
+        // (their targets freed) and the rest are allocated exactly.
+        if n > 1 && allocation.outcome != AllocationOutcome::Exact {
+            let servable: Vec<bool> = demands
+                .iter()
+                .map(|d| {
+                    let alone = AllocationRequest {
+                        robots: std::slice::from_ref(d),
+                        ..request
+                    };
+                    current_opt::MinPower::new()
+                        .allocate(&alone)
+                        .is_ok_and(|a| a.outcome == AllocationOutcome::Exact)
+                })
+                .collect();
+            if servable.iter().any(|s| !s) && servable.iter().any(|s| *s) {
+                let reduced: Vec<RobotDemand> = demands
+                    .iter()
+                    .zip(&servable)
+                    .map(|(d, ok)| RobotDemand {
+                        actuation: d.actuation.clone(),
+                        targets: if *ok { d.targets.clone() } else { Vec::new() },
+                    })
+                    .collect();
+                let retry = AllocationRequest {
+                    robots: &reduced,
+                    ..request
+                };
+                if let Ok(a) = allocator.allocate(&retry)
+                    && a.outcome == AllocationOutcome::Exact
+                {
+                    events.push(Event {
+                        t_s: t,
+                        kind: "unservable".into(),
+                        robot: servable.iter().position(|s| !s).map_or(-1, |k| k as i64),
+                        detail: "robot dropped from this tick's allocation".into(),
+                    });
+                    allocation = a;
+                }
+            }
+        }
         let outcome = allocation.outcome;
         for (a, achieved) in agents.iter_mut().zip(&allocation.achieved) {
             // The first two targets of every robot are its in-plane force.
