@@ -193,6 +193,63 @@ struct Agent {
     in_collision: Vec<bool>,
 }
 
+/// One allocation for every robot, in which a robot the coils cannot serve (off the array, say)
+/// does not spoil the others: when the joint problem is not exact, the robots that cannot be
+/// served alone are dropped (their targets freed) and the rest are allocated again. Returns the
+/// allocation and the robots dropped.
+///
+/// # Errors
+/// As [`CurrentAllocator::allocate`].
+pub fn allocate_joint(
+    allocator: &mut dyn CurrentAllocator,
+    request: &AllocationRequest<'_>,
+) -> Result<(magnav_core::Allocation, Vec<usize>), magnav_core::AllocError> {
+    let joint = allocator.allocate(request)?;
+    if request.robots.len() < 2 || joint.outcome == AllocationOutcome::Exact {
+        return Ok((joint, Vec::new()));
+    }
+    let servable: Vec<bool> = request
+        .robots
+        .iter()
+        .map(|d| {
+            let alone = AllocationRequest {
+                robots: std::slice::from_ref(d),
+                ..*request
+            };
+            current_opt::MinPower::new()
+                .allocate(&alone)
+                .is_ok_and(|a| a.outcome == AllocationOutcome::Exact)
+        })
+        .collect();
+    if servable.iter().all(|s| *s) || servable.iter().all(|s| !s) {
+        return Ok((joint, Vec::new()));
+    }
+    let reduced: Vec<RobotDemand> = request
+        .robots
+        .iter()
+        .zip(&servable)
+        .map(|(d, ok)| RobotDemand {
+            actuation: d.actuation.clone(),
+            targets: if *ok { d.targets.clone() } else { Vec::new() },
+        })
+        .collect();
+    let retry = allocator.allocate(&AllocationRequest {
+        robots: &reduced,
+        ..*request
+    })?;
+    if retry.outcome == AllocationOutcome::Exact {
+        let dropped = servable
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| !**s)
+            .map(|(k, _)| k)
+            .collect();
+        Ok((retry, dropped))
+    } else {
+        Ok((joint, Vec::new()))
+    }
+}
+
 /// The magnetic force and torque robot `src` exerts on robot `dst` (point dipoles).
 ///
 /// Without a contact model the bodies can overlap in the simulation, where the dipole-dipole
@@ -734,53 +791,18 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             previous_a: &previous,
             dt_s: dt,
         };
-        let mut allocation = allocator
-            .allocate(&request)
-            .map_err(|e| SimError::Runtime {
+        let (allocation, dropped) =
+            allocate_joint(allocator.as_mut(), &request).map_err(|e| SimError::Runtime {
                 t_s: t,
                 what: e.to_string(),
             })?;
-        // One robot the coils cannot serve (off the array, say) must not spoil the others: when
-        // the joint problem is not exact, the robots that cannot be served alone are dropped
-        // (their targets freed) and the rest are allocated exactly.
-        if n > 1 && allocation.outcome != AllocationOutcome::Exact {
-            let servable: Vec<bool> = demands
-                .iter()
-                .map(|d| {
-                    let alone = AllocationRequest {
-                        robots: std::slice::from_ref(d),
-                        ..request
-                    };
-                    current_opt::MinPower::new()
-                        .allocate(&alone)
-                        .is_ok_and(|a| a.outcome == AllocationOutcome::Exact)
-                })
-                .collect();
-            if servable.iter().any(|s| !s) && servable.iter().any(|s| *s) {
-                let reduced: Vec<RobotDemand> = demands
-                    .iter()
-                    .zip(&servable)
-                    .map(|(d, ok)| RobotDemand {
-                        actuation: d.actuation.clone(),
-                        targets: if *ok { d.targets.clone() } else { Vec::new() },
-                    })
-                    .collect();
-                let retry = AllocationRequest {
-                    robots: &reduced,
-                    ..request
-                };
-                if let Ok(a) = allocator.allocate(&retry)
-                    && a.outcome == AllocationOutcome::Exact
-                {
-                    events.push(Event {
-                        t_s: t,
-                        kind: "unservable".into(),
-                        robot: servable.iter().position(|s| !s).map_or(-1, |k| k as i64),
-                        detail: "robot dropped from this tick's allocation".into(),
-                    });
-                    allocation = a;
-                }
-            }
+        for k in dropped {
+            events.push(Event {
+                t_s: t,
+                kind: "unservable".into(),
+                robot: k as i64,
+                detail: "robot dropped from this tick's allocation".into(),
+            });
         }
         let outcome = allocation.outcome;
         for (a, achieved) in agents.iter_mut().zip(&allocation.achieved) {
@@ -1022,4 +1044,85 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         rig,
         obstacles,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use magnav_core::{CoilLimits, RowKind};
+
+    /// Regression: one robot the coils could not reach made the joint allocation least-squares,
+    /// which gave every robot wrong forces (fig8 ran saturated 95 % of the time at ~7 kJ).
+    #[test]
+    fn regression_an_unservable_robot_does_not_spoil_the_others() {
+        let kinds = vec![RowKind::ForceX, RowKind::ForceY];
+        let mut near = Actuation::zeros(kinds.clone(), 3);
+        near.set(RowKind::ForceX, 0, 1e-6);
+        near.set(RowKind::ForceY, 1, 1e-6);
+        near.set(RowKind::ForceX, 2, 0.2e-6);
+        // Off the array: the coils barely reach it.
+        let mut far = Actuation::zeros(kinds, 3);
+        far.set(RowKind::ForceX, 2, 1e-12);
+        let robots = [
+            RobotDemand {
+                actuation: near,
+                targets: vec![(RowKind::ForceX, 0.3e-6), (RowKind::ForceY, -0.2e-6)],
+            },
+            RobotDemand {
+                actuation: far,
+                targets: vec![(RowKind::ForceX, 0.5e-6), (RowKind::ForceY, 0.0)],
+            },
+        ];
+        let limits = [CoilLimits::new(1.0, 2.0); 3];
+        let request = AllocationRequest {
+            robots: &robots,
+            limits: &limits,
+            previous_a: &[0.0; 3],
+            dt_s: 0.01,
+        };
+        let mut allocator = current_opt::MinPower::new();
+        let joint = allocator.allocate(&request).unwrap();
+        assert_ne!(
+            joint.outcome,
+            AllocationOutcome::Exact,
+            "the joint problem is infeasible"
+        );
+        let (a, dropped) = allocate_joint(&mut allocator, &request).unwrap();
+        assert_eq!(a.outcome, AllocationOutcome::Exact);
+        assert_eq!(dropped, vec![1]);
+        let f = robots[0].actuation.apply(&a.currents_a);
+        assert!(
+            (f[0] - 0.3e-6).abs() < 1e-15 && (f[1] + 0.2e-6).abs() < 1e-15,
+            "{f:?}"
+        );
+        assert!(a.currents_a.iter().all(|i| i.abs() <= 1.0));
+    }
+
+    #[test]
+    fn a_servable_joint_problem_is_left_alone() {
+        let mut act = Actuation::zeros(vec![RowKind::ForceX], 2);
+        act.set(RowKind::ForceX, 0, 1e-6);
+        act.set(RowKind::ForceX, 1, 1e-6);
+        let robots = [
+            RobotDemand {
+                actuation: act.clone(),
+                targets: vec![(RowKind::ForceX, 0.1e-6)],
+            },
+            RobotDemand {
+                actuation: act,
+                targets: vec![(RowKind::ForceX, 0.1e-6)],
+            },
+        ];
+        let limits = [CoilLimits::new(1.0, 2.0); 2];
+        let request = AllocationRequest {
+            robots: &robots,
+            limits: &limits,
+            previous_a: &[0.0; 2],
+            dt_s: 0.01,
+        };
+        let (a, dropped) = allocate_joint(&mut current_opt::MinPower::new(), &request).unwrap();
+        assert_eq!(a.outcome, AllocationOutcome::Exact);
+        assert!(dropped.is_empty());
+    }
 }
