@@ -288,8 +288,12 @@ fn robot_robot_wrench(
     magnet_interaction(&source, &target).unwrap_or_default()
 }
 
-/// Arc length along the polyline `path` of the point of it nearest to `p`.
-fn arc_projection(p: Vec2, path: &[Vec2]) -> f64 {
+/// The point of the polyline `path` nearest to `p`: its distance from `p` and its arc length
+/// along the path (a one-point path is that point, at arc length 0).
+fn project_on_polyline(p: Vec2, path: &[Vec2]) -> (f64, f64) {
+    if let [q] = path {
+        return ((p - *q).length(), 0.0);
+    }
     let (mut best, mut best_s, mut s_acc) = (f64::INFINITY, 0.0, 0.0);
     for w in path.windows(2) {
         let ab = w[1] - w[0];
@@ -306,7 +310,7 @@ fn arc_projection(p: Vec2, path: &[Vec2]) -> f64 {
         }
         s_acc += len;
     }
-    best_s
+    (if best.is_finite() { best } else { 0.0 }, best_s)
 }
 
 /// The point at arc length `s` along `path` and the unit tangent there (zero past the end).
@@ -321,24 +325,6 @@ fn point_at(path: &[Vec2], s: f64) -> (Vec2, Vec2) {
         rest -= len;
     }
     (path.last().copied().unwrap_or(Vec2::ZERO), Vec2::ZERO)
-}
-
-/// Distance from `p` to the polyline `path` (to its only point if it has one).
-fn distance_to_polyline(p: Vec2, path: &[Vec2]) -> f64 {
-    match path {
-        [] => 0.0,
-        [q] => (p - *q).length(),
-        _ => path
-            .windows(2)
-            .map(|w| {
-                let (a, b) = (w[0], w[1]);
-                let ab = b - a;
-                let t =
-                    ((p - a).dot(ab) / ab.length_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
-                (p - (a + ab * t)).length()
-            })
-            .fold(f64::INFINITY, f64::min),
-    }
 }
 
 fn percentile(values: &mut [f64], q: f64) -> f64 {
@@ -683,7 +669,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                             if let Some(last) = a.path_world.last_mut() {
                                 *last = final_goal;
                             }
-                            a.s_ref = arc_projection(a.reference, &a.path_world);
+                            a.s_ref = project_on_polyline(a.reference, &a.path_world).1;
                             if first_plans[k].is_empty() {
                                 first_plans[k] = a.path_world.clone();
                             }
@@ -716,7 +702,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             // ahead of the robot: a stuck robot is not asked for more, a robot thrown ahead by
             // stiction waits for it.
             let (reference, tangent) = if a.planner_ok {
-                let s_robot = arc_projection(estimated[k], &a.path_world);
+                let s_robot = project_on_polyline(estimated[k], &a.path_world).1;
                 a.s_ref = (a.s_ref + cruise * dt).min(s_robot + lead);
                 point_at(&a.path_world, a.s_ref)
             } else {
@@ -935,6 +921,14 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             }
         }
 
+        let outcome_label = match outcome {
+            AllocationOutcome::Exact => "exact".to_owned(),
+            AllocationOutcome::Scaled { alpha } => format!("scaled({alpha:.3})"),
+            AllocationOutcome::LeastSquares { residual } => {
+                format!("least_squares({residual:.3e})")
+            }
+            AllocationOutcome::Infeasible => "infeasible".to_owned(),
+        };
         // Goals, metrics, trace.
         for (k, a) in agents.iter_mut().enumerate() {
             let p = a.truth.pose.p_world;
@@ -966,7 +960,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                 }
             }
             if a.reached_at.is_none() {
-                let e = distance_to_polyline(p, &a.path_world);
+                let e = project_on_polyline(p, &a.path_world).0;
                 a.err_sq_sum += e * e;
                 a.err_count += 1;
                 a.err_max = a.err_max.max(e);
@@ -985,14 +979,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                 fy_demand_n: forces[k].y,
                 fx_true_n: true_force[k].x,
                 fy_true_n: true_force[k].y,
-                outcome: match outcome {
-                    AllocationOutcome::Exact => "exact".into(),
-                    AllocationOutcome::Scaled { alpha } => format!("scaled({alpha:.3})"),
-                    AllocationOutcome::LeastSquares { residual } => {
-                        format!("least_squares({residual:.3e})")
-                    }
-                    AllocationOutcome::Infeasible => "infeasible".into(),
-                },
+                outcome: outcome_label.clone(),
             });
         }
         tick_us.push(tick_start.elapsed().as_secs_f64() * 1e6);

@@ -236,10 +236,14 @@ pub fn load_str(text: &str, file: &str) -> Result<Vec<Table2Case>, String> {
 }
 
 /// Every case of the shipped file, in the reconstruction file's order.
+///
+/// # Panics
+/// Never for the shipped file (a test builds it).
 #[must_use]
 pub fn cases() -> Vec<Table2Case> {
-    // The shipped file is checked by the tests; it cannot fail to build at run time.
-    load_str(SHIPPED, "scenarios/table2.ron").unwrap_or_default()
+    // The shipped file is built into the binary and checked by the tests: failing here is a
+    // build defect, said loudly rather than answered with no cases.
+    load_str(SHIPPED, "scenarios/table2.ron").expect("the shipped scenarios/table2.ron builds")
 }
 
 /// The 4-coil case of the shipped file.

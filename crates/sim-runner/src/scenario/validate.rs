@@ -223,10 +223,8 @@ pub fn validate(scenario: &Scenario, text: &str, file: &str) -> Vec<Diagnostic> 
         .robots
         .iter()
         .map(|r| {
-            crate::build::robot_body_size(r.kind)
-                .x
-                .max(crate::build::robot_body_size(r.kind).y)
-                / 2.0
+            let size = crate::build::robot_body_size(r.kind);
+            size.x.max(size.y) / 2.0
         })
         .collect();
     let inside_obstacle = |p: Vec2| obstacles.iter().position(|o| o.contains(p));
