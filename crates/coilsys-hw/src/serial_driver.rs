@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use serialport::{ClearBuffer, DataBits, FlowControl, Parity, SerialPort, StopBits};
 
 use crate::channel_map::ChannelMap;
-use crate::session::{LinkConfig, ProtocolDriver, fresh_session_id};
+use crate::session::{LinkConfig, ProtocolDriver};
 use crate::transport::{ByteStream, Transport};
 
 /// Bits on the wire per byte with 8N1 framing: start, 8 data, stop.
@@ -43,14 +43,16 @@ impl SerialDriverConfig {
     /// (plus wire time), 20 attempts, a session identifier from the clock and the process id.
     #[must_use]
     pub fn new(path: impl Into<String>, n: usize) -> Self {
+        // The session defaults live in one place: LinkConfig::new.
+        let link = LinkConfig::new(n);
         Self {
             path: path.into(),
             baud_rate: 115_200,
             exclusive: true,
-            channel_map: ChannelMap::identity(n),
-            reply_timeout_s: 0.02,
-            max_attempts: 20,
-            session: fresh_session_id(),
+            channel_map: link.channel_map,
+            reply_timeout_s: link.reply_timeout_s,
+            max_attempts: link.max_attempts,
+            session: link.session,
         }
     }
 

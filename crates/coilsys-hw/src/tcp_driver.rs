@@ -7,7 +7,7 @@ use magnav_core::HardwareError;
 use serde::{Deserialize, Serialize};
 
 use crate::channel_map::ChannelMap;
-use crate::session::{LinkConfig, ProtocolDriver, fresh_session_id};
+use crate::session::{LinkConfig, ProtocolDriver};
 use crate::transport::TcpTransport;
 
 /// How to reach a device and how hard to try.
@@ -31,12 +31,14 @@ impl TcpDriverConfig {
     /// identifier from the clock and the process id.
     #[must_use]
     pub fn new(addr: SocketAddr, n: usize) -> Self {
+        // The session defaults live in one place: LinkConfig::new.
+        let link = LinkConfig::new(n);
         Self {
             addr,
-            channel_map: ChannelMap::identity(n),
-            reply_timeout_s: 0.02,
-            max_attempts: 20,
-            session: fresh_session_id(),
+            channel_map: link.channel_map,
+            reply_timeout_s: link.reply_timeout_s,
+            max_attempts: link.max_attempts,
+            session: link.session,
         }
     }
 
