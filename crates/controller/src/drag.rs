@@ -64,12 +64,21 @@ pub enum WallCorrection {
         /// Lubrication gap between the body and the floor, m (> 0: the factor diverges at contact).
         gap_m: f64,
     },
+    /// A flat-bottomed body slides on a liquid film of thickness `gap_m`: the film's Couette
+    /// shear, `mu A / gap` (and `mu J / gap` in rotation, `J` the footprint's polar moment of
+    /// area), adds to the unbounded Stokes drag of the equivalent sphere. For a 300 um square at
+    /// a 1 um film the film term is 7x the sphere's wall-corrected drag: a sphere touches the
+    /// floor at a point, a cuboid with its whole face.
+    SlidingPlate {
+        /// Film thickness between the body's bottom face and the floor, m (> 0).
+        gap_m: f64,
+    },
 }
 
 impl Default for WallCorrection {
     fn default() -> Self {
         // A micron-scale film under the robot (roughness, electrostatic stand-off).
-        WallCorrection::EquivalentSphere { gap_m: 1.0e-6 }
+        WallCorrection::SlidingPlate { gap_m: 1.0e-6 }
     }
 }
 
@@ -131,15 +140,27 @@ impl ResolvedDrag {
             ShapeFactor::Leith => body.leith_shape_factor(),
             ShapeFactor::Fixed(k) => positive("drag.shape_factor", k)?,
         };
-        let (wall_t, wall_r) = match model.wall {
-            WallCorrection::None => (1.0, 1.0),
+        let mu = fluid.viscosity_pa_s;
+        // (translational factor, rotational factor, film N s/m, film N m s)
+        let (wall_t, wall_r, film_t, film_r) = match model.wall {
+            WallCorrection::None => (1.0, 1.0, 0.0, 0.0),
             WallCorrection::EquivalentSphere { gap_m } => {
                 let gap = positive("drag.wall.gap_m", gap_m)?;
                 let h_over_a = 1.0 + gap / a;
                 (
                     translational_wall_factor(h_over_a),
                     rotational_wall_factor(h_over_a),
+                    0.0,
+                    0.0,
                 )
+            }
+            WallCorrection::SlidingPlate { gap_m } => {
+                let gap = positive("drag.wall.gap_m", gap_m)?;
+                let area = body.plan_area_m2();
+                let polar = area
+                    * (body.length_x_m * body.length_x_m + body.width_y_m * body.width_y_m)
+                    / 12.0;
+                (1.0, 1.0, mu * area / gap, mu * polar / gap)
             }
         };
         if let Drag::PaperFlatPlate { re_min, re_max } = model.drag {
@@ -153,11 +174,10 @@ impl ResolvedDrag {
                 });
             }
         }
-        let mu = fluid.viscosity_pa_s;
         Ok(Self {
             law: model.drag,
-            stokes_n_s_per_m: 6.0 * PI * mu * a * k * wall_t,
-            rotational_n_m_s: 8.0 * PI * mu * a.powi(3) * wall_r,
+            stokes_n_s_per_m: 6.0 * PI * mu * a * k * wall_t + film_t,
+            rotational_n_m_s: 8.0 * PI * mu * a.powi(3) * wall_r + film_r,
             rho_over_mu: fluid.density_kg_m3 / mu,
             rho: fluid.density_kg_m3,
             sphere_diameter_m: 2.0 * a,

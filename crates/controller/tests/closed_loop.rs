@@ -281,11 +281,11 @@ enum Saturation {
     Allocator,
 }
 
-/// A 1 mm step with the force bounded to 10 nN (terminal speed ~1.3 mm/s): returns the run.
+/// A 1 mm step with the force bounded to what gives a terminal speed of 1.3 mm/s: returns the run.
 fn saturated_step(anti_windup: AntiWindup, where_: Saturation) -> Run {
     let dynamics = RobotDynamics::new(DynamicsConfig::four_coil_robot()).unwrap();
     let plant = PlantModel::from_dynamics(&dynamics);
-    let f_max = 10e-9;
+    let f_max = 1.3e-3 * plant.drag_n_s_per_m;
     let mut pid: PidConfig = suggest_config(&plant, PERIOD_S, SIGMA_M, f64::INFINITY).unwrap();
     pid.anti_windup = anti_windup;
     let alloc_max = match where_ {

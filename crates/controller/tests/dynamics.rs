@@ -150,10 +150,11 @@ proptest! {
 
 #[test]
 fn stokes_drag_is_six_pi_mu_a_times_shape_and_wall() {
-    let c = DynamicsConfig::four_coil_robot();
+    let mut c = DynamicsConfig::four_coil_robot();
+    let gap = 1e-6;
+    c.drag.wall = WallCorrection::EquivalentSphere { gap_m: gap };
     let d = RobotDynamics::new(c.clone()).unwrap();
     let a = c.body.volume_equivalent_radius_m();
-    let gap = 1e-6;
     let expected = 6.0
         * PI
         * 1e-3
@@ -393,6 +394,31 @@ fn substep_tolerance(reference: Vec2) -> f64 {
     1e-4 * reference.length() + 5e-8
 }
 
+#[test]
+fn a_sliding_plate_adds_the_film_couette_drag_to_the_unbounded_sphere() {
+    for mut c in [
+        DynamicsConfig::four_coil_robot(),
+        DynamicsConfig::microcoil_robot(),
+    ] {
+        let gap = 0.5e-6;
+        c.drag.wall = WallCorrection::SlidingPlate { gap_m: gap };
+        let d = RobotDynamics::new(c.clone()).unwrap();
+        let a = c.body.volume_equivalent_radius_m();
+        let (l, w) = (c.body.length_x_m, c.body.width_y_m);
+        let mu = 1e-3;
+        let sphere = 6.0 * PI * mu * a * c.body.leith_shape_factor();
+        let film = mu * l * w / gap;
+        assert!(rel_close(d.drag().stokes_n_s_per_m(), sphere + film, 1e-12));
+        let rot = 8.0 * PI * mu * a.powi(3) + mu * l * w * (l * l + w * w) / 12.0 / gap;
+        assert!(rel_close(d.drag().rotational_n_m_s(), rot, 1e-12));
+        // The film dominates a flat body: halving it nearly doubles the drag.
+        c.drag.wall = WallCorrection::SlidingPlate { gap_m: 2.0 * gap };
+        let thicker = RobotDynamics::new(c).unwrap();
+        let ratio = d.drag().stokes_n_s_per_m() / thicker.drag().stokes_n_s_per_m();
+        assert!(ratio > 1.7 && ratio < 2.0, "{ratio}");
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
@@ -437,7 +463,7 @@ proptest! {
         prop_assume!(diff.abs() < PI - 0.1); // the anti-aligned state is an unstable equilibrium
         let d = robot(ndfeb, Friction::SEED_TABLE1, Integrator::Exact);
         let b = Vec3::new(field_angle.cos(), field_angle.sin(), 0.0) * 5e-3;
-        let moment = 1e-9; // A m^2
+        let moment = 1e-8; // A m^2 (the nickel film saturated: 4.85e5 A/m x 3.4e-14 m^3)
         let mut s = RobotState { pose: Pose2::new(Vec2::ZERO, heading), ..RobotState::default() };
         let mut report = StepReport::default();
         for _ in 0..20_000 {
