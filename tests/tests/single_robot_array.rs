@@ -20,9 +20,10 @@ fn one_ndfeb_robot_crosses_the_array_for_several_seeds() {
         assert_eq!(m.collisions, 0, "seed {seed}");
         assert_eq!(m.current_limit_violations, 0, "seed {seed}");
         assert!(m.max_current_a <= 1.0, "seed {seed}");
-        // Stick-slip at 100 Hz: the bound is the throw (~100 um) plus noise, not 3 sigma.
+        // With the film drag the robot creeps instead of being thrown a cell per tick
+        // (measured 41-74 um over seeds 1-8; 250 um before the film was modelled).
         assert!(
-            m.robots[0].rms_tracking_error_m < 250e-6,
+            m.robots[0].rms_tracking_error_m < 100e-6,
             "seed {seed}: {:?}",
             m.robots[0]
         );

@@ -16,7 +16,7 @@ use std::io::IsTerminal;
 #[derive(Parser)]
 #[command(name = "sim-runner", version, about)]
 struct Cli {
-    /// What to do (default: run the built-in fig7 scenario).
+    /// What to do (default: run the built-in fig8 scenario).
     #[command(subcommand)]
     command: Option<Command>,
 }
@@ -182,11 +182,11 @@ fn dispatch(command: Command) -> Result<()> {
 ///
 /// The seed's Fig. 7 (one robot, 4-coil system) until the three-robot Fig. 8 scenario meets its
 /// goals reliably (see the runner's open issue).
-const DEFAULT_SCENARIO: &str = include_str!("../../../scenarios/fig7_single_robot_4coil.ron");
+const DEFAULT_SCENARIO: &str = include_str!("../../../scenarios/fig8_three_robots_64coil.ron");
 
 fn run_default() -> Result<()> {
     let (scenario, warnings) =
-        Scenario::load_str(DEFAULT_SCENARIO, "scenarios/fig7_single_robot_4coil.ron")?;
+        Scenario::load_str(DEFAULT_SCENARIO, "scenarios/fig8_three_robots_64coil.ron")?;
     for w in &warnings {
         eprintln!("{w}");
     }

@@ -23,7 +23,7 @@ use controller::{
 use magfield::{MagnetState, actuation, magnet_interaction, wrench};
 use magnav_core::{
     Actuation, AllocationOutcome, AllocationRequest, Cell, CellChange, ControlInput, Controller,
-    CurrentAllocator, Planner, Pose2, RobotDemand, RobotState, Vec2, Vec3,
+    CurrentAllocator, Planner, Pose2, RobotDemand, RobotState, RowKind, Vec2, Vec3,
 };
 use planner_dstar::{DStarLite, Footprint, Obstacle, OccupancyGrid, inflate};
 use rand::SeedableRng;
@@ -34,7 +34,10 @@ use thiserror::Error;
 
 use crate::build::{CoilRig, RobotModel, coil_rig, robot_model};
 use crate::geometry::{Polygon, Rect};
-use crate::scenario::{AllocatorSpec, ControllerSpec, Scenario, obstacle_polygons, um2};
+use crate::joint::{JointPlan, PlanReport};
+use crate::scenario::{
+    AllocatorSpec, ControllerSpec, Coordination, Scenario, obstacle_polygons, um2,
+};
 
 /// Why a run could not start or continue.
 #[derive(Debug, Error)]
@@ -224,19 +227,41 @@ pub fn allocate_joint(
     if servable.iter().all(|s| *s) || servable.iter().all(|s| !s) {
         return Ok((joint, Vec::new()));
     }
+    // A robot the coils cannot serve alone keeps the share of its demand they can make alone
+    // (scaled, direction kept); only one they cannot push at all is freed. Freeing a robot that
+    // is merely asked too much leaves it stuck with no force at all.
     let reduced: Vec<RobotDemand> = request
         .robots
         .iter()
         .zip(&servable)
         .map(|(d, ok)| RobotDemand {
             actuation: d.actuation.clone(),
-            targets: if *ok { d.targets.clone() } else { Vec::new() },
+            targets: if *ok {
+                d.targets.clone()
+            } else {
+                scaled_to_capacity(d, request)
+            },
         })
         .collect();
-    let retry = allocator.allocate(&AllocationRequest {
+    let mut retry = allocator.allocate(&AllocationRequest {
         robots: &reduced,
         ..*request
     })?;
+    if retry.outcome != AllocationOutcome::Exact {
+        // Even the scaled shares do not fit together: free every unservable robot.
+        let freed: Vec<RobotDemand> = reduced
+            .into_iter()
+            .zip(&servable)
+            .map(|(d, ok)| RobotDemand {
+                targets: if *ok { d.targets } else { Vec::new() },
+                actuation: d.actuation,
+            })
+            .collect();
+        retry = allocator.allocate(&AllocationRequest {
+            robots: &freed,
+            ..*request
+        })?;
+    }
     if retry.outcome == AllocationOutcome::Exact {
         let dropped = servable
             .iter()
@@ -247,6 +272,29 @@ pub fn allocate_joint(
         Ok((retry, dropped))
     } else {
         Ok((joint, Vec::new()))
+    }
+}
+
+/// The targets of `demand` scaled to what the coils can make for it alone (a margin of 10 %
+/// below the direction-preserving limit), or none when they cannot push it at all.
+fn scaled_to_capacity(
+    demand: &RobotDemand,
+    request: &AllocationRequest<'_>,
+) -> Vec<(RowKind, f64)> {
+    let alone = AllocationRequest {
+        robots: std::slice::from_ref(demand),
+        ..*request
+    };
+    match current_opt::DirectionPreserving::new()
+        .allocate(&alone)
+        .map(|a| a.outcome)
+    {
+        Ok(AllocationOutcome::Scaled { alpha }) if alpha > 1e-3 => demand
+            .targets
+            .iter()
+            .map(|(k, v)| (*k, v * 0.9 * alpha))
+            .collect(),
+        _ => Vec::new(),
     }
 }
 
@@ -325,6 +373,13 @@ fn point_at(path: &[Vec2], s: f64) -> (Vec2, Vec2) {
         rest -= len;
     }
     (path.last().copied().unwrap_or(Vec2::ZERO), Vec2::ZERO)
+}
+
+fn plan_detail(report: &PlanReport) -> String {
+    format!(
+        "lacam: sum of costs {}, makespan {}, solved in {:.2} ms",
+        report.sum_of_costs, report.makespan, report.solve_ms
+    )
 }
 
 fn percentile(values: &mut [f64], q: f64) -> f64 {
@@ -561,6 +616,39 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
     let mut trace = Vec::new();
     let mut current_log = Vec::new();
     let mut events = Vec::new();
+    let mut joint = match scenario.coordination {
+        Coordination::Independent => None,
+        Coordination::Mapf(spec) => {
+            let on_array = matches!(
+                scenario.coil_system,
+                crate::scenario::CoilSystemSpec::MicrocoilArray { .. }
+            );
+            let separation = spec
+                .separation_cells
+                .unwrap_or(if on_array { 2 } else { 1 });
+            let starts: Vec<Vec2> = agents.iter().map(|a| a.truth.pose.p_world).collect();
+            let goals: Vec<Vec2> = agents.iter().map(|a| a.goals[0]).collect();
+            let grid = agents
+                .first()
+                .map(|a| a.planner.grid().clone())
+                .ok_or_else(|| SimError::Build("a scenario needs a robot".into()))?;
+            let (plan, report) = JointPlan::new(
+                &grid,
+                &starts,
+                &goals,
+                separation,
+                spec.time_limit_s.unwrap_or(2.0),
+            )
+            .map_err(SimError::Build)?;
+            events.push(Event {
+                t_s: 0.0,
+                kind: "mapf_plan".into(),
+                robot: -1,
+                detail: plan_detail(&report),
+            });
+            Some(plan)
+        }
+    };
     let mut first_plans: Vec<Vec<Vec2>> = vec![Vec::new(); agents.len()];
     let mut planner_ms = Vec::new();
     let mut tick_us = Vec::new();
@@ -571,6 +659,13 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
     let cruise = scenario.reference.speed_um_s * 1e-6;
     let lead = scenario.reference.lead_um * 1e-6;
     let goal_tol = 0.25 * crate::scenario::um2((scenario.planner.cell_um, 0.0)).x;
+    let separation = match (scenario.planner.separation_um, &scenario.coil_system) {
+        (Some(v), _) => v * 1e-6,
+        (None, crate::scenario::CoilSystemSpec::MicrocoilArray { .. }) => {
+            1.5 * scenario.planner.cell_um * 1e-6
+        }
+        (None, crate::scenario::CoilSystemSpec::FourCoil { .. }) => 0.0,
+    };
 
     for tick in 0..ticks {
         let tick_start = std::time::Instant::now();
@@ -594,8 +689,23 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             .map(|(a, z)| a.estimator.update(*z, dt).0)
             .collect();
 
-        // 2. Replan.
-        if tick % plan_every == 0 {
+        // 2. Replan (coordinated: advance the joint plan's execution every tick).
+        if let Some(plan) = joint.as_mut() {
+            let plan_start = std::time::Instant::now();
+            for (a, path) in agents.iter_mut().zip(plan.step(&estimated, goal_tol)) {
+                if path != a.path_world {
+                    a.s_ref = project_on_polyline(a.reference, &path).1;
+                    a.path_world = path;
+                }
+                a.planner_ok = true;
+            }
+            for (k, first) in first_plans.iter_mut().enumerate() {
+                if first.is_empty() {
+                    *first = plan.route_world(k);
+                }
+            }
+            planner_ms.push(plan_start.elapsed().as_secs_f64() * 1e3);
+        } else if tick % plan_every == 0 {
             let plan_start = std::time::Instant::now();
             for k in 0..n {
                 let grid = agents[k].planner.grid();
@@ -625,8 +735,9 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                 };
                 for j in 0..n {
                     if j != k {
-                        let radius = agents[j].model.bounding_radius_m()
-                            + agents[k].model.bounding_radius_m();
+                        let radius = (agents[j].model.bounding_radius_m()
+                            + agents[k].model.bounding_radius_m())
+                        .max(separation);
                         cover(estimated[j], radius, grid);
                     }
                 }
@@ -787,7 +898,8 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                 t_s: t,
                 kind: "unservable".into(),
                 robot: k as i64,
-                detail: "robot dropped from this tick's allocation".into(),
+                detail: "demand scaled to what the coils can make for this robot alone, or freed"
+                    .into(),
             });
         }
         let outcome = allocation.outcome;
@@ -936,6 +1048,18 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             if (p - goal).length() < goal_tol {
                 if a.goal_index + 1 < a.goals.len() {
                     a.goal_index += 1;
+                    if let Some(plan) = joint.as_mut() {
+                        let (kind, detail) = match plan.set_goal(k, a.goals[a.goal_index]) {
+                            Ok(report) => ("mapf_plan", plan_detail(&report)),
+                            Err(why) => ("mapf_hold", why),
+                        };
+                        events.push(Event {
+                            t_s: t + dt,
+                            kind: kind.into(),
+                            robot: k as i64,
+                            detail,
+                        });
+                    }
                     let grid = a.planner.grid();
                     if let (Some(s), Some(g)) = (
                         grid.cell_at_world(p),
@@ -1083,6 +1207,45 @@ mod tests {
             (f[0] - 0.3e-6).abs() < 1e-15 && (f[1] + 0.2e-6).abs() < 1e-15,
             "{f:?}"
         );
+        assert!(a.currents_a.iter().all(|i| i.abs() <= 1.0));
+    }
+
+    /// Regression (fig8, seed 2): a robot asked for more than the coils could make for it was
+    /// dropped, got no force at all and stayed stuck on its coil for the rest of the run.
+    #[test]
+    fn regression_a_robot_asked_too_much_is_scaled_not_dropped() {
+        let kinds = vec![RowKind::ForceX];
+        let mut a0 = Actuation::zeros(kinds.clone(), 2);
+        a0.set(RowKind::ForceX, 0, 1e-6);
+        let mut a1 = Actuation::zeros(kinds, 2);
+        a1.set(RowKind::ForceX, 1, 1e-6);
+        let robots = [
+            RobotDemand {
+                actuation: a0,
+                targets: vec![(RowKind::ForceX, 0.5e-6)],
+            },
+            // 1 A can make 1 uN: 2 uN is too much.
+            RobotDemand {
+                actuation: a1,
+                targets: vec![(RowKind::ForceX, 2e-6)],
+            },
+        ];
+        let limits = [CoilLimits::new(1.0, 2.0); 2];
+        let request = AllocationRequest {
+            robots: &robots,
+            limits: &limits,
+            previous_a: &[0.0; 2],
+            dt_s: 0.01,
+        };
+        let mut allocator = current_opt::MinPower::new();
+        let (a, dropped) = allocate_joint(&mut allocator, &request).unwrap();
+        assert_eq!(a.outcome, AllocationOutcome::Exact);
+        assert_eq!(dropped, vec![1]);
+        let f0 = robots[0].actuation.apply(&a.currents_a)[0];
+        let f1 = robots[1].actuation.apply(&a.currents_a)[0];
+        assert!((f0 - 0.5e-6).abs() < 1e-15, "{f0}");
+        // 90 % of what the coil can make, in the asked direction.
+        assert!((f1 - 0.9e-6).abs() < 1e-9, "{f1}");
         assert!(a.currents_a.iter().all(|i| i.abs() <= 1.0));
     }
 

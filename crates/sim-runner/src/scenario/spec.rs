@@ -34,6 +34,9 @@ pub struct Scenario {
     pub moving_obstacles: Vec<MovingObstacleSpec>,
     /// The grid planner.
     pub planner: PlannerSpec,
+    /// How robots share the workspace: each plans alone (the seed), or one joint plan.
+    #[serde(default)]
+    pub coordination: Coordination,
     /// The tracking controller.
     #[serde(default)]
     pub controller: ControllerSpec,
@@ -146,6 +149,38 @@ pub struct PlannerSpec {
     /// Obstacles are inflated by this margin, um (default: the robot's bounding radius).
     #[serde(default)]
     pub inflation_um: Option<f64>,
+    /// A robot plans around every cell whose centre is closer than this to another robot, um.
+    /// Default: touching distance (the two bounding radii) on the 4-coil system; 1.5 cells on
+    /// a microcoil array, which keeps robots two cells apart: two NdFeB robots one pitch apart
+    /// repel with ~6 uN, five times what the coils can push, and at two pitches with ~0.4 uN.
+    #[serde(default)]
+    pub separation_um: Option<f64>,
+}
+
+/// How the robots' paths are made.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub enum Coordination {
+    /// The seed: every robot plans with D* Lite and sees the others as moving obstacles. Robots
+    /// can block each other's goals or meet head-on (deadlock) and nothing resolves it.
+    #[default]
+    Independent,
+    /// One joint plan on the planner's lattice (LaCAM, complete), executed through an action
+    /// dependency graph: a robot enters a cell only after the robots scheduled there before it
+    /// have left, so late or early robots never collide and never deadlock.
+    Mapf(MapfSpec),
+}
+
+/// Settings of the joint plan.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct MapfSpec {
+    /// Smallest Chebyshev distance between two robots, cells (default: 2 on a microcoil array,
+    /// where neighbouring robots repel with several times what the coils can push; else 1).
+    #[serde(default)]
+    pub separation_cells: Option<u32>,
+    /// Time budget of the solver, s (default 2).
+    #[serde(default)]
+    pub time_limit_s: Option<f64>,
 }
 
 /// The controller.

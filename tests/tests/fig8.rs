@@ -1,0 +1,63 @@
+//! The seed's Fig. 8 end to end: three NdFeB robots on the 8 x 8 microcoil array reach their
+//! goals around the central obstacle under 20 um tracking noise, coordinated by one joint plan,
+//! for several seeds; the seed's own independent scheme, on the same scenario, does not.
+#![allow(clippy::unwrap_used)]
+
+use std::path::PathBuf;
+
+use sim_runner::scenario::{Coordination, Scenario};
+
+fn fig8() -> Scenario {
+    let path =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/fig8_three_robots_64coil.ron");
+    Scenario::load(&path).unwrap().0
+}
+
+#[test]
+fn fig8_coordinated_robots_reach_every_goal_for_several_seeds() {
+    for seed in [1, 2, 3] {
+        let mut s = fig8();
+        s.seed = seed;
+        let run = sim_runner::sim::run(&s, |_| {}).unwrap();
+        let m = &run.summary;
+        assert!(m.success, "seed {seed}: {m:#?}");
+        assert_eq!(m.collisions, 0, "seed {seed}");
+        assert_eq!(m.current_limit_violations, 0, "seed {seed}");
+        assert!(m.max_current_a <= 1.0, "seed {seed}");
+        for r in &m.robots {
+            assert!(r.reached_goal, "seed {seed}: {r:?}");
+            // 4 sigma of the tracking noise, RMS over the run (measured: 36-50 um).
+            assert!(r.rms_tracking_error_m < 80e-6, "seed {seed}: {r:?}");
+            assert!(
+                r.time_to_goal_s.unwrap() < s.duration_s,
+                "seed {seed}: {r:?}"
+            );
+        }
+        // Never two robots within one coil of each other: that is what the joint plan's
+        // separation guarantees, and what keeps their magnetic repulsion below friction.
+        let n = m.robots.len();
+        for tick in run.trace.chunks(n) {
+            for i in 0..n {
+                for j in i + 1..n {
+                    let d = ((tick[i].x_m - tick[j].x_m).powi(2)
+                        + (tick[i].y_m - tick[j].y_m).powi(2))
+                    .sqrt();
+                    assert!(d > 500e-6, "seed {seed} t {}: {d} m", tick[i].t_s);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn fig8_independent_planning_deadlocks_where_the_joint_plan_does_not() {
+    let mut s = fig8();
+    s.coordination = Coordination::Independent;
+    s.seed = 1;
+    let run = sim_runner::sim::run(&s, |_| {}).unwrap();
+    let m = &run.summary;
+    assert!(!m.success, "{m:#?}");
+    // The robots are not lost: they hold, each blocked by another's keep-out zone.
+    assert!(m.robots.iter().any(|r| !r.reached_goal));
+    assert!(run.events.iter().any(|e| e.kind == "no_path"));
+}
