@@ -1,8 +1,13 @@
-//! Per-goal distance fields by breadth-first search (4-connected, unit steps).
+//! Per-goal distance fields (4-connected, unit steps): built by breadth-first search, kept
+//! exact by incremental repair when static obstacles appear or disappear.
 
 use std::collections::VecDeque;
 
-use crate::grid::{Grid, Vertex};
+use serde::{Deserialize, Serialize};
+
+use crate::error::CoordError;
+use crate::grid::{CellChange, Grid, Vertex};
+use crate::incremental::{Queue, repair_field};
 
 /// Distance of an unreachable vertex.
 pub const UNREACHABLE: u32 = u32::MAX;
@@ -52,6 +57,63 @@ impl DistanceField {
     pub fn as_slice(&self) -> &[u32] {
         &self.dist
     }
+
+    /// Repairs the field after the cells of `changes` flipped; `grid` is the grid after the
+    /// changes (as left by [`Grid::apply`]). The result equals [`DistanceField::bfs`] on `grid`;
+    /// the work is bounded by the vertices whose distance changes and their neighbours.
+    ///
+    /// Only which cells changed is read from `changes`, their new state comes from `grid`, so a
+    /// batch may name a cell twice or name a cell that did not change. A cell that changed but
+    /// is not named leaves the field wrong.
+    ///
+    /// # Errors
+    /// [`CoordError::InvalidInstance`] when the field was built for a grid of another size or a
+    /// change lies outside the grid; the field is then left untouched.
+    pub fn update(
+        &mut self,
+        grid: &Grid,
+        changes: &[CellChange],
+    ) -> Result<UpdateStats, CoordError> {
+        check(grid, self.dist.len(), changes)?;
+        let changed: Vec<Vertex> = changes.iter().map(|c| c.vertex).collect();
+        let mut stats = UpdateStats::default();
+        repair_field(
+            grid,
+            self.goal,
+            &mut self.dist,
+            &changed,
+            &mut Queue::default(),
+            &mut stats,
+        );
+        Ok(stats)
+    }
+}
+
+/// The work an incremental update did, summed over the fields it repaired.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct UpdateStats {
+    /// Vertices taken off the priority queue and given a new distance (at most two per vertex
+    /// and field).
+    pub expanded: usize,
+    /// Consistency checks (each reads the distances of at most four neighbours).
+    pub scanned: usize,
+}
+
+fn check(grid: &Grid, field_len: usize, changes: &[CellChange]) -> Result<(), CoordError> {
+    if field_len != grid.len() {
+        return Err(CoordError::InvalidInstance {
+            what: format!(
+                "distance field of {field_len} cells updated on a grid of {} cells",
+                grid.len()
+            ),
+        });
+    }
+    if let Some(c) = changes.iter().find(|c| c.vertex as usize >= grid.len()) {
+        return Err(CoordError::InvalidInstance {
+            what: format!("changed cell {} outside the grid", c.vertex),
+        });
+    }
+    Ok(())
 }
 
 /// One distance field per agent (agents sharing a goal share the computation, not the storage).
@@ -73,6 +135,63 @@ impl DistanceTable {
     #[must_use]
     pub fn from_fields(fields: Vec<DistanceField>) -> Self {
         Self { fields }
+    }
+
+    /// Repairs every field after the cells of `changes` flipped on `grid` (the grid after the
+    /// changes); see [`DistanceField::update`]. One priority queue serves all fields.
+    ///
+    /// # Errors
+    /// As [`DistanceField::update`]; no field is touched then.
+    pub fn update(
+        &mut self,
+        grid: &Grid,
+        changes: &[CellChange],
+    ) -> Result<UpdateStats, CoordError> {
+        for f in &self.fields {
+            check(grid, f.dist.len(), changes)?;
+        }
+        let changed: Vec<Vertex> = changes.iter().map(|c| c.vertex).collect();
+        let mut stats = UpdateStats::default();
+        let mut queue = Queue::default();
+        for f in &mut self.fields {
+            repair_field(grid, f.goal, &mut f.dist, &changed, &mut queue, &mut stats);
+        }
+        Ok(stats)
+    }
+
+    /// Applies `changes` to `grid` and repairs every field: the grid and the table cannot drift
+    /// apart this way.
+    ///
+    /// # Errors
+    /// As [`DistanceTable::update`]; neither the grid nor the table is touched then.
+    pub fn apply(
+        &mut self,
+        grid: &mut Grid,
+        changes: &[CellChange],
+    ) -> Result<UpdateStats, CoordError> {
+        for f in &self.fields {
+            check(grid, f.dist.len(), changes)?;
+        }
+        grid.apply(changes);
+        self.update(grid, changes)
+    }
+
+    /// Number of fields (agents).
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.fields.len()
+    }
+
+    /// True when the table has no field.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.fields.is_empty()
+    }
+
+    /// The goal of every field, in agent order.
+    #[must_use]
+    pub fn goals(&self) -> Vec<Vertex> {
+        self.fields.iter().map(|f| f.goal).collect()
     }
 
     /// Steps from `v` to agent `agent`'s goal.

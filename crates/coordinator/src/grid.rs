@@ -71,28 +71,32 @@ impl Grid {
     }
 
     fn rebuild_neighbours(&mut self) {
-        let (w, h) = (self.width, self.height);
-        self.neighbours = (0..w * h)
-            .map(|v| {
-                if !self.passable[v as usize] {
-                    return Vec::new();
-                }
-                let (x, y) = (v % w, v / w);
-                let mut out = Vec::with_capacity(4);
-                let candidates = [
-                    (x + 1 < w).then(|| v + 1),
-                    (x > 0).then(|| v - 1),
-                    (y + 1 < h).then(|| v + w),
-                    (y > 0).then(|| v - w),
-                ];
-                for u in candidates.into_iter().flatten() {
-                    if self.passable[u as usize] {
-                        out.push(u);
-                    }
-                }
-                out
-            })
+        self.neighbours = (0..self.width * self.height)
+            .map(|v| self.free_neighbours_of(v))
             .collect();
+    }
+
+    /// The lattice 4-neighbours of `v` inside the grid, free or not, in E, W, S, N order.
+    pub(crate) fn lattice_neighbours(&self, v: Vertex) -> impl Iterator<Item = Vertex> + use<> {
+        let (w, h) = (self.width, self.height);
+        let (x, y) = (v % w, v / w);
+        [
+            (x + 1 < w).then(|| v + 1),
+            (x > 0).then(|| v - 1),
+            (y + 1 < h).then(|| v + w),
+            (y > 0).then(|| v - w),
+        ]
+        .into_iter()
+        .flatten()
+    }
+
+    fn free_neighbours_of(&self, v: Vertex) -> Vec<Vertex> {
+        if !self.passable[v as usize] {
+            return Vec::new();
+        }
+        self.lattice_neighbours(v)
+            .filter(|&u| self.passable[u as usize])
+            .collect()
     }
 
     /// Width in cells.
@@ -162,15 +166,55 @@ impl Grid {
         self.is_free(a) && (a == b || self.neighbours(a).contains(&b))
     }
 
-    /// Marks a cell blocked or free; returns whether it changed.
+    /// Marks a cell blocked or free; returns whether it changed. Only the neighbour lists of
+    /// the cell and its 4-neighbours are rebuilt, so a change costs O(1), not O(cells): the
+    /// incremental distance oracle relies on it.
     pub fn set_free(&mut self, v: Vertex, free: bool) -> bool {
         match self.passable.get_mut(v as usize) {
             Some(p) if *p != free => {
                 *p = free;
-                self.rebuild_neighbours();
+                for u in std::iter::once(v).chain(self.lattice_neighbours(v)) {
+                    self.neighbours[u as usize] = self.free_neighbours_of(u);
+                }
                 true
             }
             _ => false,
         }
+    }
+
+    /// Applies a batch of changes in order (a later change of the same cell wins) and returns
+    /// how many of them changed a cell. Changes of cells outside the grid are ignored; see
+    /// [`crate::DistanceTable::apply`] to keep distance fields up to date at the same time.
+    pub fn apply(&mut self, changes: &[CellChange]) -> usize {
+        changes
+            .iter()
+            .filter(|c| self.set_free(c.vertex, c.free))
+            .count()
+    }
+}
+
+/// A static obstacle appearing or disappearing: cell `vertex` becomes free or blocked.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct CellChange {
+    /// The cell.
+    pub vertex: Vertex,
+    /// Its new state: true for free, false for blocked.
+    pub free: bool,
+}
+
+impl CellChange {
+    /// Cell `vertex` becomes blocked.
+    #[must_use]
+    pub fn block(vertex: Vertex) -> Self {
+        Self {
+            vertex,
+            free: false,
+        }
+    }
+
+    /// Cell `vertex` becomes free.
+    #[must_use]
+    pub fn unblock(vertex: Vertex) -> Self {
+        Self { vertex, free: true }
     }
 }
