@@ -8,19 +8,22 @@
 //!
 //! The executor is a plain API: give it how many moves each robot has completed and it says who
 //! may start the next one. [`repair`] replans from the committed configuration when the plan no
-//! longer fits (a new goal, a robot delayed beyond slack, an unplanned obstacle).
+//! longer fits (a new goal, a robot delayed beyond slack, an unplanned obstacle); [`repair_with`]
+//! does so with distance fields the caller keeps up to date as obstacles change
+//! ([`DistanceTable::apply`]) instead of recomputing them.
 
 use std::collections::VecDeque;
 
 use serde::{Deserialize, Serialize};
 
+use crate::distance::DistanceTable;
 use crate::error::CoordError;
 use crate::grid::{Grid, Vertex};
 use crate::instance::Instance;
 use crate::lacam::Outcome;
 use crate::plan::Plan;
 use crate::rule::ConflictRule;
-use crate::solver::{SolveConfig, Solver, solve};
+use crate::solver::{SolveConfig, Solver, solve_with};
 
 /// "Agent `agent` has completed at least `moves` moves."
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -265,6 +268,40 @@ pub fn repair(
     goals: &[Vertex],
     config: &SolveConfig,
 ) -> Result<Repair, CoordError> {
+    repair_with(
+        grid,
+        committed,
+        goals,
+        &DistanceTable::new(grid, goals),
+        config,
+    )
+}
+
+/// As [`repair`], with `dist` the distance fields of `goals` on `grid` as kept by the caller:
+/// when an unplanned obstacle appears, [`DistanceTable::apply`] updates the grid and the fields
+/// incrementally, and the replan starts at once instead of recomputing one BFS per robot.
+///
+/// `dist` must be exact for `grid` (true of a table built on it and then changed only by
+/// `apply`, or by `update` naming every changed cell); the result is then the same as
+/// [`repair`]'s.
+///
+/// # Errors
+/// As [`repair`], and [`CoordError::InvalidInstance`] when `dist` is for other goals or a grid of
+/// another size.
+pub fn repair_with(
+    grid: &Grid,
+    committed: &[Vertex],
+    goals: &[Vertex],
+    dist: &DistanceTable,
+    config: &SolveConfig,
+) -> Result<Repair, CoordError> {
+    if dist.goals() != goals
+        || (0..dist.len()).any(|i| dist.field(i).as_slice().len() != grid.len())
+    {
+        return Err(CoordError::InvalidInstance {
+            what: "distance table built for other goals or another grid".into(),
+        });
+    }
     let cells = |vs: &[Vertex]| vs.iter().map(|&v| grid.cell(v)).collect::<Vec<_>>();
     let instance = Instance::new(grid.clone(), &cells(committed), &cells(goals))?;
     let rule = ConflictRule {
@@ -272,7 +309,7 @@ pub fn repair(
         ..config.rule
     };
     let config = SolveConfig { rule, ..*config };
-    let report = solve(&instance, Solver::Lacam, &config);
+    let report = solve_with(&instance, Solver::Lacam, dist, &config);
     Ok(match report.outcome {
         Outcome::Solved(plan) => {
             let adg = Adg::new(grid, &plan, &rule)?;

@@ -71,6 +71,17 @@ impl Default for SolveConfig {
 #[must_use]
 pub fn solve(instance: &Instance, solver: Solver, config: &SolveConfig) -> SearchReport {
     let dist = DistanceTable::new(&instance.grid, &instance.goals);
+    solve_with(instance, solver, &dist, config)
+}
+
+/// As [`solve`] with distance fields kept by the caller: `dist` must hold one exact field per
+/// agent's goal on `instance.grid` (callers check, see [`crate::adg::repair_with`]).
+pub(crate) fn solve_with(
+    instance: &Instance,
+    solver: Solver,
+    dist: &DistanceTable,
+    config: &SolveConfig,
+) -> SearchReport {
     let rule = &config.rule;
     if rule
         .config_conflict(&instance.grid, 0, &instance.starts)
@@ -98,10 +109,10 @@ pub fn solve(instance: &Instance, solver: Solver, config: &SolveConfig) -> Searc
                 seed: config.seed,
                 ..LacamConfig::default()
             };
-            lacam::solve_with(instance, &dist, &lc)
+            lacam::solve_with(instance, dist, &lc)
         }
-        Solver::Pibt => pibt_only(instance, &dist, config),
-        Solver::Prioritized => prioritized::solve_with(instance, &dist, config),
+        Solver::Pibt => pibt_only(instance, dist, config),
+        Solver::Prioritized => prioritized::solve_with(instance, dist, config),
     };
     if let Outcome::Solved(plan) = &mut report.outcome {
         plan.trim();

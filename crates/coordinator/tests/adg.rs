@@ -4,9 +4,10 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use coordinator::adg::{Adg, Repair, repair};
+use coordinator::adg::{Adg, Repair, repair, repair_with};
 use coordinator::{
-    ConflictRule, CoordError, Grid, Instance, Outcome, Plan, SolveConfig, Solver, solve, validate,
+    CellChange, ConflictRule, CoordError, DistanceTable, Grid, Instance, Outcome, Plan,
+    SolveConfig, Solver, solve, validate,
 };
 use magnav_core::Cell;
 use proptest::prelude::*;
@@ -245,6 +246,65 @@ fn repair_replans_around_a_new_obstacle_or_holds() {
         repair(&grid, &committed, &goals, &cfg).unwrap(),
         Repair::Hold { .. }
     ));
+}
+
+/// Mid-execution, obstacles appear on `random-32-32-10` with 100 robots: the replan from fields
+/// kept by the incremental oracle is the replan from fields recomputed by BFS, and it is valid
+/// on the changed map.
+#[test]
+fn repair_with_the_incremental_table_equals_repair_from_scratch() {
+    let d = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let inst = Instance::load(
+        &d.join("maps/random-32-32-10.map"),
+        &d.join("scen-random/random-32-32-10-random-1.scen"),
+        100,
+    )
+    .unwrap();
+    let cfg = SolveConfig {
+        rule: ConflictRule::EXECUTABLE,
+        ..SolveConfig::default()
+    };
+    let Outcome::Solved(plan) = solve(&inst, Solver::Lacam, &cfg).outcome else {
+        panic!("solvable")
+    };
+    // Halfway through the plan (a configuration every robot can be in at once).
+    let committed = plan.configs[plan.makespan() / 2].clone();
+    let mut grid = inst.grid.clone();
+    let mut table = DistanceTable::new(&grid, &inst.goals);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut replanned = 0;
+    for _ in 0..4 {
+        // Three new obstacles on free cells nobody stands on or heads for.
+        let mut changes = Vec::new();
+        while changes.len() < 3 {
+            let c = rng.random_range(0..grid.len() as u32);
+            if grid.is_free(c) && !committed.contains(&c) && !inst.goals.contains(&c) {
+                changes.push(CellChange::block(c));
+            }
+        }
+        table.apply(&mut grid, &changes).unwrap();
+        let incremental = repair_with(&grid, &committed, &inst.goals, &table, &cfg).unwrap();
+        assert_eq!(
+            incremental,
+            repair(&grid, &committed, &inst.goals, &cfg).unwrap()
+        );
+        if let Repair::Replanned { plan, .. } = incremental {
+            let cells = |vs: &[u32]| vs.iter().map(|&v| grid.cell(v)).collect::<Vec<_>>();
+            let now = Instance::new(grid.clone(), &cells(&committed), &cells(&inst.goals)).unwrap();
+            validate(&now, &plan, &ConflictRule::EXECUTABLE).unwrap();
+            replanned += 1;
+        }
+    }
+    assert!(replanned > 0, "some repair must find a plan");
+}
+
+#[test]
+fn repair_with_rejects_a_table_for_other_goals() {
+    let grid = Grid::from_rows(&["....", "...."]).unwrap();
+    let table = DistanceTable::new(&grid, &[0, 7]);
+    let cfg = SolveConfig::default();
+    assert!(repair_with(&grid, &[0, 7], &[7, 0], &table, &cfg).is_err());
+    assert!(repair_with(&grid, &[0, 7], &[0, 7], &table, &cfg).is_ok());
 }
 
 proptest! {
