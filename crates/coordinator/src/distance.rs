@@ -162,6 +162,20 @@ impl DistanceTable {
     /// Applies `changes` to `grid` and repairs every field: the grid and the table cannot drift
     /// apart this way.
     ///
+    /// ```
+    /// use coordinator::{CellChange, DistanceField, DistanceTable, Grid, UNREACHABLE};
+    ///
+    /// // A wall with one gap at (2, 1); the goal is (0, 0).
+    /// let mut grid = Grid::from_rows(&["....", "@@.@", "...."])?;
+    /// let mut table = DistanceTable::new(&grid, &[0]);
+    /// assert_eq!(table.get(0, 8), 6); // (0, 2): through the gap
+    /// let stats = table.apply(&mut grid, &[CellChange::block(6)])?; // close the gap
+    /// assert_eq!(table.get(0, 8), UNREACHABLE);
+    /// assert_eq!(table.field(0), &DistanceField::bfs(&grid, 0));
+    /// assert!(stats.expanded <= 2 * 6, "only the cut-off cells and the gap are expanded");
+    /// # Ok::<(), coordinator::CoordError>(())
+    /// ```
+    ///
     /// # Errors
     /// As [`DistanceTable::update`]; neither the grid nor the table is touched then.
     pub fn apply(

@@ -156,7 +156,9 @@ proptest! {
                 .iter()
                 .map(|&(s, free)| CellChange { vertex: (s % n) as u32, free })
                 .collect();
-            table.apply(&mut grid, &changes).unwrap();
+            let stats = table.apply(&mut grid, &changes).unwrap();
+            // LPA*'s bound: a vertex is expanded at most twice per field.
+            prop_assert!(stats.expanded <= 2 * n * goals.len(), "{:?}", stats);
             for (i, &goal) in goals.iter().enumerate() {
                 prop_assert_eq!(table.field(i), &DistanceField::bfs(&grid, goal));
             }
