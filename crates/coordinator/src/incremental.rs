@@ -39,7 +39,7 @@ impl Queue {
     }
 }
 
-struct Repair<'a> {
+struct Lpa<'a> {
     grid: &'a Grid,
     goal: Vertex,
     g: &'a mut [u32],
@@ -47,7 +47,7 @@ struct Repair<'a> {
     stats: &'a mut UpdateStats,
 }
 
-impl Repair<'_> {
+impl Lpa<'_> {
     fn rhs(&self, v: Vertex) -> u32 {
         if !self.grid.is_free(v) {
             UNREACHABLE
@@ -111,7 +111,7 @@ pub(crate) fn repair_field(
     stats: &mut UpdateStats,
 ) {
     queue.heap.clear();
-    Repair {
+    Lpa {
         grid,
         goal,
         g,
