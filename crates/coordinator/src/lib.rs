@@ -9,7 +9,9 @@
 //!
 //! Solvers ([`Solver`]): [`lacam`] (complete; PIBT as its successor generator), LaCAM* (anytime
 //! improvement), [`pibt`] alone, and [`prioritized`] planning as a baseline. [`adg`] executes a
-//! plan on robots that run late or early; [`bench`] runs MovingAI benchmark files.
+//! plan on robots that run late or early; [`bench`] runs MovingAI benchmark files. The per-goal
+//! distance fields ([`DistanceTable`]) are kept exact incrementally when static obstacles
+//! appear or disappear ([`DistanceTable::apply`], a goal-rooted LPA*), for [`adg::repair_with`].
 //!
 //! ```
 //! use coordinator::{ConflictRule, Grid, Instance, Outcome, SolveConfig, Solver, solve, validate};
@@ -30,6 +32,7 @@ pub mod bench;
 mod distance;
 mod error;
 mod grid;
+mod incremental;
 mod instance;
 pub mod lacam;
 pub mod pibt;
@@ -39,9 +42,9 @@ mod rule;
 mod solver;
 mod validate;
 
-pub use distance::{DistanceField, DistanceTable, UNREACHABLE};
+pub use distance::{DistanceField, DistanceTable, UNREACHABLE, UpdateStats};
 pub use error::CoordError;
-pub use grid::{Grid, Vertex};
+pub use grid::{CellChange, Grid, Vertex};
 pub use instance::Instance;
 pub use lacam::{LacamConfig, Outcome, SearchReport};
 pub use plan::Plan;
