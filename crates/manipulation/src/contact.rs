@@ -1,0 +1,152 @@
+//! Contact points between bodies and obstacles from parry2d-f64's polygon manifolds.
+
+use magnav_core::{Pose2, Vec2};
+use parry2d_f64::math::Pose;
+use parry2d_f64::query::ContactManifold;
+use parry2d_f64::query::details::contact_manifold_pfm_pfm_shapes;
+use serde::{Deserialize, Serialize};
+
+use crate::shape::ConvexShape;
+
+/// What the second side of a contact is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Other {
+    /// Another movable body (index into the world's bodies).
+    Body(usize),
+    /// A static obstacle (index into the world's obstacles).
+    Obstacle(usize),
+}
+
+/// One contact point between body `body` (side a) and `other` (side b).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ContactPoint {
+    /// Index of the movable body on side a.
+    pub body: usize,
+    /// Side b.
+    pub other: Other,
+    /// Point on side a's boundary, world, m.
+    pub point_a_world: Vec2,
+    /// Point on side b's boundary, world, m.
+    pub point_b_world: Vec2,
+    /// Unit normal from a to b, world.
+    pub normal_world: Vec2,
+    /// Signed distance along the normal, m (negative: penetration).
+    pub distance_m: f64,
+}
+
+/// parry's pose of a planar pose.
+pub(crate) fn parry_pose(p: &Pose2) -> Pose {
+    Pose::new(p.p_world, p.heading_rad)
+}
+
+/// The manifold points (at most two) of two convex shapes closer than `margin_m`, appended to
+/// `out` with the given sides.
+pub(crate) fn pair_contacts(
+    shape_a: &ConvexShape,
+    pose_a: &Pose2,
+    shape_b: &ConvexShape,
+    pose_b: &Pose2,
+    sides: (usize, Other),
+    margin_m: f64,
+    out: &mut Vec<ContactPoint>,
+) {
+    let centre_gap = (pose_a.p_world - pose_b.p_world).length()
+        - shape_a.bounding_radius_m()
+        - shape_b.bounding_radius_m();
+    if centre_gap > margin_m {
+        return;
+    }
+    let (pa, pb) = (parry_pose(pose_a), parry_pose(pose_b));
+    if manifold_points(shape_a, &pa, shape_b, &pb, Vec2::ZERO, sides, margin_m, out) {
+        return;
+    }
+    // parry's GJK/EPA can return no manifold for shapes that touch to within rounding (the
+    // simplex degenerates at zero distance). Retrying with b moved apart by a few nanometres
+    // along the centre line and undoing the shift is exact for the translation.
+    let u = (pose_b.p_world - pose_a.p_world).normalize_or(Vec2::X);
+    let shift = u * 1e-3 * margin_m.max(1e-9);
+    manifold_points(shape_a, &pa, shape_b, &pb, shift, sides, margin_m, out);
+}
+
+/// Appends the manifold points of a and b (b's pose translated by `shift`, undone in the
+/// result); false when parry found no manifold.
+#[allow(clippy::too_many_arguments)]
+fn manifold_points(
+    shape_a: &ConvexShape,
+    pa: &Pose,
+    shape_b: &ConvexShape,
+    pb: &Pose,
+    shift: Vec2,
+    sides: (usize, Other),
+    margin_m: f64,
+    out: &mut Vec<ContactPoint>,
+) -> bool {
+    let pb_shifted = Pose::from_parts(pb.translation + shift, pb.rotation);
+    let pos12 = pa.inv_mul(&pb_shifted);
+    let mut manifold: ContactManifold<(), ()> = ContactManifold::new();
+    contact_manifold_pfm_pfm_shapes(
+        &pos12,
+        shape_a.polygon(),
+        shape_b.polygon(),
+        None,
+        None,
+        margin_m + shift.length(),
+        &mut manifold,
+    );
+    let normal_world = pa.transform_vector(manifold.local_n1);
+    if manifold.points.is_empty()
+        || !(normal_world.is_finite() && (normal_world.length() - 1.0).abs() < 1e-6)
+    {
+        return false;
+    }
+    for c in &manifold.points {
+        let distance_m = c.dist - normal_world.dot(shift);
+        if distance_m > margin_m {
+            continue;
+        }
+        out.push(ContactPoint {
+            body: sides.0,
+            other: sides.1,
+            point_a_world: pa.transform_point(c.local_p1),
+            point_b_world: pb_shifted.transform_point(c.local_p2) - shift,
+            normal_world,
+            distance_m,
+        });
+    }
+    true
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn face_to_face_gives_two_points_with_the_gap_and_the_outward_normal() {
+        let a = ConvexShape::rectangle(2.0, 1.0).unwrap();
+        let b = ConvexShape::rectangle(1.0, 1.0).unwrap();
+        let pa = Pose2::new(Vec2::ZERO, 0.0);
+        let pb = Pose2::new(Vec2::new(1.5 + 0.1, 0.2), 0.0);
+        let mut out = Vec::new();
+        pair_contacts(&a, &pa, &b, &pb, (0, Other::Body(1)), 0.5, &mut out);
+        assert_eq!(out.len(), 2, "{out:?}");
+        for c in &out {
+            assert!((c.normal_world - Vec2::X).length() < 1e-12);
+            assert!((c.distance_m - 0.1).abs() < 1e-12);
+            assert!((c.point_a_world.x - 1.0).abs() < 1e-12);
+        }
+        // Penetrating by 0.05: negative distance.
+        out.clear();
+        let pb = Pose2::new(Vec2::new(1.45, 0.0), 0.0);
+        pair_contacts(&a, &pa, &b, &pb, (0, Other::Body(1)), 0.5, &mut out);
+        assert!(!out.is_empty());
+        for c in &out {
+            assert!((c.distance_m + 0.05).abs() < 1e-12, "{c:?}");
+        }
+        // Beyond the margin: nothing.
+        out.clear();
+        let pb = Pose2::new(Vec2::new(3.0, 0.0), 0.0);
+        pair_contacts(&a, &pa, &b, &pb, (0, Other::Body(1)), 0.5, &mut out);
+        assert!(out.is_empty());
+    }
+}
