@@ -50,10 +50,11 @@ pub(crate) fn pair_contacts(
     margin_m: f64,
     out: &mut Vec<ContactPoint>,
 ) {
-    let centre_gap = (pose_a.p_world - pose_b.p_world).length()
-        - shape_a.bounding_radius_m()
-        - shape_b.bounding_radius_m();
-    if centre_gap > margin_m {
+    // Broad phase: world boxes grown by the margin (walls are long, so circles would not cull).
+    let (lo_a, hi_a) = world_box(shape_a, pose_a);
+    let (lo_b, hi_b) = world_box(shape_b, pose_b);
+    let gap = (lo_b - hi_a).max(lo_a - hi_b);
+    if gap.x > margin_m || gap.y > margin_m {
         return;
     }
     let (pa, pb) = (parry_pose(pose_a), parry_pose(pose_b));
@@ -66,6 +67,44 @@ pub(crate) fn pair_contacts(
     let u = (pose_b.p_world - pose_a.p_world).normalize_or(Vec2::X);
     let shift = u * 1e-3 * margin_m.max(1e-9);
     manifold_points(shape_a, &pa, shape_b, &pb, shift, sides, margin_m, out);
+}
+
+/// Largest separation of two convex polygons along any edge normal of either, m (negative when
+/// they overlap: then minus the penetration depth).
+fn sat_separation(shape_a: &ConvexShape, pa: &Pose, shape_b: &ConvexShape, pb: &Pose) -> f64 {
+    let world = |shape: &ConvexShape, pose: &Pose| -> Vec<Vec2> {
+        shape
+            .vertices_m()
+            .iter()
+            .map(|&v| pose.transform_point(v))
+            .collect()
+    };
+    let (va, vb) = (world(shape_a, pa), world(shape_b, pb));
+    let one_way = |from: &[Vec2], to: &[Vec2]| {
+        let n = from.len();
+        (0..n)
+            .map(|i| {
+                let e = from[(i + 1) % n] - from[i];
+                let normal = Vec2::new(e.y, -e.x).normalize_or_zero();
+                to.iter()
+                    .map(|&p| normal.dot(p - from[i]))
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    one_way(&va, &vb).max(one_way(&vb, &va))
+}
+
+/// Axis-aligned bounds of a shape at a pose, m.
+fn world_box(shape: &ConvexShape, pose: &Pose2) -> (Vec2, Vec2) {
+    shape
+        .vertices_m()
+        .iter()
+        .map(|&v| pose.world_from_body(v))
+        .fold(
+            (Vec2::splat(f64::INFINITY), Vec2::splat(f64::NEG_INFINITY)),
+            |(lo, hi), p| (lo.min(p), hi.max(p)),
+        )
 }
 
 /// Appends the manifold points of a and b (b's pose translated by `shift`, undone in the
@@ -97,6 +136,18 @@ fn manifold_points(
     if manifold.points.is_empty()
         || !(normal_world.is_finite() && (normal_world.length() - 1.0).abs() < 1e-6)
     {
+        return false;
+    }
+    // Exactly coincident edges can make GJK report an overlap and EPA a depth across the whole
+    // shape. The separating-axis bound catches it: for convex polygons the signed distance is
+    // never below the largest separation along an edge normal (equal to it when overlapping).
+    let closest = manifold
+        .points
+        .iter()
+        .map(|c| c.dist)
+        .fold(f64::INFINITY, f64::min);
+    let scale = shape_a.bounding_radius_m() + shape_b.bounding_radius_m();
+    if closest < sat_separation(shape_a, pa, shape_b, &pb_shifted) - 1e-9 * scale {
         return false;
     }
     for c in &manifold.points {
@@ -148,5 +199,21 @@ mod tests {
         let pb = Pose2::new(Vec2::new(3.0, 0.0), 0.0);
         pair_contacts(&a, &pa, &b, &pb, (0, Other::Body(1)), 0.5, &mut out);
         assert!(out.is_empty());
+    }
+
+    /// Two equal squares side by side with coincident top and bottom edges: parry's EPA reported
+    /// a 300 um overlap along y (the whole square) and the solver shoved the robot sideways.
+    #[test]
+    fn regression_coincident_edges_get_the_true_normal() {
+        let sq = ConvexShape::rectangle(300e-6, 300e-6).unwrap();
+        let pa = Pose2::new(Vec2::ZERO, 0.0);
+        let pb = Pose2::new(Vec2::new(300e-6, 0.0), 0.0);
+        let mut out = Vec::new();
+        pair_contacts(&sq, &pa, &sq, &pb, (0, Other::Body(1)), 4.5e-6, &mut out);
+        assert_eq!(out.len(), 2, "{out:?}");
+        for c in &out {
+            assert!((c.normal_world - Vec2::X).length() < 1e-9, "{c:?}");
+            assert!(c.distance_m.abs() < 1e-15, "{c:?}");
+        }
     }
 }

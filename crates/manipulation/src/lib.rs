@@ -45,12 +45,13 @@
 //!
 //! let square = ConvexShape::rectangle(300e-6, 300e-6)?;
 //! let at = |x: f64| BodyState { pose: Pose2::new(Vec2::new(x, 0.0), 0.0), ..Default::default() };
-//! let mut robot = SolverBody::robot(square.clone(), at(0.0), 1e-5, 1e-13, 1e-6, 0.3, 0.15);
+//! let mut robot = SolverBody::robot(square.clone(), at(0.0), 1e-5, 1e-11, 1e-6, 0.3, 0.15);
 //! robot.applied_force_n = Vec2::new(1e-6, 0.0);
-//! let object = SolverBody::robot(square, at(300e-6), 2e-5, 1e-13, 2e-6, 0.3, 0.15);
+//! let object = SolverBody::robot(square, at(300e-6), 2e-5, 1e-11, 2e-6, 0.3, 0.15);
 //! let mut world = ContactWorld { bodies: vec![robot, object], obstacles: vec![] };
 //! let solver = QuasiStaticSolver::new(SolverConfig::default())?;
-//! solver.step(&mut world, 0.01)?;
+//! let report = solver.step(&mut world, 0.01)?;
+//! assert!(report.max_penetration_m < 1e-9);
 //! // Together at (F - mu_k (N_r + N_o)) / (c_r + c_o) = 0.55e-6 / 3e-5 m/s.
 //! let v = world.bodies[1].state.v_world.x;
 //! assert!((v - 0.55e-6 / 3e-5).abs() < 1e-6 * v);
@@ -60,7 +61,9 @@
 mod body;
 mod contact;
 mod error;
+pub mod formation;
 mod friction;
+pub mod metrics;
 mod shape;
 mod solver;
 mod world;
@@ -68,6 +71,7 @@ mod world;
 pub use body::{BodyState, PassiveBody, WATER_DENSITY_KG_M3};
 pub use contact::{ContactPoint, Other};
 pub use error::ManipulationError;
+pub use formation::{FormationConfig, FormationController, FormationPlan, FormationUpdate, Phase};
 pub use shape::ConvexShape;
 pub use solver::{PairForce, QuasiStaticSolver, SolverConfig, StepReport};
 pub use world::{BodyKind, ContactWorld, SolverBody, StaticObstacle};

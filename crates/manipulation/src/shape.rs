@@ -55,7 +55,7 @@ impl ConvexShape {
             ConvexPolygon::from_convex_hull(points).ok_or(ManipulationError::DegenerateShape)?;
         let (area, centroid) = area_and_centroid(hull.points());
         let scale = hull.points().iter().map(|p| p.length()).fold(0.0, f64::max);
-        if !(area > 1e-12 * scale * scale) {
+        if area.is_nan() || area <= 1e-12 * scale * scale {
             return Err(ManipulationError::DegenerateShape);
         }
         let vertices: Vec<Vec2> = hull.points().iter().map(|&p| p - centroid).collect();
