@@ -36,6 +36,32 @@
 //! [`SolverConfig::max_rotation_rad`], and every pair closer than twice that displacement enters as
 //! a (speculative) contact: nothing tunnels. See `docs/physics.md`, "Contact and passive bodies".
 //!
+//! # Robots in the solve
+//!
+//! Robots are bodies of the same overdamped model (their Stokes gamma, gamma_r, normal load and
+//! friction from the controller crate), driven by `applied_force_n` / `applied_torque_n_m`:
+//! one [`QuasiStaticSolver::step`] returns new poses for everything, robots included, and the
+//! time-averaged contact force and torque on every body ([`StepReport::contact_force_n`],
+//! [`StepReport::pair_forces`]). A runner that must keep robot inertia may instead integrate the
+//! robots itself with those contact forces added to their loads, but then non-penetration of
+//! robots is no longer enforced by the solver; the overdamped robots are the supported mode.
+//!
+//! # How a runner calls this crate each control tick
+//!
+//! 1. Once: build a [`FormationPlan`] (grid, [`StaticObstacle`]s, the object's
+//!    [`ConvexShape`], its start pose, goal, [`FormationConfig`]) and a
+//!    [`FormationController`]; a [`ContactWorld`] with the object ([`SolverBody::passive`]),
+//!    one [`SolverBody::robot`] per robot and the obstacles; a [`QuasiStaticSolver`].
+//! 2. Each tick: `controller.update(&object_pose, &robot_positions)` gives a reference per
+//!    robot and the [`Phase`]; the robots' position controllers turn references into force
+//!    demands, the allocator into currents.
+//! 3. Each physics substep (or once per tick): set each robot body's `applied_force_n` (the
+//!    magnetic in-plane force at its current pose), `applied_torque_n_m` (m x B) and
+//!    `normal_load_n` (buoyant weight minus F_z), call `solver.step(&mut world, h)`, read back
+//!    the poses, velocities and contact forces, and feed the trackers from the new poses.
+//! 4. [`metrics::PushMetrics::record`] per tick, with [`metrics::in_contact`] from the report,
+//!    gives the path RMSE, formation error and contact-loss events.
+//!
 //! # Example: a robot pushes a free body
 //!
 //! ```
