@@ -77,10 +77,15 @@ impl DynamicsConfig {
         Self::with_body(RobotBody::su8_nickel_450x150())
     }
 
-    /// The seed's 64-coil robot (NdFeB block) in water.
+    /// The seed's 64-coil robot (NdFeB block) in water, overdamped: sliding on its film its
+    /// inertial time is 1.9 ms, a fifth of a control tick, and the exact integrator spends most of
+    /// a simulation resolving that transient (47 % of a fig8 run, the p99 tick 10 ms instead of 0.9).
     #[must_use]
     pub fn microcoil_robot() -> Self {
-        Self::with_body(RobotBody::ndfeb_300x300x250())
+        Self {
+            integrator: Integrator::Overdamped,
+            ..Self::with_body(RobotBody::ndfeb_300x300x250())
+        }
     }
 }
 
