@@ -51,6 +51,7 @@ impl JointPlan {
         goals_world: &[Vec2],
         separation_cells: u32,
         time_limit_s: f64,
+        solver: Solver,
     ) -> Result<(Self, PlanReport), String> {
         let (w, h) = (occupancy.width(), occupancy.height());
         let passable = (0..h)
@@ -81,7 +82,7 @@ impl JointPlan {
             seed: 0,
         };
         let begin = std::time::Instant::now();
-        let report = solve(&instance, Solver::Lacam, &config);
+        let report = solve(&instance, solver, &config);
         let solve_ms = begin.elapsed().as_secs_f64() * 1e3;
         let plan = match report.outcome {
             Outcome::Solved(plan) => plan,
@@ -248,7 +249,8 @@ mod tests {
         let g = lattice(&["......", "..@@..", "......", "......"]);
         let starts = [at(&g, 0, 0), at(&g, 5, 0), at(&g, 0, 3)];
         let goals = [at(&g, 5, 3), at(&g, 0, 3), at(&g, 5, 0)];
-        let (mut plan, report) = JointPlan::new(&g, &starts, &goals, 2, 1.0).unwrap();
+        let (mut plan, report) =
+            JointPlan::new(&g, &starts, &goals, 2, 1.0, Solver::Lacam).unwrap();
         assert!(report.makespan >= 5);
         let mut p = starts.to_vec();
         for call in 0..400 {
@@ -282,6 +284,7 @@ mod tests {
             &[at(&g, 4, 0), at(&g, 0, 0)],
             1,
             1.0,
+            Solver::Lacam,
         )
         .unwrap_err();
         assert!(err.contains("no joint plan exists"), "{err}");

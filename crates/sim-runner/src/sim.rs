@@ -207,6 +207,28 @@ pub fn allocate_joint(
     allocator: &mut dyn CurrentAllocator,
     request: &AllocationRequest<'_>,
 ) -> Result<(magnav_core::Allocation, Vec<usize>), magnav_core::AllocError> {
+    let (allocation, dropped) = allocate_dropping(allocator, request)?;
+    if allocation.outcome == AllocationOutcome::Exact
+        || matches!(allocation.outcome, AllocationOutcome::Scaled { .. })
+    {
+        return Ok((allocation, dropped));
+    }
+    // Robots competing for the same coils can make the joint problem infeasible although each
+    // is servable alone. A least-squares answer then bends every robot's force (tens of uN of
+    // residual on a 16-robot swarm); scaling every demand by one factor keeps their directions.
+    let scaled = current_opt::DirectionPreserving::new().allocate(request)?;
+    if let AllocationOutcome::Scaled { alpha } = scaled.outcome
+        && alpha > 0.0
+    {
+        return Ok((scaled, Vec::new()));
+    }
+    Ok((allocation, dropped))
+}
+
+fn allocate_dropping(
+    allocator: &mut dyn CurrentAllocator,
+    request: &AllocationRequest<'_>,
+) -> Result<(magnav_core::Allocation, Vec<usize>), magnav_core::AllocError> {
     let joint = allocator.allocate(request)?;
     if request.robots.len() < 2 || joint.outcome == AllocationOutcome::Exact {
         return Ok((joint, Vec::new()));
@@ -638,6 +660,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                 &goals,
                 separation,
                 spec.time_limit_s.unwrap_or(2.0),
+                spec.solver.unwrap_or(coordinator::Solver::Lacam),
             )
             .map_err(SimError::Build)?;
             events.push(Event {

@@ -181,6 +181,10 @@ pub struct MapfSpec {
     /// Time budget of the solver, s (default 2).
     #[serde(default)]
     pub time_limit_s: Option<f64>,
+    /// The solver (default `Lacam`: complete, first solution; `LacamStar` improves it for the
+    /// whole time budget; `Pibt` and `Prioritized` are incomplete).
+    #[serde(default)]
+    pub solver: Option<coordinator::Solver>,
 }
 
 /// The controller.
