@@ -1272,6 +1272,44 @@ mod tests {
         assert!(a.currents_a.iter().all(|i| i.abs() <= 1.0));
     }
 
+    /// Regression (swarm_16): robots each servable alone but competing for the same coils got a
+    /// least-squares answer that bent every force (saturated 85 % of ticks, robots thrown).
+    #[test]
+    fn regression_a_crowded_joint_problem_is_scaled_not_least_squares() {
+        let mut a0 = Actuation::zeros(vec![RowKind::ForceX], 2);
+        a0.set(RowKind::ForceX, 0, 1e-6);
+        let mut a1 = Actuation::zeros(vec![RowKind::ForceX], 2);
+        a1.set(RowKind::ForceX, 0, 1e-6);
+        a1.set(RowKind::ForceX, 1, 1e-6);
+        let robots = [
+            RobotDemand {
+                actuation: a0,
+                targets: vec![(RowKind::ForceX, 0.8e-6)],
+            },
+            RobotDemand {
+                actuation: a1,
+                targets: vec![(RowKind::ForceX, -0.8e-6)],
+            },
+        ];
+        let limits = [CoilLimits::new(1.0, 2.0); 2];
+        let request = AllocationRequest {
+            robots: &robots,
+            limits: &limits,
+            previous_a: &[0.0; 2],
+            dt_s: 0.01,
+        };
+        let (a, _) = allocate_joint(&mut current_opt::MinPower::new(), &request).unwrap();
+        let AllocationOutcome::Scaled { alpha } = a.outcome else {
+            panic!("{:?}", a.outcome)
+        };
+        // I0 = 0.8 alpha, I1 = -1.6 alpha: the second coil limits alpha to 0.625.
+        assert!((alpha - 0.625).abs() < 1e-3, "{alpha}");
+        let f0 = robots[0].actuation.apply(&a.currents_a)[0];
+        let f1 = robots[1].actuation.apply(&a.currents_a)[0];
+        assert!((f0 - 0.8e-6 * alpha).abs() < 1e-12 && (f1 + 0.8e-6 * alpha).abs() < 1e-12);
+        assert!(a.currents_a.iter().all(|i| i.abs() <= 1.0 + 1e-12));
+    }
+
     #[test]
     fn a_servable_joint_problem_is_left_alone() {
         let mut act = Actuation::zeros(vec![RowKind::ForceX], 2);
