@@ -179,7 +179,8 @@ impl CoilSystem {
     /// -x, -y, -x, -y, so coils 0 and 2 (and 1 and 3) form gradient pairs when driven with
     /// opposite currents. Robots move in the plane z = 0.
     ///
-    /// Assumed (not in the paper): 0.5 mm copper wire (1.38 ohm), 2 A limit, 100 A/s slew,
+    /// Assumed (not in the paper): 0.5 mm copper wire (1.38 ohm), 2 A limit, 1000 A/s slew (a
+    /// 24 V amplifier could drive 27 kA/s into the 0.89 mH coil; 1000 A/s is an amplifier's),
     /// R_th = 8 K/W, C_th = the copper's own heat capacity (10.6 J/K), T_max = 120 deg C, a
     /// 10 x 10 mm workspace.
     ///
@@ -212,7 +213,7 @@ impl CoilSystem {
             limits: CoilLimits {
                 max_current_a: 2.0,
                 resistance_ohm: conductor.resistance_ohm(),
-                max_slew_a_per_s: Some(100.0),
+                max_slew_a_per_s: Some(1000.0),
             },
             inductance_h: ring_inductance_h(RADIUS_M, TURNS, bundle_radius),
             thermal: ThermalModel::copper(

@@ -1,7 +1,7 @@
 //! From a scenario to the objects the closed loop runs: coils, limits, robot models, grids.
 
 use controller::{DynamicsConfig, RobotDynamics};
-use magfield::{CircularLoop, Coil, CoilSet, Magnet, MagnetPose, Material, actuation};
+use magfield::{CoilSet, Magnet, MagnetPose, Material, actuation};
 use magnav_core::{CoilLimits, RowKind, Vec2, Vec3, units::um};
 
 use crate::geometry::Rect;
@@ -27,6 +27,8 @@ pub struct CoilRig {
     pub centers_world: Vec<Vec2>,
     /// Outer radius of each coil, m (for figures).
     pub radii_m: Vec<f64>,
+    /// The hardware description (electrical, thermal) the safety guard and driver use.
+    pub system: coilsys_hw::CoilSystem,
 }
 
 /// The workspace rectangle of a coil system, m, centred on the origin.
@@ -57,83 +59,73 @@ pub fn microcoil_radii_m() -> Vec<f64> {
     (0..10).map(|t| um(150.0 - 14.0 * f64::from(t))).collect()
 }
 
-/// Builds the coil system.
+/// Builds the coil system: `coilsys-hw`'s description of it (geometry, resistance, slew and
+/// thermal limits, the one source of those numbers) with the scenario's current limit.
 ///
 /// # Errors
 /// A message for an invalid geometry (zero rows, a non-positive pitch or current limit).
 pub fn coil_rig(spec: &CoilSystemSpec) -> Result<CoilRig, String> {
     let workspace = workspace_rect(spec);
-    match spec {
-        CoilSystemSpec::FourCoil { max_current_a } => {
-            let imax = max_current_a.unwrap_or(5.0);
-            check_limit(imax)?;
-            // The reconstruction of the seed's system (table2_physics.csv): 250 turns, R = 10 mm,
-            // centred 15 mm out on -x, -y, +x, +y, axes -x, -y, -x, -y.
-            let spec = [
-                (Vec3::new(-15e-3, 0.0, 0.0), Vec3::NEG_X),
-                (Vec3::new(0.0, -15e-3, 0.0), Vec3::NEG_Y),
-                (Vec3::new(15e-3, 0.0, 0.0), Vec3::NEG_X),
-                (Vec3::new(0.0, 15e-3, 0.0), Vec3::NEG_Y),
-            ];
-            let mut coils = CoilSet::new(Vec::new());
-            for (c, a) in spec {
-                let l = CircularLoop::new(c, a, 10e-3, 250.0).map_err(|e| e.to_string())?;
-                coils.push(Coil::Loop(l));
-            }
-            // 250 turns of 0.5 mm copper wire on a 10 mm radius: 15.7 m, 1.4 ohm.
-            let wire_area = std::f64::consts::PI * 0.25e-3 * 0.25e-3;
-            let r =
-                COPPER_RESISTIVITY_OHM_M * 250.0 * 2.0 * std::f64::consts::PI * 10e-3 / wire_area;
-            Ok(CoilRig {
-                centers_world: spec.iter().map(|(c, _)| c.truncate()).collect(),
-                radii_m: vec![10e-3; 4],
-                coils,
-                limits: vec![CoilLimits::new(imax, r); 4],
-                workspace,
-            })
-        }
+    let (mut system, imax) = match spec {
+        CoilSystemSpec::FourCoil { max_current_a } => (
+            coilsys_hw::CoilSystem::four_coil().map_err(|e| e.to_string())?,
+            max_current_a.unwrap_or(5.0),
+        ),
         CoilSystemSpec::MicrocoilArray {
             rows,
             cols,
             pitch_um,
             max_current_a,
         } => {
-            let imax = max_current_a.unwrap_or(1.0);
-            check_limit(imax)?;
             if *rows == 0 || *cols == 0 {
                 return Err(format!(
                     "a microcoil array needs rows, cols >= 1, got {rows} x {cols}"
                 ));
             }
             let pitch = pitch_um.map_or(DEFAULT_PITCH_M, um);
-            let radii = microcoil_radii_m();
-            if !(pitch.is_finite() && pitch > 2.0 * radii[0]) {
+            let outer = microcoil_radii_m()[0];
+            if !(pitch.is_finite() && pitch > 2.0 * outer) {
                 return Err(format!(
                     "microcoil pitch {:.1} um must exceed the coil diameter 300 um",
                     pitch * 1e6
                 ));
             }
-            let coils =
-                CoilSet::spiral_array(*cols as usize, *rows as usize, pitch, Vec3::ZERO, &radii)
-                    .map_err(|e| e.to_string())?;
-            // 7 x 7 um copper track along every turn.
-            let length: f64 = radii.iter().map(|r| 2.0 * std::f64::consts::PI * r).sum();
-            let r = COPPER_RESISTIVITY_OHM_M * length / (7e-6 * 7e-6);
-            let centers_world = coils
-                .coils()
-                .iter()
-                .map(|c| c.center_world().truncate())
-                .collect();
-            let n = coils.len();
-            Ok(CoilRig {
-                coils,
-                limits: vec![CoilLimits::new(imax, r); n],
-                workspace,
-                centers_world,
-                radii_m: vec![radii[0]; n],
-            })
+            (
+                coilsys_hw::CoilSystem::microcoil_array(
+                    *rows as usize,
+                    *cols as usize,
+                    pitch,
+                    coilsys_hw::SpiralTrack::seed(),
+                )
+                .map_err(|e| e.to_string())?,
+                max_current_a.unwrap_or(1.0),
+            )
         }
+    };
+    check_limit(imax)?;
+    for c in &mut system.channels {
+        c.limits.max_current_a = imax;
     }
+    let coils = system.field_model().clone();
+    let centers_world = coils
+        .coils()
+        .iter()
+        .map(|c| c.center_world().truncate())
+        .collect();
+    // Drawn: the 4-coil system's 10 mm coils around the workspace, the spirals' outer turn.
+    let radius = match spec {
+        CoilSystemSpec::FourCoil { .. } => 10e-3,
+        CoilSystemSpec::MicrocoilArray { .. } => microcoil_radii_m()[0],
+    };
+    let radii_m = vec![radius; coils.len()];
+    Ok(CoilRig {
+        limits: system.limits(),
+        coils,
+        workspace,
+        centers_world,
+        radii_m,
+        system,
+    })
 }
 
 fn check_limit(imax: f64) -> Result<(), String> {

@@ -15,6 +15,7 @@
 pub mod build;
 pub mod field_tool;
 pub mod geometry;
+pub mod hardware;
 pub mod joint;
 pub mod numfmt;
 pub mod outputs;

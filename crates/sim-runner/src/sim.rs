@@ -34,6 +34,7 @@ use thiserror::Error;
 
 use crate::build::{CoilRig, RobotModel, coil_rig, robot_model};
 use crate::geometry::{Polygon, Rect};
+use crate::hardware::HardwareLoop;
 use crate::joint::{JointPlan, PlanReport};
 use crate::scenario::{
     AllocatorSpec, ControllerSpec, Coordination, Scenario, obstacle_polygons, um2,
@@ -635,6 +636,11 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
     };
     let n_coils = rig.coils.len();
     let mut currents = vec![0.0; n_coils];
+    // Silent for five ticks: the guard zeroes the coils.
+    let mut hardware = HardwareLoop::new(&rig, 5.0 * dt).map_err(SimError::Build)?;
+    hardware
+        .start(-dt / f64::from(scenario.rates.substeps))
+        .map_err(SimError::Build)?;
     let mut trace = Vec::new();
     let mut current_log = Vec::new();
     let mut events = Vec::new();
@@ -905,9 +911,12 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
 
         // 5. One allocation for every robot.
         let previous = currents.clone();
+        // What the coils may carry this tick without heating past the guard's threshold.
+        let h = dt / f64::from(scenario.rates.substeps);
+        let tick_limits = hardware.limits_for_next_tick(dt, h);
         let request = AllocationRequest {
             robots: &demands,
-            limits: &rig.limits,
+            limits: &tick_limits,
             previous_a: &previous,
             dt_s: dt,
         };
@@ -960,27 +969,54 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                 detail: "allocator returned a current beyond its limit".into(),
             });
         }
-        energy += currents
-            .iter()
-            .zip(&rig.limits)
-            .map(|(i, l)| l.resistance_ohm * i * i)
-            .sum::<f64>()
-            * dt;
-        max_current = currents.iter().fold(max_current, |m, i| m.max(i.abs()));
-        current_log.push((t, currents.clone()));
 
-        // 6. The world.
+        // 6. The world, driven by the currents the guarded driver reports flowing: the command
+        //    is re-sent at every substep (the guard's heartbeat), the driver's L/R lag and the
+        //    coils' heating advance with it.
         let substeps = scenario.rates.substeps;
         let h = dt / f64::from(substeps);
         let mut true_force = vec![Vec2::ZERO; n];
+        let mut flowing = Vec::new();
         for s in 0..substeps {
+            // A slew-limited amplifier ramps to the new command, a substep's worth of slew at a
+            // time (the allocator kept the whole step within the tick); a hair inside the
+            // guard's limit so that round-off is not an intervention.
+            let ramp: Vec<f64> = currents
+                .iter()
+                .zip(hardware.sent_a())
+                .zip(&rig.limits)
+                .map(|((i, i0), l)| match l.max_slew_a_per_s {
+                    Some(slew) => {
+                        let step = slew * h * (1.0 - 1e-9);
+                        (i0 + (i - i0).clamp(-step, step)).clamp(i.min(*i0), i.max(*i0))
+                    }
+                    None => *i,
+                })
+                .collect();
+            flowing = hardware
+                .apply(t + f64::from(s) * h, &ramp)
+                .map_err(|what| SimError::Runtime { t_s: t, what })?;
+            energy += flowing
+                .iter()
+                .zip(&rig.limits)
+                .map(|(i, l)| l.resistance_ohm * i * i)
+                .sum::<f64>()
+                * h;
+            max_current = flowing.iter().fold(max_current, |m, i| m.max(i.abs()));
+            if flowing
+                .iter()
+                .zip(&rig.limits)
+                .any(|(i, l)| i.abs() > l.max_current_a * (1.0 + 1e-9))
+            {
+                clamps += 1;
+            }
             let mut loads = Vec::with_capacity(n);
             for k in 0..n {
                 let a = &agents[k];
                 let pose = a
                     .model
                     .magnet_pose(a.truth.pose.p_world, a.truth.pose.heading_rad);
-                let mut w = wrench(&rig.coils, &currents, &a.model.magnet, &pose).map_err(|e| {
+                let mut w = wrench(&rig.coils, &flowing, &a.model.magnet, &pose).map_err(|e| {
                     SimError::Runtime {
                         t_s: t,
                         what: e.to_string(),
@@ -1011,6 +1047,16 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                         })?;
                 a.travelled_m += (a.truth.pose.p_world - before).length();
             }
+        }
+
+        current_log.push((t, flowing));
+        for e in hardware.take_events() {
+            events.push(Event {
+                t_s: e.t_s,
+                kind: "guard".into(),
+                robot: -1,
+                detail: format!("{:?}", e.kind),
+            });
         }
 
         // Collisions: contacts that begin this tick.

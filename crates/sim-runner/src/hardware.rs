@@ -1,0 +1,203 @@
+//! The hardware boundary in the simulated loop: every command passes `coilsys-hw`'s
+//! [`SafetyGuard`] into a [`SimDriver`] (L/R current dynamics, coil heating), and the world is
+//! driven by the currents the driver reports, not by the allocator's wish.
+//!
+//! The microcoils heat faster than the loop ticks (thermal time constant 18 ms against a 10 ms
+//! tick; one tick at 1 A warms a coil by ~70 K), so a guard that only derates after the fact would
+//! cut a coil in the middle of a move. The allocator is therefore given, each tick, the largest
+//! current that keeps every coil below the guard's derating threshold at the end of the next tick
+//! ([`HardwareLoop::limits_for_next_tick`]): the guard then never has to intervene, and if it does
+//! (a bug, a model mismatch) that is an event in the log.
+
+use coilsys_hw::{SafetyConfig, SafetyEvent, SafetyGuard, SimDriver, SimDriverConfig};
+use magnav_core::{CoilDriver, CoilLimits};
+
+use crate::build::CoilRig;
+
+/// The guarded, simulated coil driver of one run.
+#[derive(Debug)]
+pub struct HardwareLoop {
+    guard: SafetyGuard<SimDriver>,
+    /// The limits the scenario sets (before thermal derating).
+    limits: Vec<CoilLimits>,
+}
+
+impl HardwareLoop {
+    /// A noiseless driver and a guard for `rig`'s coils with the scenario's limits. The watchdog
+    /// fires after `heartbeat_timeout_s` without a command.
+    ///
+    /// # Errors
+    /// A message if the guard or the driver rejects the configuration.
+    pub fn new(rig: &CoilRig, heartbeat_timeout_s: f64) -> Result<Self, String> {
+        let system = &rig.system;
+        let driver = SimDriver::new(SimDriverConfig {
+            tau_s: system
+                .channels
+                .iter()
+                .map(coilsys_hw::CoilChannel::time_constant_s)
+                .collect(),
+            resistance_ohm: rig.limits.iter().map(|l| l.resistance_ohm).collect(),
+            thermal: system.thermal_models(),
+            noise_sigma_a: 0.0,
+            seed: 0,
+        })
+        .map_err(|e| e.to_string())?;
+        let mut config = SafetyConfig::from_system(system, heartbeat_timeout_s);
+        config.limits.clone_from(&rig.limits);
+        let guard = SafetyGuard::new(driver, config).map_err(|e| e.to_string())?;
+        Ok(Self {
+            guard,
+            limits: rig.limits.clone(),
+        })
+    }
+
+    /// Per-coil limits for the allocation of the next tick of length `dt_s`, commanded at
+    /// substeps of `substep_s` (the last guard update was one substep ago): the scenario's, with
+    /// the current capped so that the guard's estimate stays at or below its derating threshold.
+    ///
+    /// The guard heats each coil with the larger of the current sent and the current the driver
+    /// last measured, and the driver's report at a new command is still the old current. From
+    /// its last update the guard integrates: the held current for one substep (until this
+    /// tick's command), the larger of held and new for the next, the new one for the rest of the
+    /// tick, and the new one again for the first substep of the next tick, whatever is commanded
+    /// then. So the new current must keep the estimate below the threshold one substep beyond
+    /// the tick.
+    #[must_use]
+    pub fn limits_for_next_tick(&self, dt_s: f64, substep_s: f64) -> Vec<CoilLimits> {
+        let h = substep_s.min(dt_s);
+        let config = self.guard.config();
+        let temps = self.guard.temperatures_c();
+        let held = self.guard.sent_a();
+        self.limits
+            .iter()
+            .enumerate()
+            .map(|(i, l)| {
+                let (Some(model), Some(&t_last)) = (config.thermal.get(i), temps.get(i)) else {
+                    return *l;
+                };
+                let i_held = held.get(i).copied().unwrap_or(0.0).abs();
+                let r = l.resistance_ohm;
+                let t = model.step(r, t_last, i_held, h);
+                let threshold = model.max_c - config.derate_band_k;
+                let ends_below = |current: f64| {
+                    let t1 = model.step(r, t, current.max(i_held), h);
+                    t1 <= threshold && model.step(r, t1, current, dt_s) <= threshold
+                };
+                let max_current_a = if ends_below(l.max_current_a) {
+                    l.max_current_a
+                } else if !ends_below(0.0) {
+                    0.0
+                } else {
+                    // The temperature after a tick rises monotonically with |I|: bisect.
+                    let (mut lo, mut hi) = (0.0, l.max_current_a);
+                    for _ in 0..40 {
+                        let mid = 0.5 * (lo + hi);
+                        if ends_below(mid) {
+                            lo = mid;
+                        } else {
+                            hi = mid;
+                        }
+                    }
+                    lo
+                };
+                CoilLimits {
+                    max_current_a,
+                    ..*l
+                }
+            })
+            .collect()
+    }
+
+    /// Commands `commanded_a` at `t_s` through the guard (or holds the last command, re-sent as a
+    /// heartbeat, at a substep time) and returns the currents the driver reports flowing then.
+    ///
+    /// # Errors
+    /// A message when the guard or driver fails (a shape mismatch, a non-finite time).
+    pub fn apply(&mut self, t_s: f64, commanded_a: &[f64]) -> Result<Vec<f64>, String> {
+        self.guard
+            .apply(t_s, commanded_a)
+            .map(|status| status.measured_a)
+            .map_err(|e| e.to_string())
+    }
+
+    /// Starts the guard's clock at `t_s` with every coil at zero (so the first real command is
+    /// slew-limited from zero over a known interval, not over none).
+    ///
+    /// # Errors
+    /// As [`Self::apply`].
+    pub fn start(&mut self, t_s: f64) -> Result<(), String> {
+        let zeros = vec![0.0; self.limits.len()];
+        self.apply(t_s, &zeros).map(|_| ())
+    }
+
+    /// The currents the guard last sent to the driver, A.
+    #[must_use]
+    pub fn sent_a(&self) -> &[f64] {
+        self.guard.sent_a()
+    }
+
+    /// The guard's interventions since the last call.
+    pub fn take_events(&mut self) -> Vec<SafetyEvent> {
+        self.guard.take_events()
+    }
+
+    /// The guard's estimate of every coil's temperature, deg C.
+    #[must_use]
+    pub fn temperatures_c(&self) -> &[f64] {
+        self.guard.temperatures_c()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::scenario::CoilSystemSpec;
+
+    fn array() -> CoilRig {
+        crate::build::coil_rig(&CoilSystemSpec::MicrocoilArray {
+            rows: 2,
+            cols: 2,
+            pitch_um: Some(500.0),
+            max_current_a: Some(1.0),
+        })
+        .unwrap()
+    }
+
+    /// Driving a coil at whatever the one-tick-ahead limit allows, tick after tick, never makes
+    /// the guard derate or clamp, and the coil settles at its continuous limit.
+    #[test]
+    fn the_next_tick_limit_keeps_the_guard_silent() {
+        let rig = array();
+        let mut hw = HardwareLoop::new(&rig, 0.05).unwrap();
+        let (dt, substeps) = (0.01, 4);
+        let h = dt / f64::from(substeps);
+        hw.start(-h).unwrap();
+        let mut last = 0.0;
+        for tick in 0..300 {
+            let limits = hw.limits_for_next_tick(dt, h);
+            let command = [limits[0].max_current_a, 0.0, 0.0, 0.0];
+            last = command[0];
+            let t = f64::from(tick) * dt;
+            let mut flowing = Vec::new();
+            for s in 0..substeps {
+                flowing = hw.apply(t + f64::from(s) * h, &command).unwrap();
+            }
+            assert!(flowing[0].abs() <= 1.0 + 1e-12);
+            let events = hw.take_events();
+            assert!(
+                events.iter().all(|e| !matches!(
+                    e.kind,
+                    coilsys_hw::SafetyEventKind::Derated { .. }
+                        | coilsys_hw::SafetyEventKind::Clamped { .. }
+                        | coilsys_hw::SafetyEventKind::Tripped { .. }
+                )),
+                "tick {tick}: {events:?}"
+            );
+            assert!(hw.temperatures_c()[0] <= 90.0 + 1e-6, "tick {tick}");
+        }
+        // From cold the full 1 A is allowed for a tick; hot, about the continuous limit of
+        // the threshold temperature (0.595 A at 100 deg C; lower at 90).
+        assert!(last < 0.6 && last > 0.4, "{last}");
+    }
+}
