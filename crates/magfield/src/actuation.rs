@@ -4,7 +4,7 @@
 use magnav_core::{Actuation, FieldError, FieldModel, FieldSample, Mat3, RowKind, Vec3};
 use serde::{Deserialize, Serialize};
 
-use crate::adaptive::columns;
+use crate::adaptive::{Column, Reach, columns};
 use crate::coil_set::CoilSet;
 use crate::magnet::{Body, Magnet, MagnetPose};
 use crate::quadrature::MAX_ORDER;
@@ -37,13 +37,22 @@ fn node_wrench(s: &FieldSample, m: Vec3, offset: Vec3) -> (Vec3, Vec3) {
 fn pack(columns: impl ExactSizeIterator<Item = (Vec3, Vec3, Vec3)>) -> Actuation {
     let mut a = Actuation::zeros(RowKind::ALL.to_vec(), columns.len());
     for (c, (force, field, torque)) in columns.enumerate() {
-        for (r, v) in [force, field, torque].iter().enumerate() {
-            for axis in 0..3 {
-                a.row_mut(3 * r + axis)[c] = v[axis];
-            }
-        }
+        put(&mut a, c, [force, field, torque]);
     }
     a
+}
+
+fn put(a: &mut Actuation, c: usize, groups: [Vec3; 3]) {
+    for (r, v) in groups.iter().enumerate() {
+        for axis in 0..3 {
+            a.row_mut(3 * r + axis)[c] = v[axis];
+        }
+    }
+}
+
+/// Writes one coil's column into the nine [`RowKind::ALL`] rows.
+fn write_column(a: &mut Actuation, c: usize, col: &Column) {
+    put(a, c, [col.force, col.field, col.torque]);
 }
 
 /// The linear map from coil currents to force, field and torque on one magnet, per ampere.
@@ -57,7 +66,15 @@ fn pack(columns: impl ExactSizeIterator<Item = (Vec3, Vec3, Vec3)>) -> Actuation
 /// columns). A cuboid is integrated over its charged faces, each coil by the cheapest of its
 /// dipole, its two-moment equivalent filament or all its turns that meets the tolerance, with a
 /// rule order per coil and face from the distance (`docs/physics.md`, "Fast actuation").
-/// [`actuation_volume`] is the brute-force reference at the magnet's fixed volume order.
+///
+/// Coils far from the magnet are cut off (`docs/physics.md`, "Coil cutoff"): only the coils
+/// near it are integrated (found through a spatial index of the set, built on first use); a far
+/// coil's column is its point dipole acting on the magnet's total moment where a rigorous bound
+/// on that model's error is within the tolerance times the largest computed column, and exactly
+/// zero where a bound on the column itself is, so the cost grows with the number of near coils,
+/// not with the size of the array. [`actuation_every_coil`] integrates every coil (the
+/// reference); [`actuation_volume`] is the brute-force reference at the magnet's fixed volume
+/// order.
 ///
 /// # Errors
 /// [`FieldError::OnWire`] when a node or the centroid lies on a filament,
@@ -68,8 +85,29 @@ pub fn actuation(
     pose: &MagnetPose,
 ) -> Result<Actuation, FieldError> {
     let m = magnet.actuation_magnetization_world(pose);
-    let cols = columns(coils, magnet, pose, m, |_| true)?;
-    Ok(pack(cols.iter().map(|c| (c.force, c.field, c.torque))))
+    let mut a = Actuation::zeros(RowKind::ALL.to_vec(), coils.len());
+    columns(coils, magnet, pose, m, |_| true, Reach::Cutoff, &mut |c, col| {
+        write_column(&mut a, c, col)
+    })?;
+    Ok(a)
+}
+
+/// [`actuation`] without the coil cutoff: every coil integrated by the error-controlled rule
+/// (its cost grows with the number of coils). The reference the cutoff is tested against.
+///
+/// # Errors
+/// As [`actuation`].
+pub fn actuation_every_coil(
+    coils: &CoilSet,
+    magnet: &Magnet,
+    pose: &MagnetPose,
+) -> Result<Actuation, FieldError> {
+    let m = magnet.actuation_magnetization_world(pose);
+    let mut a = Actuation::zeros(RowKind::ALL.to_vec(), coils.len());
+    columns(coils, magnet, pose, m, |_| true, Reach::Every, &mut |c, col| {
+        write_column(&mut a, c, col)
+    })?;
+    Ok(a)
 }
 
 /// The brute-force [`actuation`]: every coil evaluated exactly at every node of the magnet's
@@ -145,7 +183,9 @@ fn check_currents(currents_a: &[f64]) -> Result<(), FieldError> {
 /// Unlike [`actuation`], a soft magnet's magnetisation follows the actual field at its centroid
 /// ([`Magnet::magnetization_world`]), so this is the simulator's (nonlinear) truth. Error-controlled
 /// like [`actuation`]: the force is within [`Magnet::tolerance`] times the largest column force
-/// times the sum of |current| (torque likewise); coils without current cost nothing.
+/// times the sum of |current| (torque likewise). Far coils are cut off as in [`actuation`]; a
+/// near coil without current costs nothing unless it is one of the few nearest (whose columns
+/// set the cutoff's allowance). [`wrench_every_coil`] integrates every driven coil;
 /// [`wrench_volume`] is the brute-force reference.
 ///
 /// # Errors
@@ -156,20 +196,50 @@ pub fn wrench(
     magnet: &Magnet,
     pose: &MagnetPose,
 ) -> Result<Wrench, FieldError> {
+    wrench_reach(coils, currents_a, magnet, pose, Reach::Cutoff)
+}
+
+/// [`wrench`] without the coil cutoff: every driven coil integrated (the reference).
+///
+/// # Errors
+/// As [`wrench`].
+pub fn wrench_every_coil(
+    coils: &CoilSet,
+    currents_a: &[f64],
+    magnet: &Magnet,
+    pose: &MagnetPose,
+) -> Result<Wrench, FieldError> {
+    wrench_reach(coils, currents_a, magnet, pose, Reach::Every)
+}
+
+fn wrench_reach(
+    coils: &CoilSet,
+    currents_a: &[f64],
+    magnet: &Magnet,
+    pose: &MagnetPose,
+    reach: Reach,
+) -> Result<Wrench, FieldError> {
     check_currents(currents_a)?;
     let current = |i: usize| currents_a.get(i).copied().unwrap_or(0.0);
     // Force and torque are linear in M and M's direction does not depend on the currents, so the
     // columns at the actuation magnetisation, rescaled once the centroid field is known, suffice.
     let m_act = magnet.actuation_magnetization_world(pose);
-    let cols = columns(coils, magnet, pose, m_act, |i| current(i) != 0.0)?;
     let mut w = Wrench::default();
     let mut b_center = Vec3::ZERO;
-    for (i, c) in cols.iter().enumerate() {
-        let amps = current(i);
-        w.force_world_n += amps * c.force;
-        w.torque_world_nm += amps * c.torque;
-        b_center += amps * c.field;
-    }
+    columns(
+        coils,
+        magnet,
+        pose,
+        m_act,
+        |i| current(i) != 0.0,
+        reach,
+        &mut |i, c| {
+            let amps = current(i);
+            w.force_world_n += amps * c.force;
+            w.torque_world_nm += amps * c.torque;
+            b_center += amps * c.field;
+        },
+    )?;
     let m = magnet.magnetization_world(pose, b_center);
     let scale = match m_act.length_squared() {
         0.0 => 0.0,

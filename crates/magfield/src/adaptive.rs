@@ -24,11 +24,12 @@ use magnav_core::{FieldError, FieldSample, Vec3, units::MU0};
 use crate::axisymmetric::{AxialParts, Filament};
 use crate::circular_loop::on_wire;
 use crate::coil_set::CoilSet;
+use crate::cutoff::{Extent, Triple, point_model, threshold};
 use crate::dipole::dipole_field;
 use crate::field_table::{FieldTable, SliceCache, exact_parts};
 use crate::frame::CoilFrame;
 use crate::magnet::{Body, Magnet, MagnetPose};
-use crate::multipole::dipole_b;
+use crate::multipole::{FarParams, dipole_b};
 use crate::quadrature::{MAX_ORDER, cached_rule};
 
 /// The largest-column scales are divided by this before they set the allowance: they come from a
@@ -210,6 +211,16 @@ struct Allowance {
     field: f64,
 }
 
+impl Allowance {
+    fn from_scales(scales: Scales, tol: f64) -> Self {
+        Self {
+            force: allowance(scales.force, tol),
+            torque: allowance(scales.torque, tol),
+            field: allowance(scales.field, tol),
+        }
+    }
+}
+
 fn allowance(scale: f64, tol: f64) -> f64 {
     if scale > 0.0 {
         tol * scale / SCALE_SAFETY
@@ -219,15 +230,56 @@ fn allowance(scale: f64, tol: f64) -> f64 {
     }
 }
 
-/// The columns of the coils `wanted` (others stay zero) for magnetisation `m_world` (A/m), each
-/// within the magnet's tolerance times the largest column (force, torque and field separately).
+/// Which coils [`columns`] integrates in full.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Reach {
+    /// Every wanted coil (the scales from every coil too): the reference.
+    Every,
+    /// Only coils the point model cannot certify; the rest from the point model, or zero
+    /// ([`crate::cutoff`]), found through the set's spatial index.
+    Cutoff,
+}
+
+/// What every coil's full column shares: the pose, the charged faces, the allowances.
+struct Setup<'a> {
+    coils: &'a CoilSet,
+    p: Vec3,
+    moment: Vec3,
+    faces: Vec<Face>,
+    rho_mag: f64,
+    allow: Allowance,
+    total_charge: f64,
+}
+
+/// Running maxima of the column scales (force, torque, field).
+#[derive(Debug, Clone, Copy, Default)]
+struct Scales {
+    force: f64,
+    torque: f64,
+    field: f64,
+}
+
+impl Scales {
+    fn add(&mut self, s: &FieldSample, moment: Vec3) {
+        self.force = self.force.max((s.grad * moment).length());
+        self.torque = self.torque.max(moment.cross(s.b).length());
+        self.field = self.field.max(s.b.length());
+    }
+}
+
+/// The columns of the coils `wanted` for magnetisation `m_world` (A/m), each within the
+/// magnet's tolerance times the largest column (force, torque and field separately), handed to
+/// `emit` as (coil, column); coils never emitted are zero (no buffer of every column: a far
+/// coil's is written once, where the caller wants it).
 pub(crate) fn columns(
     coils: &CoilSet,
     magnet: &Magnet,
     pose: &MagnetPose,
     m_world: Vec3,
     wanted: impl Fn(usize) -> bool,
-) -> Result<Vec<Column>, FieldError> {
+    reach: Reach,
+    emit: &mut impl FnMut(usize, &Column),
+) -> Result<(), FieldError> {
     pose.check()?;
     if !m_world.is_finite() {
         return Err(FieldError::NonFinite {
@@ -243,50 +295,180 @@ pub(crate) fn columns(
         ),
         Body::PointDipole { .. } => (Vec::new(), 0.0),
     };
-
-    // Scales: the exact centroid field of coils that may be in the near field, the dipole's else.
-    let mut near = vec![None; coils.len()];
-    let (mut f_scale, mut t_scale, mut b_scale) = (0.0_f64, 0.0_f64, 0.0_f64);
-    for (i, coil) in coils.coils().iter().enumerate() {
-        let (frame, _, mp) = coil.axial();
-        let r = p - frame.center_world();
-        let s = if r.length() < 2.0 * (mp.r_max + rho_mag) {
-            let s = coil.field_indexed(p, i)?;
-            near[i] = Some(s);
-            s
-        } else {
-            dipole_field(coil.moment_per_ampere(), r)?
-        };
-        f_scale = f_scale.max((s.grad * moment).length());
-        t_scale = t_scale.max(moment.cross(s.b).length());
-        b_scale = b_scale.max(s.b.length());
-    }
-    let tol = magnet.tolerance();
-    let allow = Allowance {
-        force: allowance(f_scale, tol),
-        torque: allowance(t_scale, tol),
-        field: allowance(b_scale, tol),
-    };
-
     let total_charge: f64 = faces.iter().map(|f| f.charge.abs()).sum();
-    // The table's error enters every node with weight |charge| dA (and lever arm <= rho_mag):
-    // it takes the model's half of the allowance.
-    let table_fits = |t: &FieldTable, loose: bool| {
-        let e = t.error_bound(loose);
-        !faces.is_empty()
-            && total_charge * e <= 0.5 * allow.force
-            && total_charge * e * rho_mag <= 0.5 * allow.torque
-            && e <= 0.5 * allow.field
+    let tol = magnet.tolerance();
+    let mut setup = Setup {
+        coils,
+        p,
+        moment,
+        faces,
+        rho_mag,
+        allow: Allowance::from_scales(Scales::default(), tol),
+        total_charge,
     };
     let mut slices = SliceCache::default();
-    let mut out = vec![Column::default(); coils.len()];
-    for (i, coil) in coils.coils().iter().enumerate() {
-        if !wanted(i) {
+    match reach {
+        Reach::Every => {
+            // Scales: the exact centroid field of coils that may be in the near field, the
+            // dipole's else.
+            let mut near = vec![None; coils.len()];
+            let mut scales = Scales::default();
+            for (i, coil) in coils.coils().iter().enumerate() {
+                let (frame, _, mp) = coil.axial();
+                let r = p - frame.center_world();
+                let s = if r.length() < 2.0 * (mp.r_max + rho_mag) {
+                    let s = coil.field_indexed(p, i)?;
+                    near[i] = Some(s);
+                    s
+                } else {
+                    dipole_field(coil.moment_per_ampere(), r)?
+                };
+                scales.add(&s, moment);
+            }
+            setup.allow = Allowance::from_scales(scales, tol);
+            for (i, known) in near.into_iter().enumerate() {
+                if wanted(i) {
+                    emit(i, &setup.full_column(i, known, &mut slices)?);
+                }
+            }
+            Ok(())
+        }
+        Reach::Cutoff => {
+            cutoff_columns(&mut setup, magnet, m_world, tol, wanted, &mut slices, emit)
+        }
+    }
+}
+
+/// [`Reach::Cutoff`]: the coils near the magnet in full, the rest from the point model where
+/// its bound fits, zero where the column's own bound does, and never visited beyond that.
+fn cutoff_columns<'a>(
+    setup: &mut Setup<'a>,
+    magnet: &Magnet,
+    m_world: Vec3,
+    tol: f64,
+    wanted: impl Fn(usize) -> bool,
+    slices: &mut SliceCache<'a>,
+    emit: &mut impl FnMut(usize, &Column),
+) -> Result<(), FieldError> {
+    let (coils, p, rho_mag, moment) = (setup.coils, setup.p, setup.rho_mag, setup.moment);
+    let index = coils.index();
+    let worst = index.worst();
+    let extent = Extent::of(magnet, m_world);
+    // The scale set: coils that may be in the near field (as for `Reach::Every`), or at least
+    // the nearest. The largest columns are theirs; a scale from fewer coils is only smaller, so
+    // the allowances only tighter.
+    let mut scale_set = Vec::new();
+    index.within(p, 2.0 * (worst.r_max + rho_mag), &mut scale_set);
+    if scale_set.is_empty() {
+        scale_set.extend(index.nearest(p));
+    }
+    let mut known = Vec::with_capacity(scale_set.len());
+    let mut scales = Scales::default();
+    for &(i, _) in &scale_set {
+        let s = coils.coils()[i].field_indexed(p, i)?;
+        scales.add(&s, moment);
+        known.push((i, s));
+    }
+    setup.allow = Allowance::from_scales(scales, tol);
+    let setup = &*setup;
+    let estimate = Triple {
+        force: setup.allow.force,
+        field: setup.allow.field,
+        torque: setup.allow.torque,
+    };
+    // Inside d_near not even the set's worst coil is certified at the estimated allowance
+    // without its safety factor (the computed columns usually bear that out; a coil beyond
+    // d_near that the rigorous allowance does not certify is integrated in full after all).
+    let optimistic = Triple {
+        force: estimate.force * SCALE_SAFETY,
+        field: estimate.field * SCALE_SAFETY,
+        torque: estimate.torque * SCALE_SAFETY,
+    };
+    let d_near = threshold(&optimistic, rho_mag, &worst, |d| extent.model_error(&worst, d));
+    let mut near = Vec::new();
+    index.within(p, d_near, &mut near);
+    for &(i, d) in &scale_set {
+        if d >= d_near {
+            near.push((i, d));
+        }
+    }
+    let mut largest = Triple {
+        force: 0.0,
+        field: 0.0,
+        torque: 0.0,
+    };
+    for &(i, _) in &near {
+        let s = known.iter().find(|(k, _)| *k == i).map(|(_, s)| *s);
+        // The scale set's columns bound the largest column from below, wanted or not.
+        if !(wanted(i) || s.is_some()) {
             continue;
         }
+        let col = setup.full_column(i, s, slices)?;
+        largest.force = largest.force.max(col.force.length());
+        largest.field = largest.field.max(col.field.length());
+        largest.torque = largest.torque.max(col.torque.length());
+        if wanted(i) {
+            emit(i, &col);
+        }
+    }
+    // Each computed column is within its allowance of the truth, so the true largest column is
+    // at least the computed one less that: the cutoff's allowance is rigorous relative to it.
+    let cut = Triple {
+        force: tol * (largest.force - setup.allow.force).max(0.0),
+        field: tol * (largest.field - setup.allow.field).max(0.0),
+        torque: tol * (largest.torque - setup.allow.torque).max(0.0),
+    };
+    let d_model = threshold(&cut, rho_mag, &worst, |d| extent.model_error(&worst, d));
+    let d_zero = threshold(&cut, rho_mag, &worst, |d| extent.column_size(&worst, d));
+    let mut far = Vec::new();
+    index.within(p, d_zero, &mut far);
+    for (i, d) in far {
+        if d < d_near || !wanted(i) || scale_set.iter().any(|(k, _)| *k == i) {
+            continue;
+        }
+        let (frame, _, mp) = coils.coils()[i].axial();
+        // Past d_model the worst coil's bound fits; before it, this coil's own may.
+        let certified =
+            d >= d_model || extent.model_error(&FarParams::of(mp), d).is_some_and(|e| e.fits(&cut));
+        let col = if certified {
+            let coil_moment = frame.axis_world() * (std::f64::consts::PI * mp.k1);
+            let (force, field, torque) = point_model(coil_moment, moment, p - index.center(i));
+            Column {
+                force,
+                torque,
+                field,
+            }
+        } else {
+            setup.full_column(i, None, slices)?
+        };
+        emit(i, &col);
+    }
+    Ok(())
+}
+
+impl<'a> Setup<'a> {
+    /// Coil `i`'s column by the cheapest source model and face rules that meet the allowance;
+    /// `known` is its exact sample at the centroid, if already computed.
+    fn full_column(
+        &self,
+        i: usize,
+        known: Option<FieldSample>,
+        slices: &mut SliceCache<'a>,
+    ) -> Result<Column, FieldError> {
+        let (coils, p, moment, faces) = (self.coils, self.p, self.moment, &self.faces);
+        let (rho_mag, allow, total_charge) = (self.rho_mag, self.allow, self.total_charge);
+        let coil = &coils.coils()[i];
+        // The table's error enters every node with weight |charge| dA (and lever arm <= rho_mag):
+        // it takes the model's half of the allowance.
+        let table_fits = |t: &FieldTable, loose: bool| {
+            let e = t.error_bound(loose);
+            !faces.is_empty()
+                && total_charge * e <= 0.5 * allow.force
+                && total_charge * e * rho_mag <= 0.5 * allow.torque
+                && e <= 0.5 * allow.field
+        };
         let (frame, filaments, mp) = coil.axial();
         let d = (p - frame.center_world()).length();
-        // Half the allowance for the source model, half for the surface rule.
         // Half the allowance for the source model, half for the surface rule. The model's force
         // error is the volume integral of (M.grad) of its field error (the divergence theorem
         // holds for both fields), so the gradient bound applies and the faces' near-cancellation
@@ -349,8 +531,9 @@ pub(crate) fn columns(
                 }
             }
         };
-        let known = if exact { near[i] } else { None };
-        let col = &mut out[i];
+        let known = if exact { known } else { None };
+        let mut out = Column::default();
+        let col = &mut out;
         if faces.is_empty() {
             let s = match known {
                 Some(s) => s,
@@ -359,14 +542,14 @@ pub(crate) fn columns(
             col.field = s.b;
             col.force = s.grad * moment;
             col.torque = moment.cross(s.b);
-            continue;
+            return Ok(out);
         }
         col.field = match known {
             Some(s) => s.b,
             None => source_b(source, frame, p, i)?,
         };
         let per_axis = 0.25 * allow.force.min(allow.torque / rho_mag) / faces.len() as f64;
-        for face in &faces {
+        for face in faces {
             let delta = face_distance(face, frame, r_lo, r_hi);
             let k = face.charge.abs() * b_max(face, delta);
             let n0 = rule_order(k, per_axis, delta, face.half_m[0]);
@@ -375,7 +558,7 @@ pub(crate) fn columns(
             let [h0, h1] = face.half_m;
             if let Source::Table(id, table, loose) = source {
                 let (force, torque) =
-                    table_face(face, [n0, n1], frame, (id, table, loose), &mut slices, p, i)?;
+                    table_face(face, [n0, n1], frame, (id, table, loose), slices, p, i)?;
                 col.force += force;
                 col.torque += torque;
                 continue;
@@ -390,8 +573,8 @@ pub(crate) fn columns(
                 }
             }
         }
+        Ok(out)
     }
-    Ok(out)
 }
 
 /// Force and torque (about `p_world`) per ampere of one face, its field from `table` (exact at

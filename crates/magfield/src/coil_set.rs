@@ -1,6 +1,6 @@
 //! Many independently driven coils, each with its own pose: the [`FieldModel`] of a coil system.
 
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 use magnav_core::{FieldError, FieldModel, FieldSample, Vec3};
 use serde::{Deserialize, Serialize};
@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::actuation::ZERO_SAMPLE;
 use crate::axisymmetric::Filament;
 use crate::circular_loop::{CircularLoop, on_wire};
+use crate::coil_index::CoilIndex;
 use crate::field_table::{FieldTable, TableDomain, TableReport};
 use crate::frame::CoilFrame;
 use crate::multipole::Multipole;
@@ -87,13 +88,28 @@ impl From<PlanarSpiral> for Coil {
 
 /// An ordered set of coils; coil `i` is column `i` of every actuation map.
 ///
-/// Optionally carries field tables ([`CoilSet::with_field_tables`]): derived data, shared by
-/// clones, not serialised and ignored by `==`.
+/// Optionally carries field tables ([`CoilSet::with_field_tables`]), and a spatial index of the
+/// coil centres built on first use by [`crate::actuation`] and [`crate::wrench`] (to find the
+/// coils near a magnet without visiting the others): derived data, not serialised and ignored
+/// by `==`.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct CoilSet {
     coils: Vec<Coil>,
     #[serde(skip)]
     tables: FieldTables,
+    #[serde(skip)]
+    index: IndexCache,
+}
+
+/// The lazily built [`CoilIndex`] (reset whenever the coils change).
+#[derive(Debug, Clone, Default)]
+struct IndexCache(OnceLock<CoilIndex>);
+
+impl PartialEq for IndexCache {
+    /// An index is a cache of the coils' positions: two sets of equal coils are equal.
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 /// One table per distinct coil geometry and, per coil, which one it uses.
@@ -117,6 +133,7 @@ impl CoilSet {
         Self {
             coils,
             tables: FieldTables::default(),
+            index: IndexCache::default(),
         }
     }
 
@@ -225,6 +242,12 @@ impl CoilSet {
     /// Appends a coil (it becomes the last column).
     pub fn push(&mut self, coil: impl Into<Coil>) {
         self.coils.push(coil.into());
+        self.index = IndexCache::default();
+    }
+
+    /// The spatial index of the coil centres, built on first use.
+    pub(crate) fn index(&self) -> &CoilIndex {
+        self.index.0.get_or_init(|| CoilIndex::build(&self.coils))
     }
 
     /// The coils, in column order.

@@ -28,6 +28,7 @@
 
 mod axisymmetric;
 mod circular_loop;
+mod coil_index;
 mod coil_set;
 pub mod elliptic;
 mod frame;
@@ -41,6 +42,7 @@ pub use frame::CoilFrame;
 pub use spiral::{PlanarSpiral, SpiralSpec};
 mod actuation;
 mod adaptive;
+mod cutoff;
 mod dipole;
 mod field_table;
 mod interaction;
@@ -48,7 +50,10 @@ mod magnet;
 mod multipole;
 pub mod quadrature;
 
-pub use actuation::{Wrench, actuation, actuation_volume, wrench, wrench_volume};
+pub use actuation::{
+    Wrench, actuation, actuation_every_coil, actuation_volume, wrench, wrench_every_coil,
+    wrench_volume,
+};
 pub use adaptive::SCALE_SAFETY;
 pub use dipole::{dipole_dipole_force, dipole_dipole_torque, dipole_field};
 pub use field_table::{

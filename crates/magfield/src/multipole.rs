@@ -22,6 +22,10 @@ pub(crate) struct Multipole {
     pub s1: f64,
     /// sum |N_i| R_i^2, m^2.
     pub s2: f64,
+    /// sum |N_i| R_i^4, m^4: bounds the l = 3 term exactly (|g_3| = 3/4), not by s2 R_max^2.
+    pub s4: f64,
+    /// sum N_i R_i^2 (signed), m^2: the moment per ampere is pi k1 along the axis.
+    pub k1: f64,
     /// Innermost and outermost turn radius, m.
     pub r_min: f64,
     /// Outermost turn radius, m.
@@ -55,6 +59,8 @@ impl Multipole {
         Self {
             s1: sum(&|f| f.turns().abs() * f.radius()),
             s2: sum(&|f| f.turns().abs() * f.radius().powi(2)),
+            s4: sum(&|f| f.turns().abs() * f.radius().powi(4)),
+            k1,
             r_min: filaments
                 .iter()
                 .map(Filament::radius)
@@ -65,41 +71,85 @@ impl Multipole {
         }
     }
 
-    /// sum_{k >= k0} weight(k) q^k for q <= MAX_TAIL_RATIO (converges to 1e-12 relative).
-    fn tail(q: f64, k0: u32, weight: impl Fn(f64) -> f64) -> f64 {
-        let mut sum = 0.0;
-        let mut qk = q.powi(k0 as i32);
-        for k in k0..400 {
-            let term = weight(f64::from(k)) * qk;
-            sum += term;
-            if term <= 1e-12 * sum {
-                break;
-            }
-            qk *= q;
-        }
-        sum
-    }
-
     /// Bounds on |B - B_model| and |grad B - grad B_model| per ampere at distance `r` from the
     /// centre, for the model that keeps the terms below l = 2 k0 + 1 (k0 = 1: the dipole; k0 = 2:
     /// the equivalent filament, whose l = 5 term is off by `delta5`). `None` if r is too close.
     pub(crate) fn remainder(&self, r: f64, k0: u32) -> Option<(f64, f64)> {
+        let far = FarParams::of(self);
+        match k0 {
+            1 => far.dipole_remainder(r),
+            _ => {
+                let (q, c, b_sum, g_sum) = far.tail_sums(r)?;
+                // From k = 3 on: the k = 2 terms (6 q^2 and 42 q^2) are the l = 5 mismatch's.
+                let (r3, q2) = (r * r * r, q * q);
+                let l5 = 0.25 * MU0 * self.delta5 / (r3 * r3 * r);
+                Some((
+                    6.0 * l5 + c / r3 * (b_sum - 6.0 * q2),
+                    42.0 * l5 / r + c / (r3 * r) * (g_sum - 42.0 * q2),
+                ))
+            }
+        }
+    }
+}
+
+/// What the far-field bounds of a coil depend on: sum |N_i| R_i^2, sum |N_i| R_i^4 and the
+/// outermost radius. Every bound grows with each, so the componentwise maximum over a set
+/// bounds every coil of it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct FarParams {
+    pub s2: f64,
+    pub s4: f64,
+    pub r_max: f64,
+}
+
+impl FarParams {
+    pub(crate) fn of(m: &Multipole) -> Self {
+        Self {
+            s2: m.s2,
+            s4: m.s4,
+            r_max: m.r_max,
+        }
+    }
+
+    pub(crate) fn max(self, o: Self) -> Self {
+        Self {
+            s2: self.s2.max(o.s2),
+            s4: self.s4.max(o.s4),
+            r_max: self.r_max.max(o.r_max),
+        }
+    }
+
+    /// An upper bound on the moment per ampere, pi sum |N_i| R_i^2 (A m^2 / A).
+    pub(crate) fn moment_bound(&self) -> f64 {
+        std::f64::consts::PI * self.s2
+    }
+
+    /// q = (R_max / r)^2, c = (mu0 / 4) s2 and the sums over k >= 2 of (2k + 2) q^k and
+    /// (2k + 2)(2k + 3) q^k: with |c_l| <= (mu0 / 4) s2 R_max^(2k) for l = 2k + 1, the terms from
+    /// l = 5 on change B by at most c / r^3 times the first and grad B by c / r^4 times the
+    /// second (|B_l| <= (l + 1) |c_l| / r^(l+2), |grad B_l| <= (l + 1)(l + 2) |c_l| / r^(l+3)).
+    /// Closed forms from sum k^j q^k (j = 0, 1, 2), no loop: the cutoff certifies every far coil
+    /// with these. `None` if r is too close (q above `MAX_TAIL_RATIO`).
+    fn tail_sums(&self, r: f64) -> Option<(f64, f64, f64, f64)> {
         let q = (self.r_max / r).powi(2);
         if q.is_nan() || q > MAX_TAIL_RATIO {
             return None;
         }
-        let c = 0.25 * MU0 * self.s2;
-        // l = 2k + 1: |B_l| <= (l + 1) |c_l| / r^(l+2), |grad B_l| <= (l + 1)(l + 2) |c_l| / r^(l+3).
-        let b_tail = |from: u32| c / r.powi(3) * Self::tail(q, from, |k| 2.0 * k + 2.0);
-        let g_tail =
-            |from: u32| c / r.powi(4) * Self::tail(q, from, |k| (2.0 * k + 2.0) * (2.0 * k + 3.0));
-        Some(match k0 {
-            1 => (b_tail(1), g_tail(1)),
-            _ => {
-                let l5 = 0.25 * MU0 * self.delta5 / r.powi(7);
-                (6.0 * l5 + b_tail(3), 42.0 * l5 / r + g_tail(3))
-            }
-        })
+        let u = 1.0 / (1.0 - q);
+        let (a1, a2, a3) = (q * u, q * u * u, q * (1.0 + q) * u * u * u);
+        let b_sum = 2.0 * a2 + 2.0 * a1 - 4.0 * q;
+        let g_sum = 4.0 * a3 + 10.0 * a2 + 6.0 * a1 - 20.0 * q;
+        Some((q, 0.25 * MU0 * self.s2, b_sum, g_sum))
+    }
+
+    /// Bounds on |B - B_dipole| and |grad B - grad B_dipole| (operator norm) per ampere at
+    /// distance `r` from the centre: the l = 3 term from s4 and |g_3| = 3/4 exactly, the rest
+    /// from [`FarParams::tail_sums`]. `None` if r is too close.
+    pub(crate) fn dipole_remainder(&self, r: f64) -> Option<(f64, f64)> {
+        let (_, c, b_sum, g_sum) = self.tail_sums(r)?;
+        let r3 = r * r * r;
+        let l3 = 0.25 * MU0 * 0.75 * self.s4 / (r3 * r * r);
+        Some((4.0 * l3 + c / r3 * b_sum, 20.0 * l3 / r + c / (r3 * r) * g_sum))
     }
 }
 

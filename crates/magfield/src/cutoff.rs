@@ -1,0 +1,343 @@
+//! Far coils at O(1) each, with a rigorous bound: the coil's point dipole acting on the magnet's
+//! total moment, or exactly zero.
+//!
+//! For a coil at distance d from the centroid (centre to centre) the *point model* of its column
+//! is B1(p) for the field, (mu . grad) B1(p) for the force and mu x B1(p) for the torque, with
+//! B1 the coil's dipole field and mu = M V. Its error has two parts (`docs/physics.md`, "Coil
+//! cutoff"):
+//!
+//! * the coil's multipole tail B - B1 ([`FarParams::dipole_remainder`], at d - rho over the
+//!   magnet's bounding ball of radius rho);
+//! * the magnet's extent: B1 varies over the body. A body symmetric about its centroid has no odd
+//!   moments, and every component of B1 and its derivatives is harmonic, so the second-order term
+//!   (1/2) tr(S H) (S = <s s^T>, H the Hessian) equals (1/2) tr((S - lambda I) H) for any lambda:
+//!   at most (1/2) (I_max - I_min) |H|, where the I are S's eigenvalues (L_k^2 / 12 for a
+//!   cuboid), zero for a cube. The fourth-order remainder is bounded by <|s|^4>. Derivatives come
+//!   from B1 = (mu0 / 4 pi) grad (m . grad)(1/r) and |n-th derivative of 1/r| <= n! / r^(n+1) as
+//!   a symmetric n-linear form (the directional derivative is n! P_n / r^(n+1), |P_n| <= 1, and a
+//!   symmetric form's norm is attained on the diagonal).
+//!
+//! A column whose whole size is bounded below the allowance is zero: |B| <= |B1| + tail, and
+//! the force and torque likewise over the bounding ball.
+
+use magnav_core::Vec3;
+
+use crate::magnet::{Body, Magnet};
+use crate::multipole::FarParams;
+
+/// mu0 / (4 pi), exactly as the dipole formulas use it.
+const MU0_4PI: f64 = magnav_core::units::MU0 / (4.0 * std::f64::consts::PI);
+
+/// Absolute bounds (or allowances) for one column's force (N/A), field (T/A), torque (N m/A).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Triple {
+    pub force: f64,
+    pub field: f64,
+    pub torque: f64,
+}
+
+impl Triple {
+    /// Every part within `allow` (NaN never fits).
+    pub(crate) fn fits(&self, allow: &Triple) -> bool {
+        self.force <= allow.force && self.field <= allow.field && self.torque <= allow.torque
+    }
+}
+
+/// The magnet as the far-field bounds see it (at the actuation magnetisation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Extent {
+    /// |M| V, A m^2.
+    mu: f64,
+    /// Radius of the bounding ball about the centroid, m.
+    rho: f64,
+    /// sqrt(<|s|^2>), m: bounds <|s|> (Cauchy-Schwarz), the torque's lever arm.
+    rms: f64,
+    /// I_max - I_min of the second-moment tensor <s s^T>, m^2.
+    spread: f64,
+    /// <|s|^4>, m^4.
+    fourth: f64,
+}
+
+impl Extent {
+    pub(crate) fn of(magnet: &Magnet, m_world: Vec3) -> Self {
+        let mu = m_world.length() * magnet.volume_m3();
+        match *magnet.body() {
+            Body::PointDipole { .. } => Self {
+                mu,
+                rho: 0.0,
+                rms: 0.0,
+                spread: 0.0,
+                fourth: 0.0,
+            },
+            Body::Cuboid { size_body_m: l } => {
+                // Uniform on [-L/2, L/2]: <x^2> = L^2 / 12, <x^4> = L^4 / 80.
+                let i = (l * l) / 12.0;
+                let fourth = (l.x.powi(4) + l.y.powi(4) + l.z.powi(4)) / 80.0
+                    + 2.0 * (i.x * i.y + i.y * i.z + i.z * i.x);
+                Self {
+                    mu,
+                    rho: 0.5 * l.length(),
+                    rms: (i.x + i.y + i.z).sqrt(),
+                    spread: i.max_element() - i.min_element(),
+                    fourth,
+                }
+            }
+        }
+    }
+
+    /// Bounds on the point model's error for a coil of parameters `far` whose centre is `d`
+    /// from the centroid; `None` where the coil's multipole series is not known to converge
+    /// over the magnet.
+    pub(crate) fn model_error(&self, far: &FarParams, d: f64) -> Option<Triple> {
+        let r = d - self.rho;
+        if r.is_nan() || r <= 0.0 {
+            return None;
+        }
+        let (eb_r, eg_r) = far.dipole_remainder(r)?;
+        let (eb_d, _) = far.dipole_remainder(d)?;
+        // (mu0 / 4 pi) |mu| |m_coil|: the scale of every derivative term.
+        let k = MU0_4PI * self.mu * far.moment_bound();
+        let (d2, r2) = (d * d, r * r);
+        let (d5, r7) = (d2 * d2 * d, r2 * r2 * r2 * r);
+        // Force: (1/2) spread 5! / d^6 + <|s|^4> 7! / 4! / r^8; torque: M x <B1> gives
+        // (1/2) spread 4! / d^5 + <|s|^4> 6! / 4! / r^7, <s x (M.grad) B1> gives
+        // spread 4! / d^5 + <|s|^4> 6! / 3! / r^7.
+        Some(Triple {
+            force: self.mu * eg_r + k * (60.0 * self.spread / (d5 * d) + 210.0 * self.fourth / (r7 * r)),
+            field: eb_d,
+            torque: self.mu * (eb_r + self.rms * eg_r)
+                + k * (36.0 * self.spread / d5 + 150.0 * self.fourth / r7),
+        })
+    }
+
+    /// Bounds on the column itself (how far it is from zero), as [`Extent::model_error`].
+    pub(crate) fn column_size(&self, far: &FarParams, d: f64) -> Option<Triple> {
+        let r = d - self.rho;
+        if r.is_nan() || r <= 0.0 {
+            return None;
+        }
+        let (eb_r, eg_r) = far.dipole_remainder(r)?;
+        let (eb_d, _) = far.dipole_remainder(d)?;
+        let km = MU0_4PI * far.moment_bound();
+        let (b_ball, g_ball) = (2.0 * km / (r * r * r) + eb_r, 6.0 * km / (r * r * r * r) + eg_r);
+        Some(Triple {
+            force: self.mu * g_ball,
+            field: 2.0 * km / (d * d * d) + eb_d,
+            torque: self.mu * (b_ball + self.rms * g_ball),
+        })
+    }
+}
+
+/// The smallest distance (to a relative 1e-6, rounded up) from which `bound` fits `allow` for
+/// good, given that `bound` only falls with distance; infinity if it never does.
+pub(crate) fn threshold(
+    allow: &Triple,
+    rho: f64,
+    far: &FarParams,
+    bound: impl Fn(f64) -> Option<Triple>,
+) -> f64 {
+    let fits = |d: f64| bound(d).is_some_and(|b| b.fits(allow));
+    // Below this the tail series is not known to converge anywhere on the magnet.
+    let mut lo = (rho + 1.25 * far.r_max) * (1.0 + 1e-12);
+    if !(lo > 0.0) {
+        lo = f64::MIN_POSITIVE;
+    }
+    if fits(lo) {
+        return lo;
+    }
+    let mut hi = 2.0 * lo;
+    let mut doublings = 0;
+    while !fits(hi) {
+        hi *= 2.0;
+        doublings += 1;
+        if doublings > 64 || !hi.is_finite() {
+            return f64::INFINITY;
+        }
+    }
+    while hi - lo > 1e-6 * hi {
+        let mid = 0.5 * (lo + hi);
+        if fits(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hi
+}
+
+/// The point model's (force, field, torque) per ampere for a coil of moment `coil_moment` (per
+/// ampere) at offset `r` from it, on a magnet of moment `mu_world`.
+///
+/// One square root and one division for all three (this runs for every far coil):
+/// B = k (3 (m.r) r / r^2 - m) / r^3 and
+/// F = 3 k / r^5 [(m.r) mu + (mu.r) m + (m.mu) r - 5 (m.r)(mu.r) r / r^2], k = mu0 / (4 pi).
+#[inline]
+pub(crate) fn point_model(coil_moment: Vec3, mu_world: Vec3, r: Vec3) -> (Vec3, Vec3, Vec3) {
+    let (m, mu) = (coil_moment, mu_world);
+    let r2 = r.length_squared();
+    let inv_r2 = 1.0 / r2;
+    let k_r3 = MU0_4PI * inv_r2 * inv_r2.sqrt();
+    let (a, b) = (m.dot(r), mu.dot(r));
+    let field = k_r3 * ((3.0 * a * inv_r2) * r - m);
+    let force = (3.0 * k_r3 * inv_r2)
+        * (a * mu + b * m + m.dot(mu) * r - (5.0 * a * b * inv_r2) * r);
+    (force, field, mu.cross(field))
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::magnet::Material;
+
+    fn seed() -> (Magnet, Vec3) {
+        let m = Vec3::new(0.0, 0.0, -5.1e4);
+        let magnet = Magnet::cuboid(
+            Vec3::new(300e-6, 300e-6, 250e-6),
+            Material::Hard {
+                magnetization_body_a_per_m: m,
+            },
+        )
+        .unwrap();
+        (magnet, m)
+    }
+
+    #[test]
+    fn cuboid_moments_match_a_fine_midpoint_sum() {
+        let (magnet, m) = seed();
+        let e = Extent::of(&magnet, m);
+        let n = 60;
+        let (mut s2, mut s4, mut rho) = (0.0, 0.0, 0.0_f64);
+        for i in 0..n {
+            for j in 0..n {
+                for k in 0..n {
+                    let u = |a: usize, l: f64| ((a as f64 + 0.5) / n as f64 - 0.5) * l;
+                    let s = Vec3::new(u(i, 300e-6), u(j, 300e-6), u(k, 250e-6));
+                    s2 += s.length_squared();
+                    s4 += s.length_squared().powi(2);
+                    rho = rho.max(s.length());
+                }
+            }
+        }
+        let count = (n * n * n) as f64;
+        assert!((e.rms.powi(2) - s2 / count).abs() < 1e-3 * e.rms.powi(2));
+        assert!((e.fourth - s4 / count).abs() < 2e-3 * e.fourth);
+        assert!(e.rho >= rho && e.rho < 1.02 * rho);
+        assert!((e.spread - (300e-6f64.powi(2) - 250e-6f64.powi(2)) / 12.0).abs() < 1e-20);
+        assert!((e.mu - 5.1e4 * 300e-6 * 300e-6 * 250e-6).abs() < 1e-18);
+    }
+
+    /// The bounds against the truth: one seed microcoil, the column from the order-14 volume
+    /// rule (converged far beyond these errors at these distances), magnets of every kind and
+    /// orientation. Both bounds must hold; the printout shows how loose they are.
+    #[test]
+    fn model_error_and_column_size_bound_the_truth() {
+        use crate::{CoilSet, PlanarSpiral, actuation_volume};
+        let coil = PlanarSpiral::seed_microcoil(Vec3::ZERO).unwrap();
+        let far = FarParams::of(coil.multipole());
+        let coil_moment = coil.moment_per_ampere();
+        let set: CoilSet = std::iter::once(coil.into()).collect();
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut unit = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut loosest = [f64::INFINITY; 3];
+        for case in 0..60 {
+            let dir = Vec3::new(unit() - 0.5, unit() - 0.5, unit() - 0.5).normalize();
+            let magnet = match case % 3 {
+                0 => Magnet::cuboid(
+                    Vec3::new(300e-6, 300e-6, 250e-6),
+                    Material::Hard { magnetization_body_a_per_m: dir * 1e6 },
+                ),
+                1 => Magnet::cuboid(
+                    Vec3::new(450e-6, 150e-6, 0.5e-6),
+                    Material::Soft { chi_eff: 100.0, saturation_a_per_m: 4.85e5 },
+                ),
+                _ => Magnet::point_dipole(2.25e-11, Material::Hard { magnetization_body_a_per_m: dir * 1e6 }),
+            }
+            .unwrap()
+            .with_order(14)
+            .unwrap();
+            let d = 0.9e-3 + 5e-3 * unit() * unit();
+            let azimuth = std::f64::consts::TAU * unit();
+            let z = (250e-6 + 500e-6 * unit()).min(0.9 * d);
+            let h = (d * d - z * z).sqrt();
+            let pose = MagnetPose::new(
+                Vec3::new(h * azimuth.cos(), h * azimuth.sin(), z),
+                std::f64::consts::TAU * unit(),
+            );
+            let m_world = magnet.actuation_magnetization_world(&pose);
+            let extent = Extent::of(&magnet, m_world);
+            let (Some(err), Some(size)) = (extent.model_error(&far, d), extent.column_size(&far, d))
+            else {
+                continue;
+            };
+            let a = actuation_volume(&set, &magnet, &pose).unwrap();
+            let truth = [
+                Vec3::new(a.row(0)[0], a.row(1)[0], a.row(2)[0]),
+                Vec3::new(a.row(3)[0], a.row(4)[0], a.row(5)[0]),
+                Vec3::new(a.row(6)[0], a.row(7)[0], a.row(8)[0]),
+            ];
+            let (f, b, t) = point_model(coil_moment, m_world * magnet.volume_m3(), pose.p_world);
+            let model = [f, b, t];
+            let bounds = [err.force, err.field, err.torque];
+            let sizes = [size.force, size.field, size.torque];
+            for g in 0..3 {
+                let e = (model[g] - truth[g]).length();
+                assert!(e <= bounds[g], "case {case} d {d} group {g}: error {e:e} > bound {:e}", bounds[g]);
+                assert!(truth[g].length() <= sizes[g], "case {case} group {g}: size");
+                if e > 0.0 {
+                    loosest[g] = loosest[g].min(bounds[g] / e);
+                }
+            }
+        }
+        println!("smallest bound / error (force, field, torque): {loosest:?}");
+    }
+
+    #[test]
+    fn point_model_is_the_dipole_dipole_interaction() {
+        let (m, mu, r) = (
+            Vec3::new(1e-7, -2e-7, 3e-7),
+            Vec3::new(-4e-7, 0.5e-7, 1e-6),
+            Vec3::new(1.1e-3, -0.4e-3, 0.3e-3),
+        );
+        let (f, b, t) = point_model(m, mu, r);
+        let s = crate::dipole::dipole_field(m, r).unwrap();
+        let close = |a: Vec3, b: Vec3| (a - b).length() <= 1e-13 * b.length();
+        assert!(close(b, s.b));
+        assert!(close(f, s.grad * mu));
+        assert!(close(f, crate::dipole::dipole_dipole_force(m, mu, r)));
+        assert!(close(t, mu.cross(s.b)));
+    }
+
+    #[test]
+    fn thresholds_are_where_the_monotone_bound_starts_to_fit() {
+        let (magnet, m) = seed();
+        let e = Extent::of(&magnet, m);
+        let far = FarParams {
+            s2: 9.186e-8,
+            s4: 1.3537e-15,
+            r_max: 150e-6,
+        };
+        let allow = Triple {
+            force: 2.7e-10,
+            field: 4.8e-8,
+            torque: 5.7e-14,
+        };
+        let d = threshold(&allow, e.rho, &far, |d| e.model_error(&far, d));
+        assert!(e.model_error(&far, d).unwrap().fits(&allow));
+        assert!(!e.model_error(&far, 0.999 * d).unwrap().fits(&allow));
+        assert!(d > 1e-3 && d < 5e-3, "{d}");
+        let z = threshold(&allow, e.rho, &far, |d| e.column_size(&far, d));
+        assert!(z > d, "{z} {d}");
+        let never = Triple {
+            force: 0.0,
+            field: 0.0,
+            torque: 0.0,
+        };
+        assert_eq!(threshold(&never, e.rho, &far, |d| e.model_error(&far, d)), f64::INFINITY);
+    }
+}

@@ -1,0 +1,220 @@
+//! The coil cutoff: `actuation` / `wrench` (far coils from the point model or zero) against
+//! `actuation_every_coil` (every coil integrated) on 8 x 8 and 32 x 32 arrays, and against the
+//! converged brute-force volume rule where that is affordable.
+#![allow(clippy::unwrap_used)]
+
+use magfield::{
+    CoilSet, Magnet, MagnetPose, Material, TableDomain, actuation, actuation_every_coil,
+    actuation_volume, wrench, wrench_every_coil,
+};
+use magnav_core::{Actuation, Vec3};
+use proptest::prelude::*;
+use std::sync::OnceLock;
+
+fn seed_radii() -> Vec<f64> {
+    (0..10)
+        .map(|i| (150.0 - 14.0 * f64::from(i)) * 1e-6)
+        .collect()
+}
+
+fn array(n: usize) -> CoilSet {
+    CoilSet::spiral_array(n, n, 500e-6, Vec3::ZERO, &seed_radii()).unwrap()
+}
+
+/// The benchmark's robot: NdFeB-like, 300 x 300 x 250 um, M = (0, 0, -5.1e4) A/m.
+fn robot(m: Vec3, tol: f64) -> Magnet {
+    Magnet::cuboid(
+        Vec3::new(300e-6, 300e-6, 250e-6),
+        Material::Hard {
+            magnetization_body_a_per_m: m,
+        },
+    )
+    .unwrap()
+    .with_tolerance(tol)
+    .unwrap()
+}
+
+fn film(tol: f64) -> Magnet {
+    Magnet::cuboid(
+        Vec3::new(450e-6, 150e-6, 0.5e-6),
+        Material::Soft {
+            chi_eff: 100.0,
+            saturation_a_per_m: 4.85e5,
+        },
+    )
+    .unwrap()
+    .with_tolerance(tol)
+    .unwrap()
+}
+
+/// The 32 x 32 array with the runner's field tables (robot centroid 275 um), built once.
+fn tabled32() -> &'static CoilSet {
+    static SET: OnceLock<CoilSet> = OnceLock::new();
+    SET.get_or_init(|| {
+        let set = array(32);
+        let m = robot(Vec3::new(0.0, 0.0, -5.1e4), 1e-4);
+        let domain = TableDomain::for_planar_robot(&set, &m, 275e-6, 275e-6, 1e-3).unwrap();
+        set.with_field_tables(&domain).unwrap()
+    })
+}
+
+fn column(a: &Actuation, group: usize, c: usize) -> Vec3 {
+    Vec3::new(
+        a.row(3 * group)[c],
+        a.row(3 * group + 1)[c],
+        a.row(3 * group + 2)[c],
+    )
+}
+
+fn largest(a: &Actuation, group: usize) -> f64 {
+    (0..a.n_coils())
+        .map(|c| column(a, group, c).length())
+        .fold(0.0, f64::max)
+}
+
+/// Worst column error of each row group (force, field, torque) over that group's largest
+/// column of `reference`, and the worst single row entry likewise.
+fn relative_errors(got: &Actuation, reference: &Actuation) -> [f64; 3] {
+    let mut out = [0.0; 3];
+    for (g, o) in out.iter_mut().enumerate() {
+        let err = (0..reference.n_coils())
+            .map(|c| (column(got, g, c) - column(reference, g, c)).length())
+            .fold(0.0, f64::max);
+        *o = err / largest(reference, g);
+    }
+    out
+}
+
+fn zero_columns(a: &Actuation) -> usize {
+    (0..a.n_coils())
+        .filter(|&c| (0..9).all(|r| a.row(r)[c] == 0.0))
+        .count()
+}
+
+/// A centroid over the n x n array (pitch 500 um), or off its edge, at 250..600 um.
+fn centroid(n: usize) -> impl Strategy<Value = Vec3> {
+    let half = 0.25e-3 * n as f64 + 1.0e-3;
+    (-half..half, -half..half, 250e-6f64..600e-6).prop_map(|(x, y, z)| Vec3::new(x, y, z))
+}
+
+fn unit_vec() -> impl Strategy<Value = Vec3> {
+    (0.0..std::f64::consts::TAU, -1.0f64..1.0).prop_map(|(phi, c)| {
+        let s = (1.0 - c * c).sqrt();
+        Vec3::new(s * phi.cos(), s * phi.sin(), c)
+    })
+}
+
+/// The case: the bench robot over the 32 x 32 array at tolerance 1e-4, at poses over
+/// the middle, near an edge, over a corner and off the array: every row of the cut-off map
+/// within 1e-4 of the largest column of the every-coil map, many far columns exactly zero.
+#[test]
+fn cutoff_on_the_32x32_array_matches_every_coil() {
+    let set = array(32);
+    let m = robot(Vec3::new(0.0, 0.0, -5.1e4), 1e-4);
+    for (p, heading) in [
+        (Vec3::new(0.0, 0.0, 275e-6), 0.0),
+        (Vec3::new(1.3e-3, -0.4e-3, 275e-6), 0.7),
+        (Vec3::new(-7.0e-3, 6.9e-3, 275e-6), 2.1),
+        (Vec3::new(9.5e-3, -2.0e-3, 400e-6), -1.0),
+    ] {
+        let pose = MagnetPose::new(p, heading);
+        let full = actuation_every_coil(&set, &m, &pose).unwrap();
+        for s in [&set, tabled32()] {
+            let cut = actuation(s, &m, &pose).unwrap();
+            let errs = relative_errors(&cut, &full);
+            println!(
+                "32x32 at {p:?} (tables: {}): errors {errs:?}, {} zero columns",
+                !s.field_table_reports().is_empty(),
+                zero_columns(&cut)
+            );
+            assert!(errs.iter().all(|e| *e <= 1e-4), "{p:?}: {errs:?}");
+            assert_eq!(cut.n_coils(), 1024);
+        }
+    }
+    // From a corner the far corner is 21 mm away: its columns are certified zero.
+    let corner = MagnetPose::new(Vec3::new(-7.75e-3, -7.75e-3, 275e-6), 0.0);
+    let cut = actuation(&set, &m, &corner).unwrap();
+    assert!(zero_columns(&cut) > 50, "{}", zero_columns(&cut));
+}
+
+/// On the 8 x 8 array the cut-off map is held against the converged brute force (order 14),
+/// not only against the every-coil map.
+#[test]
+fn cutoff_on_the_8x8_array_meets_the_tolerance_against_the_brute_force() {
+    let set = array(8);
+    for (m, p, heading, tol) in [
+        (robot(Vec3::new(0.0, 0.0, -5.1e4), 1e-4), Vec3::new(0.0, 0.0, 275e-6), 0.0, 1e-4),
+        (robot(Vec3::new(0.3e6, 0.0, -1e6), 1e-5), Vec3::new(-1.6e-3, 1.1e-3, 300e-6), 0.4, 1e-5),
+        (film(1e-4), Vec3::new(1.9e-3, 0.2e-3, 250e-6), 1.2, 1e-4),
+    ] {
+        let pose = MagnetPose::new(p, heading);
+        let brute = actuation_volume(&set, &m.clone().with_order(14).unwrap(), &pose).unwrap();
+        let cut = actuation(&set, &m, &pose).unwrap();
+        let errs = relative_errors(&cut, &brute);
+        println!("8x8 at {p:?}, tol {tol:e}: errors {errs:?}");
+        assert!(errs.iter().all(|e| *e <= tol), "{p:?}: {errs:?}");
+    }
+}
+
+/// `wrench` is `actuation . currents` (a hard magnet is linear in the currents), within the
+/// tolerance times the largest column times sum |I|, with dense and with sparse currents.
+#[test]
+fn wrench_is_the_actuation_map_applied_to_the_currents() {
+    let set = array(32);
+    let m = robot(Vec3::new(0.0, 0.0, -5.1e4), 1e-4);
+    let pose = MagnetPose::new(Vec3::new(0.6e-3, -1.1e-3, 275e-6), 0.3);
+    let a = actuation(&set, &m, &pose).unwrap();
+    let dense: Vec<f64> = (0..1024).map(|i| 0.1 * (f64::from(i) * 0.37).sin()).collect();
+    let sparse: Vec<f64> = (0..1024)
+        .map(|i| if i % 7 == 3 { 0.2 } else { 0.0 })
+        .collect();
+    for currents in [dense, sparse] {
+        let w = wrench(&set, &currents, &m, &pose).unwrap();
+        let w_every = wrench_every_coil(&set, &currents, &m, &pose).unwrap();
+        let y = a.apply(&currents);
+        let amps: f64 = currents.iter().map(|i| i.abs()).sum();
+        let (f_bound, t_bound) = (1e-4 * largest(&a, 0) * amps, 1e-4 * largest(&a, 2) * amps);
+        let f = Vec3::new(y[0], y[1], y[2]);
+        let t = Vec3::new(y[6], y[7], y[8]);
+        assert!((w.force_world_n - f).length() <= f_bound, "{w:?} vs {f:?}");
+        assert!((w.torque_world_nm - t).length() <= t_bound, "{w:?} vs {t:?}");
+        assert!((w.force_world_n - w_every.force_world_n).length() <= f_bound);
+        assert!((w.torque_world_nm - w_every.torque_world_nm).length() <= t_bound);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    /// Random poses, magnetisation directions and tolerances on the 32 x 32 array (with and
+    /// without tables): every row of the cut-off map within the tolerance of the every-coil map.
+    #[test]
+    fn cutoff_matches_every_coil_on_32x32(
+        p in centroid(32), heading in -3.2f64..3.2, dir in unit_vec(),
+        tol in prop::sample::select(vec![1e-3, 1e-4, 1e-5]), tables in any::<bool>()
+    ) {
+        let plain = array(32);
+        let set = if tables { tabled32() } else { &plain };
+        let m = robot(dir * 5.1e4, tol);
+        let pose = MagnetPose::new(p, heading);
+        let errs = relative_errors(
+            &actuation(set, &m, &pose).unwrap(),
+            &actuation_every_coil(&plain, &m, &pose).unwrap(),
+        );
+        prop_assert!(errs.iter().all(|e| *e <= tol), "tol {tol:e}: {errs:?}");
+    }
+
+    /// Random poses on the 8 x 8 array against the converged brute force, hard and soft.
+    #[test]
+    fn cutoff_meets_the_tolerance_on_8x8(
+        p in centroid(8), heading in -3.2f64..3.2, dir in unit_vec(), soft in any::<bool>(),
+        tol in prop::sample::select(vec![1e-3, 1e-4])
+    ) {
+        let set = array(8);
+        let m = if soft { film(tol) } else { robot(dir * 5.1e4, tol) };
+        let pose = MagnetPose::new(p, heading);
+        let brute = actuation_volume(&set, &m.clone().with_order(14).unwrap(), &pose).unwrap();
+        let errs = relative_errors(&actuation(&set, &m, &pose).unwrap(), &brute);
+        prop_assert!(errs.iter().all(|e| *e <= tol), "tol {tol:e}: {errs:?}");
+    }
+}
