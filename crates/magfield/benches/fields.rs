@@ -10,7 +10,7 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use magfield::{
     CircularLoop, CoilSet, Magnet, MagnetPose, Material, PlanarSpiral, TableDomain, actuation,
-    actuation_volume, wrench,
+    actuation_every_coil, actuation_volume, wrench, wrench_every_coil,
 };
 use magnav_core::{FieldModel, Vec3};
 
@@ -132,5 +132,43 @@ fn robot_actuation(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, loop_field, robot_actuation);
+/// The coil cutoff: one NdFeB-like robot (300 x 300 x 250 um, M = (0, 0, -5.1e4) A/m, centroid
+/// 275 um above the coils, tolerance 1e-4) over 8 x 8 and 32 x 32 arrays of the seed microcoil,
+/// every coil integrated (`actuation_every_coil`, before) against the cutoff (`actuation`,
+/// after), with and without the runner's field tables, in the same run.
+fn cutoff(c: &mut Criterion) {
+    let radii: Vec<f64> = (0..10).map(|i| (150.0 - 14.0 * i as f64) * 1e-6).collect();
+    let robot = Magnet::cuboid(
+        Vec3::new(300e-6, 300e-6, 250e-6),
+        Material::Hard {
+            magnetization_body_a_per_m: Vec3::new(0.0, 0.0, -5.1e4),
+        },
+    )
+    .unwrap()
+    .with_tolerance(1e-4)
+    .unwrap();
+    let pose = MagnetPose::new(Vec3::new(0.0, 0.0, 275e-6), 0.0);
+    for n in [8usize, 32] {
+        let plain = CoilSet::spiral_array(n, n, 500e-6, Vec3::ZERO, &radii).unwrap();
+        let domain = TableDomain::for_planar_robot(&plain, &robot, 275e-6, 275e-6, 1e-3).unwrap();
+        let tabled = plain.clone().with_field_tables(&domain).unwrap();
+        for (kind, set) in [("exact", &plain), ("table", &tabled)] {
+            c.bench_function(&format!("cutoff_{n}x{n}_{kind}_every_coil"), |b| {
+                b.iter(|| actuation_every_coil(set, &robot, black_box(&pose)).unwrap())
+            });
+            c.bench_function(&format!("cutoff_{n}x{n}_{kind}_cutoff"), |b| {
+                b.iter(|| actuation(set, &robot, black_box(&pose)).unwrap())
+            });
+        }
+        let currents: Vec<f64> = (0..n * n).map(|i| 0.1 * ((i as f64) * 0.7).sin()).collect();
+        c.bench_function(&format!("cutoff_{n}x{n}_table_wrench_every_coil"), |b| {
+            b.iter(|| wrench_every_coil(&tabled, &currents, &robot, black_box(&pose)).unwrap())
+        });
+        c.bench_function(&format!("cutoff_{n}x{n}_table_wrench_cutoff"), |b| {
+            b.iter(|| wrench(&tabled, &currents, &robot, black_box(&pose)).unwrap())
+        });
+    }
+}
+
+criterion_group!(benches, loop_field, robot_actuation, cutoff);
 criterion_main!(benches);

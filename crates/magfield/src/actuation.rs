@@ -86,9 +86,15 @@ pub fn actuation(
 ) -> Result<Actuation, FieldError> {
     let m = magnet.actuation_magnetization_world(pose);
     let mut a = Actuation::zeros(RowKind::ALL.to_vec(), coils.len());
-    columns(coils, magnet, pose, m, |_| true, Reach::Cutoff, &mut |c, col| {
-        write_column(&mut a, c, col)
-    })?;
+    columns(
+        coils,
+        magnet,
+        pose,
+        m,
+        |_| true,
+        Reach::Cutoff,
+        &mut |c, col| write_column(&mut a, c, col),
+    )?;
     Ok(a)
 }
 
@@ -104,9 +110,15 @@ pub fn actuation_every_coil(
 ) -> Result<Actuation, FieldError> {
     let m = magnet.actuation_magnetization_world(pose);
     let mut a = Actuation::zeros(RowKind::ALL.to_vec(), coils.len());
-    columns(coils, magnet, pose, m, |_| true, Reach::Every, &mut |c, col| {
-        write_column(&mut a, c, col)
-    })?;
+    columns(
+        coils,
+        magnet,
+        pose,
+        m,
+        |_| true,
+        Reach::Every,
+        &mut |c, col| write_column(&mut a, c, col),
+    )?;
     Ok(a)
 }
 

@@ -369,6 +369,20 @@ fn cutoff_columns<'a>(
         scales.add(&s, moment);
         known.push((i, s));
     }
+    // A zero scale would make its allowance infinite (as if every column were zero): a lone
+    // coil right under the magnet, M along its axis, has no torque while coils elsewhere do.
+    // Then the dipole estimates of every coil (as `Reach::Every`) set the scales.
+    let magnetised = moment != Vec3::ZERO;
+    if scales.field == 0.0 || (magnetised && (scales.force == 0.0 || scales.torque == 0.0)) {
+        for (i, coil) in coils.coils().iter().enumerate() {
+            if !scale_set.iter().any(|(k, _)| *k == i) {
+                scales.add(
+                    &dipole_field(coil.moment_per_ampere(), p - index.center(i))?,
+                    moment,
+                );
+            }
+        }
+    }
     setup.allow = Allowance::from_scales(scales, tol);
     let setup = &*setup;
     let estimate = Triple {
@@ -384,7 +398,9 @@ fn cutoff_columns<'a>(
         field: estimate.field * SCALE_SAFETY,
         torque: estimate.torque * SCALE_SAFETY,
     };
-    let d_near = threshold(&optimistic, rho_mag, &worst, |d| extent.model_error(&worst, d));
+    let d_near = threshold(&optimistic, rho_mag, &worst, |d| {
+        extent.model_error(&worst, d)
+    });
     let mut near = Vec::new();
     index.within(p, d_near, &mut near);
     for &(i, d) in &scale_set {
@@ -428,8 +444,10 @@ fn cutoff_columns<'a>(
         }
         let (frame, _, mp) = coils.coils()[i].axial();
         // Past d_model the worst coil's bound fits; before it, this coil's own may.
-        let certified =
-            d >= d_model || extent.model_error(&FarParams::of(mp), d).is_some_and(|e| e.fits(&cut));
+        let certified = d >= d_model
+            || extent
+                .model_error(&FarParams::of(mp), d)
+                .is_some_and(|e| e.fits(&cut));
         let col = if certified {
             let coil_moment = frame.axis_world() * (std::f64::consts::PI * mp.k1);
             let (force, field, torque) = point_model(coil_moment, moment, p - index.center(i));

@@ -199,10 +199,12 @@ mod tests {
     #[test]
     fn within_finds_exactly_the_coils_a_scan_finds() {
         let radii = [150e-6, 100e-6];
-        let mut set = CoilSet::spiral_array(7, 5, 500e-6, Vec3::new(1e-3, -2e-3, 0.0), &radii)
-            .unwrap();
+        let mut set =
+            CoilSet::spiral_array(7, 5, 500e-6, Vec3::new(1e-3, -2e-3, 0.0), &radii).unwrap();
         // An off-plane coil and one far away: the index is not only for flat grids.
-        set.push(PlanarSpiral::from_radii(Vec3::new(0.2e-3, 0.1e-3, 2e-3), Vec3::X, &radii).unwrap());
+        set.push(
+            PlanarSpiral::from_radii(Vec3::new(0.2e-3, 0.1e-3, 2e-3), Vec3::X, &radii).unwrap(),
+        );
         set.push(PlanarSpiral::from_radii(Vec3::new(40e-3, 0.0, 0.0), Vec3::Z, &radii).unwrap());
         let index = CoilIndex::build(set.coils());
         let mut seed = 0x2545_f491_4f6c_dd1du64;
@@ -237,12 +239,7 @@ mod tests {
     fn a_regular_array_has_one_coil_per_cell() {
         let set = CoilSet::spiral_array(32, 32, 500e-6, Vec3::ZERO, &[150e-6]).unwrap();
         let index = CoilIndex::build(set.coils());
-        let most = index
-            .starts
-            .windows(2)
-            .map(|w| w[1] - w[0])
-            .max()
-            .unwrap();
+        let most = index.starts.windows(2).map(|w| w[1] - w[0]).max().unwrap();
         assert!(most <= 2, "{most}");
         assert!(index.nx * index.ny <= 4 * 1024 + 16);
     }

@@ -103,7 +103,8 @@ impl Extent {
         // (1/2) spread 4! / d^5 + <|s|^4> 6! / 4! / r^7, <s x (M.grad) B1> gives
         // spread 4! / d^5 + <|s|^4> 6! / 3! / r^7.
         Some(Triple {
-            force: self.mu * eg_r + k * (60.0 * self.spread / (d5 * d) + 210.0 * self.fourth / (r7 * r)),
+            force: self.mu * eg_r
+                + k * (60.0 * self.spread / (d5 * d) + 210.0 * self.fourth / (r7 * r)),
             field: eb_d,
             torque: self.mu * (eb_r + self.rms * eg_r)
                 + k * (36.0 * self.spread / d5 + 150.0 * self.fourth / r7),
@@ -119,7 +120,10 @@ impl Extent {
         let (eb_r, eg_r) = far.dipole_remainder(r)?;
         let (eb_d, _) = far.dipole_remainder(d)?;
         let km = MU0_4PI * far.moment_bound();
-        let (b_ball, g_ball) = (2.0 * km / (r * r * r) + eb_r, 6.0 * km / (r * r * r * r) + eg_r);
+        let (b_ball, g_ball) = (
+            2.0 * km / (r * r * r) + eb_r,
+            6.0 * km / (r * r * r * r) + eg_r,
+        );
         Some(Triple {
             force: self.mu * g_ball,
             field: 2.0 * km / (d * d * d) + eb_d,
@@ -139,7 +143,7 @@ pub(crate) fn threshold(
     let fits = |d: f64| bound(d).is_some_and(|b| b.fits(allow));
     // Below this the tail series is not known to converge anywhere on the magnet.
     let mut lo = (rho + 1.25 * far.r_max) * (1.0 + 1e-12);
-    if !(lo > 0.0) {
+    if lo.is_nan() || lo <= 0.0 {
         lo = f64::MIN_POSITIVE;
     }
     if fits(lo) {
@@ -179,8 +183,8 @@ pub(crate) fn point_model(coil_moment: Vec3, mu_world: Vec3, r: Vec3) -> (Vec3, 
     let k_r3 = MU0_4PI * inv_r2 * inv_r2.sqrt();
     let (a, b) = (m.dot(r), mu.dot(r));
     let field = k_r3 * ((3.0 * a * inv_r2) * r - m);
-    let force = (3.0 * k_r3 * inv_r2)
-        * (a * mu + b * m + m.dot(mu) * r - (5.0 * a * b * inv_r2) * r);
+    let force =
+        (3.0 * k_r3 * inv_r2) * (a * mu + b * m + m.dot(mu) * r - (5.0 * a * b * inv_r2) * r);
     (force, field, mu.cross(field))
 }
 
@@ -232,7 +236,7 @@ mod tests {
     /// orientation. Both bounds must hold; the printout shows how loose they are.
     #[test]
     fn model_error_and_column_size_bound_the_truth() {
-        use crate::{CoilSet, PlanarSpiral, actuation_volume};
+        use crate::{CoilSet, MagnetPose, PlanarSpiral, actuation_volume};
         let coil = PlanarSpiral::seed_microcoil(Vec3::ZERO).unwrap();
         let far = FarParams::of(coil.multipole());
         let coil_moment = coil.moment_per_ampere();
@@ -245,18 +249,28 @@ mod tests {
             (seed >> 11) as f64 / (1u64 << 53) as f64
         };
         let mut loosest = [f64::INFINITY; 3];
-        for case in 0..60 {
+        for case in 0..300 {
             let dir = Vec3::new(unit() - 0.5, unit() - 0.5, unit() - 0.5).normalize();
             let magnet = match case % 3 {
                 0 => Magnet::cuboid(
                     Vec3::new(300e-6, 300e-6, 250e-6),
-                    Material::Hard { magnetization_body_a_per_m: dir * 1e6 },
+                    Material::Hard {
+                        magnetization_body_a_per_m: dir * 1e6,
+                    },
                 ),
                 1 => Magnet::cuboid(
                     Vec3::new(450e-6, 150e-6, 0.5e-6),
-                    Material::Soft { chi_eff: 100.0, saturation_a_per_m: 4.85e5 },
+                    Material::Soft {
+                        chi_eff: 100.0,
+                        saturation_a_per_m: 4.85e5,
+                    },
                 ),
-                _ => Magnet::point_dipole(2.25e-11, Material::Hard { magnetization_body_a_per_m: dir * 1e6 }),
+                _ => Magnet::point_dipole(
+                    2.25e-11,
+                    Material::Hard {
+                        magnetization_body_a_per_m: dir * 1e6,
+                    },
+                ),
             }
             .unwrap()
             .with_order(14)
@@ -271,7 +285,8 @@ mod tests {
             );
             let m_world = magnet.actuation_magnetization_world(&pose);
             let extent = Extent::of(&magnet, m_world);
-            let (Some(err), Some(size)) = (extent.model_error(&far, d), extent.column_size(&far, d))
+            let (Some(err), Some(size)) =
+                (extent.model_error(&far, d), extent.column_size(&far, d))
             else {
                 continue;
             };
@@ -287,7 +302,11 @@ mod tests {
             let sizes = [size.force, size.field, size.torque];
             for g in 0..3 {
                 let e = (model[g] - truth[g]).length();
-                assert!(e <= bounds[g], "case {case} d {d} group {g}: error {e:e} > bound {:e}", bounds[g]);
+                assert!(
+                    e <= bounds[g],
+                    "case {case} d {d} group {g}: error {e:e} > bound {:e}",
+                    bounds[g]
+                );
                 assert!(truth[g].length() <= sizes[g], "case {case} group {g}: size");
                 if e > 0.0 {
                     loosest[g] = loosest[g].min(bounds[g] / e);
@@ -338,6 +357,9 @@ mod tests {
             field: 0.0,
             torque: 0.0,
         };
-        assert_eq!(threshold(&never, e.rho, &far, |d| e.model_error(&far, d)), f64::INFINITY);
+        assert_eq!(
+            threshold(&never, e.rho, &far, |d| e.model_error(&far, d)),
+            f64::INFINITY
+        );
     }
 }

@@ -149,7 +149,10 @@ impl FarParams {
         let (_, c, b_sum, g_sum) = self.tail_sums(r)?;
         let r3 = r * r * r;
         let l3 = 0.25 * MU0 * 0.75 * self.s4 / (r3 * r * r);
-        Some((4.0 * l3 + c / r3 * b_sum, 20.0 * l3 / r + c / (r3 * r) * g_sum))
+        Some((
+            4.0 * l3 + c / r3 * b_sum,
+            20.0 * l3 / r + c / (r3 * r) * g_sum,
+        ))
     }
 }
 
@@ -185,6 +188,46 @@ mod tests {
         assert!((k3 - k(4)).abs() <= 1e-14 * k(4));
         assert!(eq.radius() > m.r_min && eq.radius() < m.r_max);
         assert!(m.delta5 > 0.0 && m.delta5 < 0.5 * k(6));
+    }
+
+    /// The closed-form tails against the series summed term by term.
+    #[test]
+    fn closed_form_tails_equal_the_summed_series() {
+        let m = Multipole::new(&seed());
+        for r in [190e-6, 300e-6, 1e-3, 5e-3] {
+            let q = (m.r_max / r).powi(2);
+            let c = 0.25 * MU0 * m.s2;
+            let sum = |from: u32, w: &dyn Fn(f64) -> f64| {
+                (from..2000)
+                    .map(|k| w(f64::from(k)) * q.powi(k as i32))
+                    .sum::<f64>()
+            };
+            let b = |k: f64| 2.0 * k + 2.0;
+            let g = |k: f64| (2.0 * k + 2.0) * (2.0 * k + 3.0);
+            let l3 = 0.25 * MU0 * 0.75 * m.s4;
+            let want1 = (
+                4.0 * l3 / r.powi(5) + c / r.powi(3) * sum(2, &b),
+                20.0 * l3 / r.powi(6) + c / r.powi(4) * sum(2, &g),
+            );
+            let l5 = 0.25 * MU0 * m.delta5 / r.powi(7);
+            let want2 = (
+                6.0 * l5 + c / r.powi(3) * sum(3, &b),
+                42.0 * l5 / r + c / r.powi(4) * sum(3, &g),
+            );
+            for (got, want) in [
+                (m.remainder(r, 1).unwrap(), want1),
+                (m.remainder(r, 2).unwrap(), want2),
+            ] {
+                assert!(
+                    (got.0 - want.0).abs() <= 1e-12 * want.0,
+                    "{r}: {got:?} {want:?}"
+                );
+                assert!(
+                    (got.1 - want.1).abs() <= 1e-12 * want.1,
+                    "{r}: {got:?} {want:?}"
+                );
+            }
+        }
     }
 
     #[test]

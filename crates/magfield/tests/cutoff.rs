@@ -143,8 +143,18 @@ fn cutoff_on_the_32x32_array_matches_every_coil() {
 fn cutoff_on_the_8x8_array_meets_the_tolerance_against_the_brute_force() {
     let set = array(8);
     for (m, p, heading, tol) in [
-        (robot(Vec3::new(0.0, 0.0, -5.1e4), 1e-4), Vec3::new(0.0, 0.0, 275e-6), 0.0, 1e-4),
-        (robot(Vec3::new(0.3e6, 0.0, -1e6), 1e-5), Vec3::new(-1.6e-3, 1.1e-3, 300e-6), 0.4, 1e-5),
+        (
+            robot(Vec3::new(0.0, 0.0, -5.1e4), 1e-4),
+            Vec3::new(0.0, 0.0, 275e-6),
+            0.0,
+            1e-4,
+        ),
+        (
+            robot(Vec3::new(0.3e6, 0.0, -1e6), 1e-5),
+            Vec3::new(-1.6e-3, 1.1e-3, 300e-6),
+            0.4,
+            1e-5,
+        ),
         (film(1e-4), Vec3::new(1.9e-3, 0.2e-3, 250e-6), 1.2, 1e-4),
     ] {
         let pose = MagnetPose::new(p, heading);
@@ -164,7 +174,9 @@ fn wrench_is_the_actuation_map_applied_to_the_currents() {
     let m = robot(Vec3::new(0.0, 0.0, -5.1e4), 1e-4);
     let pose = MagnetPose::new(Vec3::new(0.6e-3, -1.1e-3, 275e-6), 0.3);
     let a = actuation(&set, &m, &pose).unwrap();
-    let dense: Vec<f64> = (0..1024).map(|i| 0.1 * (f64::from(i) * 0.37).sin()).collect();
+    let dense: Vec<f64> = (0..1024)
+        .map(|i| 0.1 * (f64::from(i) * 0.37).sin())
+        .collect();
     let sparse: Vec<f64> = (0..1024)
         .map(|i| if i % 7 == 3 { 0.2 } else { 0.0 })
         .collect();
@@ -177,10 +189,37 @@ fn wrench_is_the_actuation_map_applied_to_the_currents() {
         let f = Vec3::new(y[0], y[1], y[2]);
         let t = Vec3::new(y[6], y[7], y[8]);
         assert!((w.force_world_n - f).length() <= f_bound, "{w:?} vs {f:?}");
-        assert!((w.torque_world_nm - t).length() <= t_bound, "{w:?} vs {t:?}");
+        assert!(
+            (w.torque_world_nm - t).length() <= t_bound,
+            "{w:?} vs {t:?}"
+        );
         assert!((w.force_world_n - w_every.force_world_n).length() <= f_bound);
         assert!((w.torque_world_nm - w_every.torque_world_nm).length() <= t_bound);
     }
+}
+
+/// The spatial index is derived from the coils: a coil pushed after the first call is found.
+/// Regression: with the robot right over that lone coil (M along its axis) the scale set's
+/// torque scale was exactly zero, its allowance infinite, and the far array's torque columns
+/// came out 1 % of the largest off; a zero scale now falls back to every coil's dipole estimate.
+#[test]
+fn regression_lone_coil_under_the_robot_keeps_a_finite_torque_allowance() {
+    let mut set = array(8);
+    let m = robot(Vec3::new(0.0, 0.0, -5.1e4), 1e-4);
+    let pose = MagnetPose::new(Vec3::new(6e-3, 0.0, 275e-6), 0.0);
+    let before = actuation(&set, &m, &pose).unwrap();
+    assert_eq!(before.n_coils(), 64);
+    set.push(
+        magfield::PlanarSpiral::from_radii(Vec3::new(6e-3, 0.0, 0.0), Vec3::Z, &seed_radii())
+            .unwrap(),
+    );
+    let after = actuation(&set, &m, &pose).unwrap();
+    let full = actuation_every_coil(&set, &m, &pose).unwrap();
+    // The new coil right under the robot is the largest column, not a cut-off zero.
+    assert!((column(&after, 0, 64) - column(&full, 0, 64)).length() <= 1e-4 * largest(&full, 0));
+    assert_eq!(largest(&after, 0), column(&after, 0, 64).length());
+    let errs = relative_errors(&after, &full);
+    assert!(errs.iter().all(|e| *e <= 1e-4), "{errs:?}");
 }
 
 proptest! {
