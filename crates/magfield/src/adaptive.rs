@@ -438,19 +438,20 @@ fn cutoff_columns<'a>(
     let d_zero = threshold(&cut, rho_mag, &worst, |d| extent.column_size(&worst, d));
     let mut far = Vec::new();
     index.within(p, d_zero, &mut far);
+    // Every scale-set coil is within this distance (all were integrated above).
+    let scale_reach = scale_set.iter().map(|(_, d)| *d).fold(0.0, f64::max);
     for (i, d) in far {
-        if d < d_near || !wanted(i) || scale_set.iter().any(|(k, _)| *k == i) {
+        let in_scale_set = d <= scale_reach && scale_set.iter().any(|(k, _)| *k == i);
+        if d < d_near || !wanted(i) || in_scale_set {
             continue;
         }
-        let (frame, _, mp) = coils.coils()[i].axial();
         // Past d_model the worst coil's bound fits; before it, this coil's own may.
         let certified = d >= d_model
             || extent
-                .model_error(&FarParams::of(mp), d)
+                .model_error(&FarParams::of(coils.coils()[i].axial().2), d)
                 .is_some_and(|e| e.fits(&cut));
         let col = if certified {
-            let coil_moment = frame.axis_world() * (std::f64::consts::PI * mp.k1);
-            let (force, field, torque) = point_model(coil_moment, moment, p - index.center(i));
+            let (force, field, torque) = point_model(index.moment(i), moment, p - index.center(i));
             Column {
                 force,
                 torque,

@@ -26,6 +26,8 @@ pub(crate) struct CoilIndex {
     starts: Vec<u32>,
     items: Vec<u32>,
     centers: Vec<Vec3>,
+    /// Moment per ampere of each coil (A m^2 / A), for the point model of far coils.
+    moments: Vec<Vec3>,
     /// Componentwise largest s2, s4 and R_max over the coils: every coil's far-field bounds are
     /// at most these parameters' (the bounds grow with each).
     worst: FarParams,
@@ -34,6 +36,7 @@ pub(crate) struct CoilIndex {
 impl CoilIndex {
     pub(crate) fn build(coils: &[Coil]) -> Self {
         let centers: Vec<Vec3> = coils.iter().map(Coil::center_world).collect();
+        let moments: Vec<Vec3> = coils.iter().map(Coil::moment_per_ampere).collect();
         let worst = coils
             .iter()
             .map(|c| FarParams::of(c.axial().2))
@@ -72,6 +75,7 @@ impl CoilIndex {
             starts: vec![0; nx * ny + 1],
             items: Vec::with_capacity(centers.len()),
             centers,
+            moments,
             worst,
         };
         let cell_of: Vec<usize> = index.centers.iter().map(|c| index.cell_of(*c)).collect();
@@ -110,6 +114,11 @@ impl CoilIndex {
     /// Centre of coil `i`.
     pub(crate) fn center(&self, i: usize) -> Vec3 {
         self.centers[i]
+    }
+
+    /// Moment per ampere of coil `i`.
+    pub(crate) fn moment(&self, i: usize) -> Vec3 {
+        self.moments[i]
     }
 
     pub(crate) fn worst(&self) -> FarParams {
