@@ -243,6 +243,43 @@ proptest! {
         prop_assert!(errs.iter().all(|e| *e <= tol), "tol {tol:e}: {errs:?}");
     }
 
+    /// `wrench` with the cutoff against `wrench_every_coil`, hard and soft (the film below
+    /// saturation for weak currents, where M follows the field), sparse or dense currents on
+    /// the 32 x 32 array: within tol x largest column x sum |I| (times |M| / Ms for the film).
+    #[test]
+    fn cutoff_wrench_matches_every_coil_wrench(
+        p in centroid(32), heading in -3.2f64..3.2, dir in unit_vec(), soft in any::<bool>(),
+        currents in prop::collection::vec(-0.3f64..0.3, 1024), keep in 1usize..8,
+        weak in any::<bool>()
+    ) {
+        let set = array(32);
+        let tol = 1e-4;
+        let m = if soft { film(tol) } else { robot(dir * 5.1e4, tol) };
+        let currents: Vec<f64> = currents
+            .iter()
+            .enumerate()
+            .map(|(i, c)| if i % keep == 0 { if weak { c * 1e-4 } else { *c } } else { 0.0 })
+            .collect();
+        let pose = MagnetPose::new(p, heading);
+        let cut = wrench(&set, &currents, &m, &pose).unwrap();
+        let every = wrench_every_coil(&set, &currents, &m, &pose).unwrap();
+        let a = actuation_every_coil(&set, &m, &pose).unwrap();
+        let amps: f64 = currents.iter().map(|i| i.abs()).sum();
+        let y = a.apply(&currents);
+        let m_scale = if soft {
+            m.magnetization_world(&pose, Vec3::new(y[3], y[4], y[5])).length() / 4.85e5
+        } else {
+            1.0
+        };
+        // Both sides err by up to tol x largest x sum |I|.
+        let f_bound = 2.0 * tol * largest(&a, 0) * amps * m_scale;
+        let t_bound = 2.0 * tol * largest(&a, 2) * amps * m_scale;
+        prop_assert!((cut.force_world_n - every.force_world_n).length() <= f_bound + 1e-30,
+            "force {:?} vs {:?}", cut.force_world_n, every.force_world_n);
+        prop_assert!((cut.torque_world_nm - every.torque_world_nm).length() <= t_bound + 1e-30,
+            "torque {:?} vs {:?}", cut.torque_world_nm, every.torque_world_nm);
+    }
+
     /// Random poses on the 8 x 8 array against the converged brute force, hard and soft.
     #[test]
     fn cutoff_meets_the_tolerance_on_8x8(
