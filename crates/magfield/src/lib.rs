@@ -8,8 +8,11 @@
 //! `F = (m . grad) B`, the torque `m x B`, the linear map from coil currents to both
 //! ([`actuation`], error-controlled to the magnet's [`Magnet::tolerance`]; [`actuation_volume`] is
 //! the brute-force reference; [`CoilSet::with_field_tables`] tabulates each distinct coil
-//! geometry once, with a checked error bound, for about an eighth of the cost) and magnet-magnet
-//! interaction. See `docs/physics.md` for the formulas.
+//! geometry once, with a checked error bound, for about an eighth of the cost; coils far from
+//! the magnet are cut off -- their point dipole on the magnet's moment, or zero, under a rigorous
+//! bound -- so the cost follows the number of near coils, not the array's size;
+//! [`actuation_every_coil`] is the uncut reference) and magnet-magnet interaction. See
+//! `docs/physics.md` for the formulas.
 //!
 //! ```
 //! use magfield::CircularLoop;
@@ -28,6 +31,7 @@
 
 mod axisymmetric;
 mod circular_loop;
+mod coil_index;
 mod coil_set;
 pub mod elliptic;
 mod frame;
@@ -41,6 +45,7 @@ pub use frame::CoilFrame;
 pub use spiral::{PlanarSpiral, SpiralSpec};
 mod actuation;
 mod adaptive;
+mod cutoff;
 mod dipole;
 mod field_table;
 mod interaction;
@@ -48,7 +53,10 @@ mod magnet;
 mod multipole;
 pub mod quadrature;
 
-pub use actuation::{Wrench, actuation, actuation_volume, wrench, wrench_volume};
+pub use actuation::{
+    Wrench, actuation, actuation_every_coil, actuation_volume, wrench, wrench_every_coil,
+    wrench_volume,
+};
 pub use adaptive::SCALE_SAFETY;
 pub use dipole::{dipole_dipole_force, dipole_dipole_torque, dipole_field};
 pub use field_table::{
