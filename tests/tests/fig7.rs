@@ -2,30 +2,22 @@
 //! around two walls under 20 um tracking noise, for several seeds, and replays bit for bit.
 #![allow(clippy::unwrap_used)]
 
-use std::path::PathBuf;
+mod common;
 
 use sim_runner::scenario::Scenario;
 
 fn fig7() -> Scenario {
-    let path =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/fig7_single_robot_4coil.ron");
-    Scenario::load(&path).unwrap().0
+    common::shipped("fig7_single_robot_4coil.ron")
 }
 
 #[test]
 fn fig7_reaches_the_goal_for_several_seeds() {
+    let base = fig7();
     for seed in [1, 2, 3] {
-        let mut s = fig7();
-        s.seed = seed;
-        let run = sim_runner::sim::run(&s, |_| {}).unwrap();
-        let m = &run.summary;
-        assert!(m.success, "seed {seed}: {m:#?}");
-        assert_eq!(m.collisions, 0, "seed {seed}");
-        assert_eq!(m.current_limit_violations, 0, "seed {seed}");
-        let r = &m.robots[0];
+        let run = common::clean_run(&base, seed, 5.0);
+        let r = &run.summary.robots[0];
         // 3.5 sigma of the tracking noise, RMS over the run.
         assert!(r.rms_tracking_error_m < 70e-6, "seed {seed}: {r:?}");
-        assert!(m.max_current_a <= 5.0, "seed {seed}");
     }
 }
 

@@ -3,27 +3,20 @@
 //! for several seeds; the seed's own independent scheme, on the same scenario, does not.
 #![allow(clippy::unwrap_used)]
 
-use std::path::PathBuf;
+mod common;
 
 use sim_runner::scenario::{Coordination, Scenario};
 
 fn fig8() -> Scenario {
-    let path =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/fig8_three_robots_64coil.ron");
-    Scenario::load(&path).unwrap().0
+    common::shipped("fig8_three_robots_64coil.ron")
 }
 
 #[test]
 fn fig8_coordinated_robots_reach_every_goal_for_several_seeds() {
+    let s = fig8();
     for seed in [1, 2, 3] {
-        let mut s = fig8();
-        s.seed = seed;
-        let run = sim_runner::sim::run(&s, |_| {}).unwrap();
+        let run = common::clean_run(&s, seed, 1.0);
         let m = &run.summary;
-        assert!(m.success, "seed {seed}: {m:#?}");
-        assert_eq!(m.collisions, 0, "seed {seed}");
-        assert_eq!(m.current_limit_violations, 0, "seed {seed}");
-        assert!(m.max_current_a <= 1.0, "seed {seed}");
         for r in &m.robots {
             assert!(r.reached_goal, "seed {seed}: {r:?}");
             // 4 sigma of the tracking noise, RMS over the run (measured: 36-50 um).

@@ -2,24 +2,14 @@
 //! it reaches its goal for several seeds with no collision and no current beyond 1 A.
 #![allow(clippy::unwrap_used)]
 
-use std::path::PathBuf;
-
-use sim_runner::scenario::Scenario;
+mod common;
 
 #[test]
 fn one_ndfeb_robot_crosses_the_array_for_several_seeds() {
-    let path =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/single_robot_64coil.ron");
-    let base = Scenario::load(&path).unwrap().0;
+    let base = common::shipped("single_robot_64coil.ron");
     for seed in [1, 2, 3] {
-        let mut s = base.clone();
-        s.seed = seed;
-        let run = sim_runner::sim::run(&s, |_| {}).unwrap();
+        let run = common::clean_run(&base, seed, 1.0);
         let m = &run.summary;
-        assert!(m.success, "seed {seed}: {m:#?}");
-        assert_eq!(m.collisions, 0, "seed {seed}");
-        assert_eq!(m.current_limit_violations, 0, "seed {seed}");
-        assert!(m.max_current_a <= 1.0, "seed {seed}");
         // With the film drag the robot creeps instead of being thrown a cell per tick
         // (measured 41-74 um over seeds 1-8; 250 um before the film was modelled).
         assert!(

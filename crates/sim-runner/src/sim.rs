@@ -1232,6 +1232,23 @@ mod tests {
     use super::*;
     use magnav_core::{CoilLimits, RowKind};
 
+    /// `allocate_joint` of `robots` on as many 1 A, 2 ohm coils as their maps have columns,
+    /// from rest, over a 10 ms tick.
+    fn joint(
+        allocator: &mut dyn CurrentAllocator,
+        robots: &[RobotDemand],
+    ) -> (magnav_core::Allocation, Vec<usize>) {
+        let n = robots[0].actuation.n_coils();
+        let limits = vec![CoilLimits::new(1.0, 2.0); n];
+        let request = AllocationRequest {
+            robots,
+            limits: &limits,
+            previous_a: &vec![0.0; n],
+            dt_s: 0.01,
+        };
+        allocate_joint(allocator, &request).unwrap()
+    }
+
     /// Regression: one robot the coils could not reach made the joint allocation least-squares,
     /// which gave every robot wrong forces (fig8 ran saturated 95 % of the time at ~7 kJ).
     #[test]
@@ -1254,6 +1271,7 @@ mod tests {
                 targets: vec![(RowKind::ForceX, 0.5e-6), (RowKind::ForceY, 0.0)],
             },
         ];
+        let mut allocator = current_opt::MinPower::new();
         let limits = [CoilLimits::new(1.0, 2.0); 3];
         let request = AllocationRequest {
             robots: &robots,
@@ -1261,14 +1279,13 @@ mod tests {
             previous_a: &[0.0; 3],
             dt_s: 0.01,
         };
-        let mut allocator = current_opt::MinPower::new();
-        let joint = allocator.allocate(&request).unwrap();
+        let plain = allocator.allocate(&request).unwrap();
         assert_ne!(
-            joint.outcome,
+            plain.outcome,
             AllocationOutcome::Exact,
             "the joint problem is infeasible"
         );
-        let (a, dropped) = allocate_joint(&mut allocator, &request).unwrap();
+        let (a, dropped) = joint(&mut allocator, &robots);
         assert_eq!(a.outcome, AllocationOutcome::Exact);
         assert_eq!(dropped, vec![1]);
         let f = robots[0].actuation.apply(&a.currents_a);
@@ -1299,15 +1316,8 @@ mod tests {
                 targets: vec![(RowKind::ForceX, 2e-6)],
             },
         ];
-        let limits = [CoilLimits::new(1.0, 2.0); 2];
-        let request = AllocationRequest {
-            robots: &robots,
-            limits: &limits,
-            previous_a: &[0.0; 2],
-            dt_s: 0.01,
-        };
         let mut allocator = current_opt::MinPower::new();
-        let (a, dropped) = allocate_joint(&mut allocator, &request).unwrap();
+        let (a, dropped) = joint(&mut allocator, &robots);
         assert_eq!(a.outcome, AllocationOutcome::Exact);
         assert_eq!(dropped, vec![1]);
         let f0 = robots[0].actuation.apply(&a.currents_a)[0];
@@ -1337,14 +1347,7 @@ mod tests {
                 targets: vec![(RowKind::ForceX, -0.8e-6)],
             },
         ];
-        let limits = [CoilLimits::new(1.0, 2.0); 2];
-        let request = AllocationRequest {
-            robots: &robots,
-            limits: &limits,
-            previous_a: &[0.0; 2],
-            dt_s: 0.01,
-        };
-        let (a, _) = allocate_joint(&mut current_opt::MinPower::new(), &request).unwrap();
+        let (a, _) = joint(&mut current_opt::MinPower::new(), &robots);
         let AllocationOutcome::Scaled { alpha } = a.outcome else {
             panic!("{:?}", a.outcome)
         };
@@ -1371,14 +1374,7 @@ mod tests {
                 targets: vec![(RowKind::ForceX, 0.1e-6)],
             },
         ];
-        let limits = [CoilLimits::new(1.0, 2.0); 2];
-        let request = AllocationRequest {
-            robots: &robots,
-            limits: &limits,
-            previous_a: &[0.0; 2],
-            dt_s: 0.01,
-        };
-        let (a, dropped) = allocate_joint(&mut current_opt::MinPower::new(), &request).unwrap();
+        let (a, dropped) = joint(&mut current_opt::MinPower::new(), &robots);
         assert_eq!(a.outcome, AllocationOutcome::Exact);
         assert!(dropped.is_empty());
     }
