@@ -84,18 +84,7 @@ pub fn actuation(
     magnet: &Magnet,
     pose: &MagnetPose,
 ) -> Result<Actuation, FieldError> {
-    let m = magnet.actuation_magnetization_world(pose);
-    let mut a = Actuation::zeros(RowKind::ALL.to_vec(), coils.len());
-    columns(
-        coils,
-        magnet,
-        pose,
-        m,
-        |_| true,
-        Reach::Cutoff,
-        &mut |c, col| write_column(&mut a, c, col),
-    )?;
-    Ok(a)
+    actuation_reach(coils, magnet, pose, Reach::Cutoff)
 }
 
 /// [`actuation`] without the coil cutoff: every coil integrated by the error-controlled rule
@@ -108,17 +97,20 @@ pub fn actuation_every_coil(
     magnet: &Magnet,
     pose: &MagnetPose,
 ) -> Result<Actuation, FieldError> {
+    actuation_reach(coils, magnet, pose, Reach::Every)
+}
+
+fn actuation_reach(
+    coils: &CoilSet,
+    magnet: &Magnet,
+    pose: &MagnetPose,
+    reach: Reach,
+) -> Result<Actuation, FieldError> {
     let m = magnet.actuation_magnetization_world(pose);
     let mut a = Actuation::zeros(RowKind::ALL.to_vec(), coils.len());
-    columns(
-        coils,
-        magnet,
-        pose,
-        m,
-        |_| true,
-        Reach::Every,
-        &mut |c, col| write_column(&mut a, c, col),
-    )?;
+    columns(coils, magnet, pose, m, |_| true, reach, &mut |c, col| {
+        write_column(&mut a, c, col)
+    })?;
     Ok(a)
 }
 
