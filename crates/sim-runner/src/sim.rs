@@ -522,6 +522,26 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
     let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed);
     let noise = Normal::new(0.0, sigma.max(0.0)).map_err(|e| SimError::Build(e.to_string()))?;
 
+    // Identical spirals share one field table (exact to 2e-10, checked when built): each face
+    // node then costs a few multiply-adds instead of ten elliptic-integral loops. Built before
+    // the robots, whose models calibrate against the coils (100 robots on 1024 exact spirals
+    // took 40 s).
+    if matches!(
+        scenario.coil_system,
+        crate::scenario::CoilSystemSpec::MicrocoilArray { .. }
+    ) && let Some(spec) = scenario.robots.first()
+    {
+        let probe =
+            robot_model(spec.kind, &rig.coils, um2(spec.start_um)).map_err(SimError::Build)?;
+        let z = probe.magnet_z_m;
+        let domain = magfield::TableDomain::for_planar_robot(&rig.coils, &probe.magnet, z, z, 1e-3)
+            .map_err(|e| SimError::Build(e.to_string()))?;
+        rig.coils = rig
+            .coils
+            .clone()
+            .with_field_tables(&domain)
+            .map_err(|e| SimError::Build(e.to_string()))?;
+    }
     let mut agents = Vec::with_capacity(scenario.robots.len());
     for spec in &scenario.robots {
         let start = um2(spec.start_um);
@@ -610,23 +630,6 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         });
     }
 
-    // Identical spirals share one field table (exact to 2e-10, checked when built): each face
-    // node then costs a few multiply-adds instead of ten elliptic-integral loops.
-    if matches!(
-        scenario.coil_system,
-        crate::scenario::CoilSystemSpec::MicrocoilArray { .. }
-    ) && let Some(a) = agents.first()
-    {
-        let z = a.model.magnet_z_m;
-        let domain =
-            magfield::TableDomain::for_planar_robot(&rig.coils, &a.model.magnet, z, z, 1e-3)
-                .map_err(|e| SimError::Build(e.to_string()))?;
-        rig.coils = rig
-            .coils
-            .clone()
-            .with_field_tables(&domain)
-            .map_err(|e| SimError::Build(e.to_string()))?;
-    }
     let mut allocator: Box<dyn CurrentAllocator> = match scenario.allocator {
         AllocatorSpec::MinPower => Box::new(current_opt::MinPower::new()),
         AllocatorSpec::DirectionPreserving => Box::new(current_opt::DirectionPreserving::new()),
