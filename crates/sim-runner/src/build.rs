@@ -334,10 +334,19 @@ pub fn friction_warnings(scenario: &Scenario) -> Vec<FrictionWarning> {
         return Vec::new();
     };
     let mut out = Vec::new();
+    // One model per kind: calibrating a cuboid against 1024 exact spirals takes ~0.3 s.
+    let mut models: Vec<(RobotKind, RobotModel)> = Vec::new();
     for (k, r) in scenario.robots.iter().enumerate() {
         let start = um2(r.start_um);
-        let Ok(model) = robot_model(r.kind, &rig.coils, start) else {
-            continue;
+        let model = match models.iter().find(|(kind, _)| *kind == r.kind) {
+            Some((_, m)) => m.clone(),
+            None => {
+                let Ok(m) = robot_model(r.kind, &rig.coils, start) else {
+                    continue;
+                };
+                models.push((r.kind, m.clone()));
+                m
+            }
         };
         let heading = r.heading_deg.to_radians();
         let Ok(a) = actuation(

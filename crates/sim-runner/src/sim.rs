@@ -543,14 +543,24 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             .map_err(|e| SimError::Build(e.to_string()))?;
     }
     let mut agents = Vec::with_capacity(scenario.robots.len());
+    // Robots of one kind share a model (its volume-rule calibration is for the `_volume`
+    // reference functions; the loop's actuation is error-controlled per call) and a grid.
+    let mut models: Vec<(crate::scenario::RobotKind, RobotModel, OccupancyGrid)> = Vec::new();
     for spec in &scenario.robots {
         let start = um2(spec.start_um);
-        let model = robot_model(spec.kind, &rig.coils, start).map_err(SimError::Build)?;
-        let inflation = scenario
-            .planner
-            .inflation_um
-            .map_or(model.bounding_radius_m(), |v| um2((v, 0.0)).x);
-        let grid = static_grid(scenario, &rig, &obstacles, inflation)?;
+        let (model, grid) = match models.iter().find(|(k, _, _)| *k == spec.kind) {
+            Some((_, m, g)) => (m.clone(), g.clone()),
+            None => {
+                let model = robot_model(spec.kind, &rig.coils, start).map_err(SimError::Build)?;
+                let inflation = scenario
+                    .planner
+                    .inflation_um
+                    .map_or(model.bounding_radius_m(), |v| um2((v, 0.0)).x);
+                let grid = static_grid(scenario, &rig, &obstacles, inflation)?;
+                models.push((spec.kind, model.clone(), grid.clone()));
+                (model, grid)
+            }
+        };
         let start_cell = grid.cell_at_world(start).ok_or_else(|| {
             SimError::Build(format!(
                 "robot `{}` starts outside the planner grid",
