@@ -28,17 +28,8 @@ fn fig8_coordinated_robots_reach_every_goal_for_several_seeds() {
         }
         // Never two robots within one coil of each other: that is what the joint plan's
         // separation guarantees, and what keeps their magnetic repulsion below friction.
-        let n = m.robots.len();
-        for tick in run.trace.chunks(n) {
-            for i in 0..n {
-                for j in i + 1..n {
-                    let d = ((tick[i].x_m - tick[j].x_m).powi(2)
-                        + (tick[i].y_m - tick[j].y_m).powi(2))
-                    .sqrt();
-                    assert!(d > 500e-6, "seed {seed} t {}: {d} m", tick[i].t_s);
-                }
-            }
-        }
+        let (d, at) = magnav_tests::closest_robots(&run.trace, m.robots.len());
+        assert!(d > 500e-6, "seed {seed} t {at}: {d} m");
     }
 }
 

@@ -13,6 +13,7 @@
 //! ```
 
 pub mod build;
+pub mod coil_book;
 pub mod field_tool;
 pub mod geometry;
 pub mod hardware;
@@ -20,6 +21,7 @@ pub mod joint;
 pub mod numfmt;
 pub mod outputs;
 pub mod plot;
+pub mod push;
 pub mod scenario;
 pub mod sim;
 pub mod sweep;

@@ -77,6 +77,9 @@ pub fn write_all(run: &RunOutput, scenario: &Scenario, dir: &Path) -> Result<Vec
         .with_context(|| path.display().to_string())?;
     written.push(path.display().to_string());
 
+    if let Some(push) = &run.push {
+        written.extend(crate::push::write_push_files(push, dir)?);
+    }
     written.extend(crate::plot::write_figures(run, dir)?);
     Ok(written)
 }
@@ -144,6 +147,7 @@ pub fn redraw(dir: &Path) -> Result<Vec<String>> {
         events: Vec::new(),
         first_plans,
         rig,
+        push: crate::push::read_push_files(dir)?,
     };
     crate::plot::write_figures(&run, dir)
 }

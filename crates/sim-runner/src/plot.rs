@@ -17,7 +17,8 @@ const ROBOT_COLORS: [RGBColor; 6] = [
     RGBColor(23, 190, 207),
 ];
 
-fn color(k: usize) -> RGBColor {
+/// The colour of robot `k` in every figure.
+pub(crate) fn color(k: usize) -> RGBColor {
     ROBOT_COLORS[k % ROBOT_COLORS.len()]
 }
 
@@ -27,7 +28,10 @@ fn color(k: usize) -> RGBColor {
 /// When drawing or writing fails.
 pub fn write_figures(run: &RunOutput, dir: &Path) -> Result<Vec<String>> {
     let paths = dir.join("paths.svg");
-    draw_paths(run, &paths)?;
+    match &run.push {
+        Some(push) => crate::push::draw_push(run, push, &paths)?,
+        None => draw_paths(run, &paths)?,
+    }
     let currents = dir.join("currents.svg");
     draw_currents(run, &currents)?;
     Ok(vec![
@@ -36,7 +40,22 @@ pub fn write_figures(run: &RunOutput, dir: &Path) -> Result<Vec<String>> {
     ])
 }
 
-fn draw_paths(run: &RunOutput, path: &Path) -> Result<()> {
+/// The workspace chart of a run: axes in um, the coils as grey rings and the obstacles filled.
+pub(crate) type WorkspaceChart<'a> = ChartContext<
+    'a,
+    SVGBackend<'a>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// Draws the workspace frame, coils and obstacles of `run` under `caption` on `root`.
+///
+/// # Errors
+/// When drawing fails.
+pub(crate) fn workspace_chart<'a>(
+    run: &RunOutput,
+    root: &DrawingArea<SVGBackend<'a>, plotters::coord::Shift>,
+    caption: &str,
+) -> Result<WorkspaceChart<'a>> {
     let ws = run.rig.workspace;
     let (x0, x1, y0, y1) = (
         ws.min.x * 1e6,
@@ -44,17 +63,9 @@ fn draw_paths(run: &RunOutput, path: &Path) -> Result<()> {
         ws.min.y * 1e6,
         ws.max.y * 1e6,
     );
-    let aspect = (y1 - y0) / (x1 - x0);
-    let root = SVGBackend::new(path, (820, (80.0 + 740.0 * aspect) as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!(
-                "{}: planned waypoints and paths followed",
-                run.summary.scenario
-            ),
-            ("sans-serif", 18),
-        )
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, ("sans-serif", 18))
         .margin(10)
         .x_label_area_size(40)
         .y_label_area_size(60)
@@ -91,6 +102,29 @@ fn draw_paths(run: &RunOutput, path: &Path) -> Result<()> {
             )))
             .map_err(|e| anyhow!("{e}"))?;
     }
+    Ok(chart)
+}
+
+/// An SVG canvas with the workspace's aspect ratio.
+pub(crate) fn workspace_root<'a>(
+    run: &RunOutput,
+    path: &'a Path,
+) -> DrawingArea<SVGBackend<'a>, plotters::coord::Shift> {
+    let size = run.rig.workspace.size();
+    let aspect = size.y / size.x;
+    SVGBackend::new(path, (820, (80.0 + 740.0 * aspect) as u32)).into_drawing_area()
+}
+
+fn draw_paths(run: &RunOutput, path: &Path) -> Result<()> {
+    let root = workspace_root(run, path);
+    let mut chart = workspace_chart(
+        run,
+        &root,
+        &format!(
+            "{}: planned waypoints and paths followed",
+            run.summary.scenario
+        ),
+    )?;
     let n = run.summary.robots.len();
     for k in 0..n {
         let c = color(k);
@@ -134,8 +168,21 @@ fn draw_paths(run: &RunOutput, path: &Path) -> Result<()> {
                 .map_err(|e| anyhow!("{e}"))?;
         }
     }
+    finish(chart, &root, SeriesLabelPosition::MiddleRight)
+}
+
+/// Draws the legend of `chart` at `position` and writes `root` out.
+///
+/// # Errors
+/// When drawing or writing fails.
+pub(crate) fn finish(
+    mut chart: WorkspaceChart<'_>,
+    root: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
+    position: SeriesLabelPosition,
+) -> Result<()> {
     chart
         .configure_series_labels()
+        .position(position)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .draw()

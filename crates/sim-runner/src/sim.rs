@@ -33,8 +33,8 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::build::{CoilRig, RobotModel, coil_rig, robot_model};
+use crate::coil_book::CoilBook;
 use crate::geometry::{Polygon, Rect};
-use crate::hardware::HardwareLoop;
 use crate::joint::{JointPlan, PlanReport};
 use crate::scenario::{
     AllocatorSpec, ControllerSpec, Coordination, Scenario, obstacle_polygons, um2,
@@ -152,6 +152,9 @@ pub struct Summary {
     pub sim_time_s: f64,
     /// Wall-clock time of the run, s.
     pub wall_time_s: f64,
+    /// The pushed object's metrics (formation-push scenarios only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub object: Option<crate::push::ObjectSummary>,
 }
 
 /// Everything a run produces.
@@ -171,6 +174,8 @@ pub struct RunOutput {
     pub rig: CoilRig,
     /// Static obstacles, m.
     pub obstacles: Vec<Polygon>,
+    /// The pushed object's trace and plan (formation-push scenarios only).
+    pub push: Option<crate::push::PushTrace>,
 }
 
 struct Agent {
@@ -405,7 +410,7 @@ fn plan_detail(report: &PlanReport) -> String {
     )
 }
 
-fn percentile(values: &mut [f64], q: f64) -> f64 {
+pub(crate) fn percentile(values: &mut [f64], q: f64) -> f64 {
     if values.is_empty() {
         return 0.0;
     }
@@ -426,7 +431,7 @@ fn body_polygon(model: &RobotModel, pose: &Pose2) -> Polygon {
 }
 
 /// Separating-axis test of two convex polygons.
-fn polygons_overlap(a: &Polygon, b: &Polygon) -> bool {
+pub(crate) fn polygons_overlap(a: &Polygon, b: &Polygon) -> bool {
     let separated_by = |p: &Polygon, q: &Polygon| {
         let n = p.points.len();
         (0..n).any(|i| {
@@ -475,7 +480,7 @@ fn parry_obstacle(poly: &Polygon) -> Option<Obstacle> {
 }
 
 /// Builds the planner grid of a scenario with the static obstacles inflated for `model`.
-fn static_grid(
+pub(crate) fn static_grid(
     scenario: &Scenario,
     rig: &CoilRig,
     obstacles: &[Polygon],
@@ -505,27 +510,72 @@ fn static_grid(
     Ok(grid)
 }
 
-/// Runs a scenario to its end. `progress` is called with the fraction done now and then.
+/// The position controller of a robot from the scenario's `controller` field; `Auto` asks only
+/// for what the coils can make at `start` (at least enough to break the robot loose).
 ///
 /// # Errors
-/// [`SimError`] if the scenario cannot be built or a stage fails irrecoverably.
-#[allow(clippy::too_many_lines)]
-pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutput, SimError> {
-    let wall_start = std::time::Instant::now();
-    let mut rig = coil_rig(&scenario.coil_system).map_err(SimError::Build)?;
-    let obstacles = obstacle_polygons(scenario);
-    let dt = 1.0 / scenario.rates.control_hz;
-    let plan_every = (scenario.rates.control_hz / scenario.rates.planner_hz)
-        .round()
-        .max(1.0) as u64;
-    let sigma = crate::scenario::um2((scenario.tracker.noise_um, 0.0)).x;
-    let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed);
-    let noise = Normal::new(0.0, sigma.max(0.0)).map_err(|e| SimError::Build(e.to_string()))?;
+/// [`SimError::Build`] when the gains or the force capacity cannot be computed.
+pub(crate) fn pid_config(
+    scenario: &Scenario,
+    rig: &CoilRig,
+    model: &RobotModel,
+    start: Vec2,
+    heading_deg: f64,
+    dt: f64,
+    sigma: f64,
+) -> Result<PidConfig, SimError> {
+    let plant = PlantModel::from_dynamics(&model.dynamics);
+    // Ask only for what the coils can make here: the integral then stays bounded
+    // (anti-windup) instead of demanding forces no current can produce.
+    // At least enough to break the robot loose; the allocator scales what it cannot make.
+    let capacity = crate::build::force_capacity_n(rig, model, start, heading_deg.to_radians())
+        .map_err(SimError::Build)?;
+    let max_force = (0.5 * capacity).max(2.5 * plant.static_friction_n);
+    let config: PidConfig = match scenario.controller {
+        ControllerSpec::Auto => suggest_config(&plant, dt, sigma.max(1e-6), max_force)
+            .map_err(|e| SimError::Build(e.to_string()))?,
+        ControllerSpec::Pi {
+            kp_n_per_m,
+            ki_n_per_m_s,
+        } => PidConfig::seed_pi(kp_n_per_m, ki_n_per_m_s, dt),
+        ControllerSpec::Pid {
+            kp_n_per_m,
+            ki_n_per_m_s,
+            kd_n_s_per_m,
+        } => {
+            let mut c = PidConfig::seed_pi(kp_n_per_m, ki_n_per_m_s, dt);
+            c.gains.kd_n_s_per_m = kd_n_s_per_m;
+            c
+        }
+    };
+    Ok(config)
+}
 
-    // Identical spirals share one field table (exact to 2e-10, checked when built): each face
-    // node then costs a few multiply-adds instead of ten elliptic-integral loops. Built before
-    // the robots, whose models calibrate against the coils (100 robots on 1024 exact spirals
-    // took 40 s).
+/// The alpha-beta gains of the pose estimate every model-based stage uses: the controller's
+/// own filter when it has one.
+///
+/// # Errors
+/// [`SimError::Build`] for a bad noise level.
+pub(crate) fn estimator_gains(
+    config: &PidConfig,
+    sigma: f64,
+    dt: f64,
+) -> Result<AlphaBeta, SimError> {
+    match config.filter {
+        MeasurementFilter::AlphaBeta(g) => Ok(g),
+        MeasurementFilter::None => AlphaBeta::from_noise(sigma.max(1e-6), 1.0, dt)
+            .map_err(|e| SimError::Build(e.to_string())),
+    }
+}
+
+/// Identical spirals share one field table (exact to 2e-10, checked when built): each face
+/// node then costs a few multiply-adds instead of ten elliptic-integral loops. Built before
+/// the robots, whose models calibrate against the coils (100 robots on 1024 exact spirals
+/// took 40 s).
+///
+/// # Errors
+/// [`SimError::Build`] when the probe model or the table cannot be built.
+pub(crate) fn attach_field_tables(scenario: &Scenario, rig: &mut CoilRig) -> Result<(), SimError> {
     if matches!(
         scenario.coil_system,
         crate::scenario::CoilSystemSpec::MicrocoilArray { .. }
@@ -542,6 +592,95 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             .with_field_tables(&domain)
             .map_err(|e| SimError::Build(e.to_string()))?;
     }
+    Ok(())
+}
+
+/// The scenario's allocator.
+///
+/// # Errors
+/// [`SimError::Build`] for a bad regularisation.
+pub(crate) fn make_allocator(spec: AllocatorSpec) -> Result<Box<dyn CurrentAllocator>, SimError> {
+    Ok(match spec {
+        AllocatorSpec::MinPower => Box::new(current_opt::MinPower::new()),
+        AllocatorSpec::DirectionPreserving => Box::new(current_opt::DirectionPreserving::new()),
+        AllocatorSpec::Regularised => Box::new(
+            current_opt::Regularised::new(1e-6, 0.0).map_err(|e| SimError::Build(e.to_string()))?,
+        ),
+    })
+}
+
+/// Subtracts from each robot's force targets the magnetic force the other robots exert on it at
+/// the poses the controller believes (`bodies`, in demand order).
+pub(crate) fn feed_forward_robot_robot(
+    demands: &mut [RobotDemand],
+    bodies: &[(&RobotModel, Pose2)],
+) {
+    if bodies.len() < 2 {
+        return;
+    }
+    for (k, demand) in demands.iter_mut().enumerate() {
+        let (dst, dst_pose) = bodies[k];
+        let mut known = Vec3::ZERO;
+        for (_, (src, src_pose)) in bodies.iter().enumerate().filter(|(j, _)| *j != k) {
+            known += robot_robot_wrench(src, *src_pose, dst, dst_pose).force_world_n;
+        }
+        current_opt::subtract_feed_forward(demand, known);
+    }
+}
+
+/// The trace's label of an allocation outcome.
+pub(crate) fn outcome_label(outcome: AllocationOutcome) -> String {
+    match outcome {
+        AllocationOutcome::Exact => "exact".to_owned(),
+        AllocationOutcome::Scaled { alpha } => format!("scaled({alpha:.3})"),
+        AllocationOutcome::LeastSquares { residual } => format!("least_squares({residual:.3e})"),
+        AllocationOutcome::Infeasible => "infeasible".to_owned(),
+    }
+}
+
+/// The true magnetic wrench on robot `k` of `bodies` (model and true pose of every robot): the
+/// exact field of the currents flowing on its magnet plus the other robots' dipoles.
+///
+/// # Errors
+/// When the field cannot be evaluated.
+pub(crate) fn magnetic_wrench(
+    rig: &CoilRig,
+    currents: &[f64],
+    bodies: &[(&RobotModel, Pose2)],
+    k: usize,
+) -> Result<magfield::Wrench, magnav_core::FieldError> {
+    let (model, pose) = bodies[k];
+    let magnet_pose = model.magnet_pose(pose.p_world, pose.heading_rad);
+    let mut w = wrench(&rig.coils, currents, &model.magnet, &magnet_pose)?;
+    for (_, (src, src_pose)) in bodies.iter().enumerate().filter(|(j, _)| *j != k) {
+        let iw = robot_robot_wrench(src, *src_pose, model, pose);
+        w.force_world_n += iw.force_world_n;
+        w.torque_world_nm += iw.torque_world_nm;
+    }
+    Ok(w)
+}
+
+/// Runs a scenario to its end. `progress` is called with the fraction done now and then.
+///
+/// # Errors
+/// [`SimError`] if the scenario cannot be built or a stage fails irrecoverably.
+#[allow(clippy::too_many_lines)]
+pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutput, SimError> {
+    if scenario.object.is_some() {
+        return crate::push::run_push(scenario, progress);
+    }
+    let wall_start = std::time::Instant::now();
+    let mut rig = coil_rig(&scenario.coil_system).map_err(SimError::Build)?;
+    let obstacles = obstacle_polygons(scenario);
+    let dt = 1.0 / scenario.rates.control_hz;
+    let plan_every = (scenario.rates.control_hz / scenario.rates.planner_hz)
+        .round()
+        .max(1.0) as u64;
+    let sigma = crate::scenario::um2((scenario.tracker.noise_um, 0.0)).x;
+    let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed);
+    let noise = Normal::new(0.0, sigma.max(0.0)).map_err(|e| SimError::Build(e.to_string()))?;
+
+    attach_field_tables(scenario, &mut rig)?;
     let mut agents = Vec::with_capacity(scenario.robots.len());
     // Robots of one kind share a model (its volume-rule calibration is for the `_volume`
     // reference functions; the loop's actuation is error-controlled per call) and a grid.
@@ -576,36 +715,8 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         })?;
         let planner = DStarLite::new(grid, start_cell, goal_cell)
             .map_err(|e| SimError::Build(e.to_string()))?;
-        let plant = PlantModel::from_dynamics(&model.dynamics);
-        // Ask only for what the coils can make here: the integral then stays bounded
-        // (anti-windup) instead of demanding forces no current can produce.
-        // At least enough to break the robot loose; the allocator scales what it cannot make.
-        let capacity =
-            crate::build::force_capacity_n(&rig, &model, start, spec.heading_deg.to_radians())
-                .map_err(SimError::Build)?;
-        let max_force = (0.5 * capacity).max(2.5 * plant.static_friction_n);
-        let config: PidConfig = match scenario.controller {
-            ControllerSpec::Auto => suggest_config(&plant, dt, sigma.max(1e-6), max_force)
-                .map_err(|e| SimError::Build(e.to_string()))?,
-            ControllerSpec::Pi {
-                kp_n_per_m,
-                ki_n_per_m_s,
-            } => PidConfig::seed_pi(kp_n_per_m, ki_n_per_m_s, dt),
-            ControllerSpec::Pid {
-                kp_n_per_m,
-                ki_n_per_m_s,
-                kd_n_s_per_m,
-            } => {
-                let mut c = PidConfig::seed_pi(kp_n_per_m, ki_n_per_m_s, dt);
-                c.gains.kd_n_s_per_m = kd_n_s_per_m;
-                c
-            }
-        };
-        let estimator_gains = match config.filter {
-            MeasurementFilter::AlphaBeta(g) => g,
-            MeasurementFilter::None => AlphaBeta::from_noise(sigma.max(1e-6), 1.0, dt)
-                .map_err(|e| SimError::Build(e.to_string()))?,
-        };
+        let config = pid_config(scenario, &rig, &model, start, spec.heading_deg, dt, sigma)?;
+        let estimator_gains = estimator_gains(&config, sigma, dt)?;
         let controller = PidController::new(config).map_err(|e| SimError::Build(e.to_string()))?;
         agents.push(Agent {
             name: spec.name.clone(),
@@ -640,22 +751,8 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         });
     }
 
-    let mut allocator: Box<dyn CurrentAllocator> = match scenario.allocator {
-        AllocatorSpec::MinPower => Box::new(current_opt::MinPower::new()),
-        AllocatorSpec::DirectionPreserving => Box::new(current_opt::DirectionPreserving::new()),
-        AllocatorSpec::Regularised => Box::new(
-            current_opt::Regularised::new(1e-6, 0.0).map_err(|e| SimError::Build(e.to_string()))?,
-        ),
-    };
-    let n_coils = rig.coils.len();
-    let mut currents = vec![0.0; n_coils];
-    // Silent for five ticks: the guard zeroes the coils.
-    let mut hardware = HardwareLoop::new(&rig, 5.0 * dt).map_err(SimError::Build)?;
-    hardware
-        .start(-dt / f64::from(scenario.rates.substeps))
-        .map_err(SimError::Build)?;
+    let mut coils = CoilBook::new(scenario.allocator, &rig, dt, scenario.rates.substeps)?;
     let mut trace = Vec::new();
-    let mut current_log = Vec::new();
     let mut events = Vec::new();
     let mut joint = match scenario.coordination {
         Coordination::Independent => None,
@@ -694,8 +791,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
     let mut first_plans: Vec<Vec<Vec2>> = vec![Vec::new(); agents.len()];
     let mut planner_ms = Vec::new();
     let mut tick_us = Vec::new();
-    let (mut energy, mut max_current, mut clamps, mut not_exact, mut collisions) =
-        (0.0, 0.0f64, 0usize, 0usize, 0usize);
+    let mut collisions = 0usize;
     let ticks = (scenario.duration_s / dt).round() as u64;
     let n = agents.len();
     let cruise = scenario.reference.speed_um_s * 1e-6;
@@ -905,82 +1001,18 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             forces.push(f);
         }
         // Known robot-robot forces (from the measured poses) are fed forward.
-        if n > 1 {
-            for k in 0..n {
-                let mut known = Vec3::ZERO;
-                for j in (0..n).filter(|j| *j != k) {
-                    let (src, dst) = (&agents[j], &agents[k]);
-                    known += robot_robot_wrench(
-                        &src.model,
-                        Pose2::new(estimated[j], src.truth.pose.heading_rad),
-                        &dst.model,
-                        Pose2::new(estimated[k], dst.truth.pose.heading_rad),
-                    )
-                    .force_world_n;
-                }
-                current_opt::subtract_feed_forward(&mut demands[k], known);
-            }
-        }
+        let believed: Vec<(&RobotModel, Pose2)> = agents
+            .iter()
+            .zip(&estimated)
+            .map(|(a, p)| (&a.model, Pose2::new(*p, a.truth.pose.heading_rad)))
+            .collect();
+        feed_forward_robot_robot(&mut demands, &believed);
 
         // 5. One allocation for every robot.
-        let previous = currents.clone();
-        // What the coils may carry this tick without heating past the guard's threshold.
         let h = dt / f64::from(scenario.rates.substeps);
-        let tick_limits = hardware.limits_for_next_tick(dt, h);
-        let request = AllocationRequest {
-            robots: &demands,
-            limits: &tick_limits,
-            previous_a: &previous,
-            dt_s: dt,
-        };
-        let (allocation, dropped) =
-            allocate_joint(allocator.as_mut(), &request).map_err(|e| SimError::Runtime {
-                t_s: t,
-                what: e.to_string(),
-            })?;
-        for k in dropped {
-            events.push(Event {
-                t_s: t,
-                kind: "unservable".into(),
-                robot: k as i64,
-                detail: "demand scaled to what the coils can make for this robot alone, or freed"
-                    .into(),
-            });
-        }
-        let outcome = allocation.outcome;
-        for (a, achieved) in agents.iter_mut().zip(&allocation.achieved) {
-            // The first two targets of every robot are its in-plane force.
-            if achieved.len() >= 2 {
-                a.last_achieved = Some(Vec2::new(achieved[0], achieved[1]));
-            }
-        }
-        if outcome != AllocationOutcome::Exact {
-            not_exact += 1;
-        }
-        // The hardware boundary: nothing above a limit reaches the coils.
-        let mut clamped = false;
-        for ((i, lim), out) in allocation
-            .currents_a
-            .iter()
-            .zip(&rig.limits)
-            .zip(currents.iter_mut())
-        {
-            let c = if i.is_finite() {
-                i.clamp(-lim.max_current_a, lim.max_current_a)
-            } else {
-                0.0
-            };
-            clamped |= c != *i;
-            *out = c;
-        }
-        if clamped {
-            clamps += 1;
-            events.push(Event {
-                t_s: t,
-                kind: "limit_clamp".into(),
-                robot: -1,
-                detail: "allocator returned a current beyond its limit".into(),
-            });
+        let (allocation, achieved) = coils.allocate(&demands, t, dt, h, &mut events)?;
+        for (a, f) in agents.iter_mut().zip(achieved) {
+            a.last_achieved = f.or(a.last_achieved);
         }
 
         // 6. The world, driven by the currents the guarded driver reports flowing: the command
@@ -989,59 +1021,19 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         let substeps = scenario.rates.substeps;
         let h = dt / f64::from(substeps);
         let mut true_force = vec![Vec2::ZERO; n];
-        let mut flowing = Vec::new();
         for s in 0..substeps {
-            // A slew-limited amplifier ramps to the new command, a substep's worth of slew at a
-            // time (the allocator kept the whole step within the tick); a hair inside the
-            // guard's limit so that round-off is not an intervention.
-            let ramp: Vec<f64> = currents
-                .iter()
-                .zip(hardware.sent_a())
-                .zip(&rig.limits)
-                .map(|((i, i0), l)| match l.max_slew_a_per_s {
-                    Some(slew) => {
-                        let step = slew * h * (1.0 - 1e-9);
-                        (i0 + (i - i0).clamp(-step, step)).clamp(i.min(*i0), i.max(*i0))
-                    }
-                    None => *i,
-                })
-                .collect();
-            flowing = hardware
-                .apply(t + f64::from(s) * h, &ramp)
-                .map_err(|what| SimError::Runtime { t_s: t, what })?;
-            energy += flowing
-                .iter()
-                .zip(&rig.limits)
-                .map(|(i, l)| l.resistance_ohm * i * i)
-                .sum::<f64>()
-                * h;
-            max_current = flowing.iter().fold(max_current, |m, i| m.max(i.abs()));
-            if flowing
-                .iter()
-                .zip(&rig.limits)
-                .any(|(i, l)| i.abs() > l.max_current_a * (1.0 + 1e-9))
-            {
-                clamps += 1;
-            }
+            let flowing = coils.substep(t, s, h)?;
             let mut loads = Vec::with_capacity(n);
-            for k in 0..n {
-                let a = &agents[k];
-                let pose = a
-                    .model
-                    .magnet_pose(a.truth.pose.p_world, a.truth.pose.heading_rad);
-                let mut w = wrench(&rig.coils, &flowing, &a.model.magnet, &pose).map_err(|e| {
-                    SimError::Runtime {
+            let bodies: Vec<(&RobotModel, Pose2)> =
+                agents.iter().map(|a| (&a.model, a.truth.pose)).collect();
+            for (k, first) in true_force.iter_mut().enumerate() {
+                let w =
+                    magnetic_wrench(&rig, flowing, &bodies, k).map_err(|e| SimError::Runtime {
                         t_s: t,
                         what: e.to_string(),
-                    }
-                })?;
-                for (_, b) in agents.iter().enumerate().filter(|(j, _)| *j != k) {
-                    let iw = robot_robot_wrench(&b.model, b.truth.pose, &a.model, a.truth.pose);
-                    w.force_world_n += iw.force_world_n;
-                    w.torque_world_nm += iw.torque_world_nm;
-                }
+                    })?;
                 if s == 0 {
-                    true_force[k] = w.force_world_n.truncate();
+                    *first = w.force_world_n.truncate();
                 }
                 loads.push(AppliedLoads {
                     force_world: w.force_world_n,
@@ -1062,15 +1054,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             }
         }
 
-        current_log.push((t, flowing));
-        for e in hardware.take_events() {
-            events.push(Event {
-                t_s: e.t_s,
-                kind: "guard".into(),
-                robot: -1,
-                detail: format!("{:?}", e.kind),
-            });
-        }
+        coils.end_tick(t, &mut events);
 
         // Collisions: contacts that begin this tick.
         let bodies: Vec<Polygon> = agents
@@ -1115,14 +1099,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             }
         }
 
-        let outcome_label = match outcome {
-            AllocationOutcome::Exact => "exact".to_owned(),
-            AllocationOutcome::Scaled { alpha } => format!("scaled({alpha:.3})"),
-            AllocationOutcome::LeastSquares { residual } => {
-                format!("least_squares({residual:.3e})")
-            }
-            AllocationOutcome::Infeasible => "infeasible".to_owned(),
-        };
+        let outcome_label = outcome_label(allocation.outcome);
         // Goals, metrics, trace.
         for (k, a) in agents.iter_mut().enumerate() {
             let p = a.truth.pose.p_world;
@@ -1210,14 +1187,14 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
     let summary = Summary {
         scenario: scenario.name.clone(),
         seed: scenario.seed,
-        success: robots.iter().all(|r| r.reached_goal) && collisions == 0 && clamps == 0,
+        success: robots.iter().all(|r| r.reached_goal) && collisions == 0 && coils.clamps == 0,
         robots,
         collisions,
-        max_current_a: max_current,
-        current_limit_violations: clamps,
-        energy_j: energy,
+        max_current_a: coils.max_current_a,
+        current_limit_violations: coils.clamps,
+        energy_j: coils.energy_j,
         saturated_fraction: if ticks > 0 {
-            not_exact as f64 / ticks as f64
+            coils.not_exact as f64 / ticks as f64
         } else {
             0.0
         },
@@ -1227,15 +1204,17 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         tick_us_p99: percentile(&mut tick_us, 0.99),
         sim_time_s: ticks as f64 * dt,
         wall_time_s: wall_start.elapsed().as_secs_f64(),
+        object: None,
     };
     Ok(RunOutput {
         summary,
         trace,
-        currents: current_log,
+        currents: coils.log,
         events,
         first_plans,
         rig,
         obstacles,
+        push: None,
     })
 }
 

@@ -36,6 +36,11 @@ pub struct FormationConfig {
     pub max_steer_rad: f64,
     /// Cost of a turn in the object's route, in straight cells (few turns, few re-arrangements).
     pub turn_penalty_cells: u32,
+    /// Smallest centre distance a travelling robot keeps from the holding ones, m (0: touching
+    /// plus the clearance). Magnetic robots repel with a force growing as 1/r^4: two NdFeB
+    /// robots 500 um apart push each other with several times what the coils can make.
+    #[serde(default)]
+    pub robot_separation_m: f64,
 }
 
 impl Default for FormationConfig {
@@ -53,6 +58,7 @@ impl Default for FormationConfig {
             lateral_gain_rad_per_m: 200.0,
             max_steer_rad: 0.1,
             turn_penalty_cells: 40,
+            robot_separation_m: 0.0,
         }
     }
 }
@@ -80,6 +86,7 @@ impl FormationConfig {
         non_negative("heading_gain_per_rad", self.heading_gain_per_rad)?;
         non_negative("lateral_gain_rad_per_m", self.lateral_gain_rad_per_m)?;
         non_negative("max_steer_rad", self.max_steer_rad)?;
+        non_negative("robot_separation_m", self.robot_separation_m)?;
         Ok(())
     }
 
@@ -87,5 +94,65 @@ impl FormationConfig {
     #[must_use]
     pub fn robot_radius_m(&self) -> f64 {
         self.robot_half_extent_m * std::f64::consts::SQRT_2
+    }
+
+    /// Radius of the disc a holding robot blocks for a travelling one, m: its own radius, or
+    /// more when [`FormationConfig::robot_separation_m`] asks for a wider berth (the traveller's
+    /// path is kept its radius plus the clearance outside that disc).
+    #[must_use]
+    pub fn keep_out_radius_m(&self) -> f64 {
+        let r = self.robot_radius_m();
+        r.max(self.robot_separation_m - r - self.clearance_m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::formation::robot_path;
+    use crate::shape::ConvexShape;
+    use magnav_core::{Pose2, Vec2};
+    use planner_dstar::{Connectivity, OccupancyGrid};
+
+    /// Regression (fig9 runner): a travelling robot passed the holding ones at touching distance
+    /// plus the clearance (~0.47 mm), where two NdFeB robots repel with ~6 uN, five times what
+    /// the coils can push, and both were flung 250 um in a tick.
+    #[test]
+    fn regression_a_traveller_keeps_the_separation_from_holding_robots() {
+        let cfg = FormationConfig {
+            robot_separation_m: 900e-6,
+            clearance_m: 50e-6,
+            ..FormationConfig::default()
+        };
+        let r = cfg.robot_radius_m();
+        assert!((cfg.keep_out_radius_m() - (900e-6 - r - 50e-6)).abs() < 1e-15);
+        assert_eq!(FormationConfig::default().keep_out_radius_m(), r);
+        let grid = OccupancyGrid::new(120, 80, 50e-6, Vec2::ZERO, Connectivity::Eight).unwrap();
+        // A small object far away; a holder right on the straight line from start to goal.
+        let object = ConvexShape::rectangle(200e-6, 200e-6).unwrap();
+        let far = Pose2::new(Vec2::new(5.5e-3, 3.5e-3), 0.0);
+        let holder = Vec2::new(3e-3, 2e-3);
+        let path = robot_path(
+            &grid,
+            &object,
+            &far,
+            &[holder],
+            cfg.keep_out_radius_m(),
+            r + cfg.clearance_m,
+            Vec2::new(0.5e-3, 2e-3),
+            Vec2::new(5.5e-3, 2e-3),
+            0,
+        )
+        .unwrap();
+        // Between cell centres the path is straight: sample it finely.
+        let cell_diag = 50e-6 * std::f64::consts::SQRT_2;
+        for w in path.windows(2) {
+            for k in 0..=20 {
+                let p = w[0].lerp(w[1], f64::from(k) / 20.0);
+                let d = (p - holder).length();
+                assert!(d >= 900e-6 - cell_diag, "{d} m at {p:?}");
+            }
+        }
     }
 }

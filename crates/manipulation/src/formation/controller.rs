@@ -248,7 +248,7 @@ impl FormationController {
                     self.plan.object(),
                     object_pose,
                     &others,
-                    r,
+                    cfg.keep_out_radius_m(),
                     r + cfg.clearance_m,
                     robots[i],
                     t.targets[i],

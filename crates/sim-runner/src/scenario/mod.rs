@@ -4,9 +4,11 @@
 //! rates in hertz. [`Scenario::load`] parses and checks it; every error carries
 //! `file:line:col`. Inside the program everything is SI (see the accessors).
 
+mod object;
 mod spec;
 mod validate;
 
+pub use object::{FormationSpec, ObjectShape, ObjectSpec, ObjectTolerance};
 pub use spec::*;
 pub use validate::{Diagnostic, Severity, obstacle_polygons, validate};
 

@@ -52,6 +52,10 @@ pub struct Scenario {
     /// The camera model.
     #[serde(default)]
     pub tracker: TrackerSpec,
+    /// A passive object the robots push to its goal as a formation (seed Fig. 9); the robots'
+    /// own goals are then unused.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub object: Option<super::object::ObjectSpec>,
     /// Seed of every random stream (ChaCha8).
     #[serde(default)]
     pub seed: u64,

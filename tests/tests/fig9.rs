@@ -1,0 +1,64 @@
+//! The seed's Fig. 9 end to end: three NdFeB robots on a 20 x 16 microcoil array push a
+//! non-magnetic SU-8 plate as a formation around two obstacles (two turns of the route) to its
+//! goal under 20 um tracking noise, for several seeds, without any robot touching an obstacle.
+#![allow(clippy::unwrap_used)]
+
+use magnav_tests::{closest_robots, shipped_scenario};
+
+#[test]
+fn fig9_formation_pushes_the_object_to_its_goal_for_several_seeds() {
+    let base = shipped_scenario("fig9_formation_push.ron");
+    let spec = base.object.clone().unwrap();
+    // The seeds run side by side: each is a 30 s push of 3000 ticks.
+    let runs: Vec<_> = std::thread::scope(|scope| {
+        let handles: Vec<_> = [1u64, 2, 3]
+            .into_iter()
+            .map(|seed| {
+                let mut s = base.clone();
+                s.seed = seed;
+                scope.spawn(move || (seed, sim_runner::sim::run(&s, |_| {}).unwrap()))
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (seed, run) in runs {
+        let m = &run.summary;
+        let o = m.object.as_ref().unwrap();
+        assert!(m.success, "seed {seed}: {m:#?}");
+        assert!(o.success, "seed {seed}: {o:#?}");
+        assert_eq!(o.robot_obstacle_collisions, 0, "seed {seed}");
+        assert_eq!(m.current_limit_violations, 0, "seed {seed}");
+        assert!(m.max_current_a <= 1.0, "seed {seed}");
+        assert_eq!(
+            o.route_turns, 2,
+            "seed {seed}: the obstacles force two turns"
+        );
+        // The final pose is the truth, not the tracker's estimate: within the stated
+        // tolerances (measured: 75-94 um, under 0.3 deg).
+        assert!(
+            o.final_error_m <= spec.tolerance.position_um * 1e-6,
+            "seed {seed}: {o:#?}"
+        );
+        assert!(
+            o.final_heading_error_rad.abs() <= spec.tolerance.heading_deg.to_radians(),
+            "seed {seed}: {o:#?}"
+        );
+        // Engaged pushers stay within half the pusher spacing of their touching slots
+        // (measured: 350-450 um on seeds 1-3). Most of the time they are within a few tens of um; the peaks
+        // are single throws of a pusher away from the face, when the currents allocated at the
+        // estimated pose push harder and elsewhere at the true one (the fig8 robots show the
+        // same 200+ um peaks), after which the pusher closes up again.
+        assert!(o.max_formation_error_m < 500e-6, "seed {seed}: {o:#?}");
+        // The object follows its planned route closely (measured RMSE: 9-14 um).
+        assert!(o.path_rmse_m < 50e-6, "seed {seed}: {o:#?}");
+        let done = o.completion_time_s.unwrap();
+        assert!(done < base.duration_s, "seed {seed}: {o:#?}");
+        // The object never moved through an obstacle and the solver kept every overlap
+        // below its stated 0.5 um tolerance.
+        assert!(o.max_penetration_m < 0.5e-6, "seed {seed}: {o:#?}");
+        // Robots stay apart: never closer than 600 um centre to centre, where two NdFeB
+        // robots would repel with more than 2 uN.
+        let (d, at) = closest_robots(&run.trace, m.robots.len());
+        assert!(d > 600e-6, "seed {seed} t {at}: {d} m");
+    }
+}
