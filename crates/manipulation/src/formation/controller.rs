@@ -238,24 +238,39 @@ impl FormationController {
                 db.total_cmp(&da)
             });
             let r = cfg.robot_radius_m();
-            for &i in &order {
-                let others: Vec<Vec2> = (0..robots.len())
-                    .filter(|&j| j != i)
-                    .map(|j| t.holds[j])
-                    .collect();
-                if let Ok(path) = robot_path(
-                    self.plan.robot_grid(),
-                    self.plan.object(),
-                    object_pose,
-                    &others,
-                    cfg.keep_out_radius_m(),
-                    r + cfg.clearance_m,
-                    robots[i],
-                    t.targets[i],
-                    i,
-                ) {
-                    t.mover = Some((i, PathFollower::new(path, cfg.lookahead_m)));
-                    break;
+            let margin = r + cfg.clearance_m + self.plan.robot_grid().cell_size_m() * 2.0;
+            // The wide berth first; a robot that has drifted into another's berth (or a target
+            // inside one) would find no path at all, so the berth shrinks to what the start
+            // allows, and as a last resort to touching plus the clearance.
+            'search: for wide in [true, false] {
+                for &i in &order {
+                    let others: Vec<Vec2> = (0..robots.len())
+                        .filter(|&j| j != i)
+                        .map(|j| t.holds[j])
+                        .collect();
+                    let nearest = others
+                        .iter()
+                        .map(|o| (*o - robots[i]).length())
+                        .fold(f64::INFINITY, f64::min);
+                    let keep_out = if wide {
+                        cfg.keep_out_radius_m().min(nearest - margin).max(r)
+                    } else {
+                        r
+                    };
+                    if let Ok(path) = robot_path(
+                        self.plan.robot_grid(),
+                        self.plan.object(),
+                        object_pose,
+                        &others,
+                        keep_out,
+                        r + cfg.clearance_m,
+                        robots[i],
+                        t.targets[i],
+                        i,
+                    ) {
+                        t.mover = Some((i, PathFollower::new(path, cfg.lookahead_m)));
+                        break 'search;
+                    }
                 }
             }
             if t.mover.is_none() {
