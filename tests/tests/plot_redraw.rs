@@ -35,11 +35,11 @@ fn figures_redrawn_from_files_equal_the_originals() {
 #[test]
 fn the_push_figure_redrawn_from_files_equals_the_original() {
     let mut scenario = magnav_tests::shipped_scenario("fig9_formation_push.ron");
-    // Approach and the first second of pushing: outlines, paths and the first slots.
-    scenario.duration_s = 3.0;
+    // Approach (8.3-8.4 s) and the first second of pushing: outlines, paths and the first slots.
+    scenario.duration_s = 9.5;
     let run = sim_runner::sim::run(&scenario, |_| {}).unwrap();
     let push = run.push.as_ref().unwrap();
-    assert_eq!(push.rows.len(), 300);
+    assert_eq!(push.rows.len(), 950);
     assert_eq!(push.slots.len(), 1, "one pushed segment begun");
     let dir = std::env::temp_dir().join(format!("magnav-redraw-push-{}", std::process::id()));
     let written = sim_runner::outputs::write_all(&run, &scenario, &dir).unwrap();

@@ -54,6 +54,9 @@ use crate::sim::{
 
 /// Time the loop keeps running after the formation is done (robots back off), s.
 const SETTLE_S: f64 = 0.5;
+/// The run ends as a failure when the formation has found no transit path for this long, s:
+/// the robots hold still, so nothing would change (and every held tick replans).
+const STUCK_S: f64 = 5.0;
 /// A pusher has lost contact when it has not touched the object for this long, s: the
 /// object's heading loop rocks it by ~10 um at the outer pushers, which parts a pusher from
 /// the face for a tick or two without the formation letting go.
@@ -215,7 +218,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
     let loss_ticks = (CONTACT_LOSS_S / dt).round().max(1.0) as u32;
     let mut done_at: Option<f64> = None;
     let mut last_phase: Option<(Phase, usize)> = None;
-    let mut formation_failing = false;
+    let mut failing_since: Option<f64> = None;
     let cruise = scenario.reference.speed_um_s * 1e-6;
     let ticks = (scenario.duration_s / dt).round() as u64;
     let mut ticks_run = 0u64;
@@ -255,11 +258,12 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
         // 2. The formation.
         let update = match formation.update(&object_hat, &estimated) {
             Ok(u) => {
-                formation_failing = false;
+                failing_since = None;
                 u
             }
             Err(e) => {
-                if !formation_failing {
+                let since = *failing_since.get_or_insert(t);
+                if since == t {
                     events.push(Event {
                         t_s: t,
                         kind: "formation_hold".into(),
@@ -267,7 +271,15 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
                         detail: e.to_string(),
                     });
                 }
-                formation_failing = true;
+                if t - since >= STUCK_S {
+                    events.push(Event {
+                        t_s: t,
+                        kind: "formation_stuck".into(),
+                        robot: -1,
+                        detail: format!("no transit path for {STUCK_S} s: the run ends here"),
+                    });
+                    break;
+                }
                 manipulation::FormationUpdate {
                     phase: formation.phase(),
                     segment: formation.segment(),
