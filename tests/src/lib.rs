@@ -18,18 +18,3 @@ pub fn closest_robots(trace: &[sim_runner::sim::TraceRow], robots: usize) -> (f6
     }
     closest
 }
-
-/// A shipped scenario, `scenarios/<file>`, loaded and validated.
-///
-/// # Panics
-/// When the file does not load: the shipped scenarios must.
-#[must_use]
-pub fn shipped_scenario(file: &str) -> sim_runner::scenario::Scenario {
-    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../scenarios")
-        .join(file);
-    match sim_runner::scenario::Scenario::load(&path) {
-        Ok((s, _)) => s,
-        Err(e) => panic!("{}: {e}", path.display()),
-    }
-}

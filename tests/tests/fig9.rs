@@ -3,11 +3,13 @@
 //! goal under 20 um tracking noise, for several seeds, without any robot touching an obstacle.
 #![allow(clippy::unwrap_used)]
 
-use magnav_tests::{closest_robots, shipped_scenario};
+mod common;
+
+use magnav_tests::closest_robots;
 
 #[test]
 fn fig9_formation_pushes_the_object_to_its_goal_for_two_seeds() {
-    let base = shipped_scenario("fig9_formation_push.ron");
+    let base = common::shipped("fig9_formation_push.ron");
     let spec = base.object.clone().unwrap();
     // The seeds run side by side: each is a push of about 5400 ticks. Seeds 1 and 3 succeed;
     // on seeds 2, 4 and 5 the object turns by 8-10 deg while pushed (the heading loop's pushers

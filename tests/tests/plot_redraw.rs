@@ -1,6 +1,8 @@
 //! `sim-runner plot DIR` redraws a run's figures from its files, byte for byte.
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
 use std::path::PathBuf;
 
 use sim_runner::scenario::Scenario;
@@ -34,7 +36,7 @@ fn figures_redrawn_from_files_equal_the_originals() {
 
 #[test]
 fn the_push_figure_redrawn_from_files_equals_the_original() {
-    let mut scenario = magnav_tests::shipped_scenario("fig9_formation_push.ron");
+    let mut scenario = common::shipped("fig9_formation_push.ron");
     // Approach (8.3-8.4 s) and the first second of pushing: outlines, paths and the first slots.
     scenario.duration_s = 9.5;
     let run = sim_runner::sim::run(&scenario, |_| {}).unwrap();
