@@ -39,7 +39,7 @@ fn fig9_formation_pushes_the_object_to_its_goal_for_two_seeds() {
             "seed {seed}: the obstacles force two turns"
         );
         // The final pose is the truth, not the tracker's estimate: within the stated
-        // tolerances (measured: 86-90 um, under 0.3 deg).
+        // tolerances (measured: 81-86 um, under 0.5 deg).
         assert!(
             o.final_error_m <= spec.tolerance.position_um * 1e-6,
             "seed {seed}: {o:#?}"
@@ -54,7 +54,7 @@ fn fig9_formation_pushes_the_object_to_its_goal_for_two_seeds() {
         // estimated pose push harder and elsewhere at the true one, after which the pusher
         // closes up again (docs/runner.md, "Formation push").
         assert!(o.max_formation_error_m < 800e-6, "seed {seed}: {o:#?}");
-        // The object follows its planned route closely (measured RMSE: 2.5-14 um).
+        // The object follows its planned route closely (measured RMSE: 2.3-14 um).
         assert!(o.path_rmse_m < 50e-6, "seed {seed}: {o:#?}");
         let done = o.completion_time_s.unwrap();
         assert!(done < base.duration_s, "seed {seed}: {o:#?}");
