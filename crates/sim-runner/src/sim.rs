@@ -183,6 +183,8 @@ struct Agent {
     model: RobotModel,
     truth: RobotState,
     planner: DStarLite,
+    /// Expansions D* Lite may spend on one repair: its first, fresh search's (set after it).
+    planner_budget: Option<u64>,
     controller: PidController,
     goals: Vec<Vec2>,
     goal_index: usize,
@@ -401,6 +403,27 @@ fn point_at(path: &[Vec2], s: f64) -> (Vec2, Vec2) {
         rest -= len;
     }
     (path.last().copied().unwrap_or(Vec2::ZERO), Vec2::ZERO)
+}
+
+/// Plans with D* Lite; when its repair runs out of budget, plans this tick with A* from scratch
+/// on the same grid (D* Lite keeps its partial repair and resumes it on the next call). Returns
+/// the result and A*'s path when A* was used.
+fn plan_or_astar(
+    planner: &mut DStarLite,
+) -> (Result<(), magnav_core::PlanError>, Option<Vec<Cell>>) {
+    let result = planner.plan().map(|_| ());
+    if !matches!(result, Err(magnav_core::PlanError::BudgetExceeded { .. })) {
+        return (result, None);
+    }
+    let (start, goal) = (planner.start(), planner.goal());
+    match planner_dstar::AStar::new(planner.grid().clone(), start, goal) {
+        Ok(mut astar) => {
+            let r = astar.plan().map(|_| ());
+            let path = astar.path();
+            (r, path.or(Some(Vec::new())))
+        }
+        Err(e) => (Err(e), Some(Vec::new())),
+    }
 }
 
 fn plan_detail(report: &PlanReport) -> String {
@@ -726,6 +749,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             },
             model,
             planner,
+            planner_budget: None,
             controller,
             goals,
             goal_index: 0,
@@ -905,12 +929,33 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                 if let Some(own) = own {
                     let _ = a.planner.move_start(own);
                 }
-                let result = a.planner.plan();
+                // D* Lite repairs its search; where the changes sit near the goal a repair can
+                // cost more than a fresh search (2.8x in planner-dstar's replan bench). Its
+                // budget is therefore what its first, fresh search cost: past that, A* plans
+                // this tick's path and D* Lite resumes its repair on the next.
+                let (result, fresh) = plan_or_astar(&mut a.planner);
+                if fresh.is_some() {
+                    events.push(Event {
+                        t_s: t,
+                        kind: "astar_fallback".into(),
+                        robot: k as i64,
+                        detail: format!(
+                            "D* Lite repair over its budget of {} expansions",
+                            a.planner_budget.unwrap_or(0)
+                        ),
+                    });
+                } else if a.planner_budget.is_none() && result.is_ok() {
+                    let budget = a.planner.last_expansions().max(64);
+                    a.planner_budget = Some(budget);
+                    a.planner.set_budget(Some(budget));
+                }
                 a.planner_ok_before = a.planner_ok;
                 a.planner_ok = result.is_ok();
                 match result {
                     Ok(_) => {
-                        if let Some(path) = a.planner.path() {
+                        if let Some(path) =
+                            fresh.filter(|p| !p.is_empty()).or_else(|| a.planner.path())
+                        {
                             let grid = a.planner.grid();
                             a.path_world =
                                 path.iter().map(|c| grid.cell_center_world(*c)).collect();
@@ -1125,6 +1170,9 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                         grid.cell_at_world(a.goals[a.goal_index]),
                     ) {
                         let _ = a.planner.reset(s, g);
+                        // The next search is fresh again: it sets the new budget.
+                        a.planner.set_budget(None);
+                        a.planner_budget = None;
                     }
                     events.push(Event {
                         t_s: t + dt,
@@ -1349,6 +1397,34 @@ mod tests {
         let f1 = robots[1].actuation.apply(&a.currents_a)[0];
         assert!((f0 - 0.8e-6 * alpha).abs() < 1e-12 && (f1 + 0.8e-6 * alpha).abs() < 1e-12);
         assert!(a.currents_a.iter().all(|i| i.abs() <= 1.0 + 1e-12));
+    }
+
+    /// Past its budget D* Lite hands the tick to A*: the path is still a shortest one.
+    #[test]
+    fn a_repair_over_budget_falls_back_to_an_optimal_astar_path() {
+        let mut grid =
+            OccupancyGrid::new(40, 40, 1e-3, Vec2::ZERO, planner_dstar::Connectivity::Four)
+                .unwrap();
+        let (start, goal) = (Cell::new(0, 0), Cell::new(39, 39));
+        let mut planner = DStarLite::new(grid.clone(), start, goal).unwrap();
+        assert!(planner.plan().is_ok());
+        planner.set_budget(Some(5));
+        // A wall across the goal's corner: the repair near the goal touches most of the grid.
+        let wall: Vec<Cell> = (20..40).map(|x| Cell::new(x, 30)).collect();
+        let changes: Vec<CellChange> = wall.iter().map(|c| CellChange::Block(*c)).collect();
+        planner.update_cells(&changes).unwrap();
+        for c in &wall {
+            grid.set_blocked(*c, true).unwrap();
+        }
+        let (result, fresh) = plan_or_astar(&mut planner);
+        assert!(result.is_ok());
+        let path = fresh.expect("A* was used");
+        let cost = planner_dstar::path_cost(&grid, &path).unwrap();
+        let mut reference = planner_dstar::AStar::new(grid, start, goal).unwrap();
+        reference.plan().unwrap();
+        assert_eq!(Some(cost), reference.path_cost());
+        assert_eq!(path.first(), Some(&start));
+        assert_eq!(path.last(), Some(&goal));
     }
 
     #[test]
