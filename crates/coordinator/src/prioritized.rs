@@ -152,10 +152,20 @@ fn space_time_astar(
     // cannot help, which bounds the search.
     let last_busy = res.occ.len();
     let horizon = last_busy + grid.len();
-    // The goal must stay free after arrival: the last time any reservation touches it.
+    // The goal's separation zone must stay free after arrival: the last time any reservation
+    // touches a cell of it (the goal alone misses a robot passing next to a parked one under a
+    // separation of 2 or more).
+    let r = config.rule.min_separation.saturating_sub(1);
+    let c = grid.cell(goal);
+    let zone: Vec<usize> = (c.y.saturating_sub(r)..=(c.y + r).min(grid.height() - 1))
+        .flat_map(|y| {
+            (c.x.saturating_sub(r)..=(c.x + r).min(grid.width() - 1))
+                .map(move |x| (y * grid.width() + x) as usize)
+        })
+        .collect();
     let goal_busy_until = (0..res.occ.len())
         .rev()
-        .find(|&t| res.occ[t][goal as usize] != FREE)
+        .find(|&t| zone.iter().any(|&w| res.occ[t][w] != FREE))
         .map_or(0, |t| t + 1);
     let mut parent: HashMap<(Vertex, usize), (Vertex, usize)> = HashMap::new();
     let mut heap = BinaryHeap::new();

@@ -208,3 +208,33 @@ fn regression_starts_breaking_separation_are_unsolvable() {
     }
     assert!(!joint_reachable(&inst, &rule));
 }
+
+/// Regression (found by `baselines_return_only_valid_plans`): prioritised planning let a robot
+/// park on its goal while a robot planned before it still passed next to that goal, a separation
+/// conflict under `min_separation: 2`. The goal's whole separation zone must stay free.
+#[test]
+fn regression_prioritized_goal_zone_stays_free_after_arrival() {
+    let grid = Grid::from_rows(&["...", "..@", "...", "..."]).unwrap();
+    // Vertices 11 = (2, 3), 6 = (0, 2); goals 0 = (0, 0), 9 = (0, 3).
+    let inst = Instance::new(
+        grid,
+        &[Cell::new(2, 3), Cell::new(0, 2)],
+        &[Cell::new(0, 0), Cell::new(0, 3)],
+    )
+    .unwrap();
+    let rule = ConflictRule {
+        min_separation: 2,
+        forbid_rotations: false,
+    };
+    let cfg = SolveConfig {
+        time_limit: Duration::from_millis(200),
+        ..config(rule)
+    };
+    if let Outcome::Solved(plan) = solve(&inst, Solver::Prioritized, &cfg).outcome {
+        assert!(
+            validate(&inst, &plan, &rule).is_ok(),
+            "{:?}",
+            validate(&inst, &plan, &rule)
+        );
+    }
+}
