@@ -11,15 +11,8 @@ use magnav_core::{Actuation, Vec3};
 use proptest::prelude::*;
 use std::sync::OnceLock;
 
-fn seed_radii() -> Vec<f64> {
-    (0..10)
-        .map(|i| (150.0 - 14.0 * f64::from(i)) * 1e-6)
-        .collect()
-}
-
-fn array(n: usize) -> CoilSet {
-    CoilSet::spiral_array(n, n, 500e-6, Vec3::ZERO, &seed_radii()).unwrap()
-}
+mod common;
+use common::{array, column, largest_column, relative_errors, seed_radii, unit_vec};
 
 /// The benchmark's robot: NdFeB-like, 300 x 300 x 250 um, M = (0, 0, -5.1e4) A/m.
 fn robot(m: Vec3, tol: f64) -> Magnet {
@@ -58,33 +51,6 @@ fn tabled32() -> &'static CoilSet {
     })
 }
 
-fn column(a: &Actuation, group: usize, c: usize) -> Vec3 {
-    Vec3::new(
-        a.row(3 * group)[c],
-        a.row(3 * group + 1)[c],
-        a.row(3 * group + 2)[c],
-    )
-}
-
-fn largest(a: &Actuation, group: usize) -> f64 {
-    (0..a.n_coils())
-        .map(|c| column(a, group, c).length())
-        .fold(0.0, f64::max)
-}
-
-/// Worst column error of each row group (force, field, torque) over that group's largest
-/// column of `reference`, and the worst single row entry likewise.
-fn relative_errors(got: &Actuation, reference: &Actuation) -> [f64; 3] {
-    let mut out = [0.0; 3];
-    for (g, o) in out.iter_mut().enumerate() {
-        let err = (0..reference.n_coils())
-            .map(|c| (column(got, g, c) - column(reference, g, c)).length())
-            .fold(0.0, f64::max);
-        *o = err / largest(reference, g);
-    }
-    out
-}
-
 fn zero_columns(a: &Actuation) -> usize {
     (0..a.n_coils())
         .filter(|&c| (0..9).all(|r| a.row(r)[c] == 0.0))
@@ -95,13 +61,6 @@ fn zero_columns(a: &Actuation) -> usize {
 fn centroid(n: usize) -> impl Strategy<Value = Vec3> {
     let half = 0.25e-3 * n as f64 + 1.0e-3;
     (-half..half, -half..half, 250e-6f64..600e-6).prop_map(|(x, y, z)| Vec3::new(x, y, z))
-}
-
-fn unit_vec() -> impl Strategy<Value = Vec3> {
-    (0.0..std::f64::consts::TAU, -1.0f64..1.0).prop_map(|(phi, c)| {
-        let s = (1.0 - c * c).sqrt();
-        Vec3::new(s * phi.cos(), s * phi.sin(), c)
-    })
 }
 
 /// The case: the bench robot over the 32 x 32 array at tolerance 1e-4, at poses over
@@ -185,7 +144,10 @@ fn wrench_is_the_actuation_map_applied_to_the_currents() {
         let w_every = wrench_every_coil(&set, &currents, &m, &pose).unwrap();
         let y = a.apply(&currents);
         let amps: f64 = currents.iter().map(|i| i.abs()).sum();
-        let (f_bound, t_bound) = (1e-4 * largest(&a, 0) * amps, 1e-4 * largest(&a, 2) * amps);
+        let (f_bound, t_bound) = (
+            1e-4 * largest_column(&a, 0) * amps,
+            1e-4 * largest_column(&a, 2) * amps,
+        );
         let f = Vec3::new(y[0], y[1], y[2]);
         let t = Vec3::new(y[6], y[7], y[8]);
         assert!((w.force_world_n - f).length() <= f_bound, "{w:?} vs {f:?}");
@@ -216,8 +178,10 @@ fn regression_lone_coil_under_the_robot_keeps_a_finite_torque_allowance() {
     let after = actuation(&set, &m, &pose).unwrap();
     let full = actuation_every_coil(&set, &m, &pose).unwrap();
     // The new coil right under the robot is the largest column, not a cut-off zero.
-    assert!((column(&after, 0, 64) - column(&full, 0, 64)).length() <= 1e-4 * largest(&full, 0));
-    assert_eq!(largest(&after, 0), column(&after, 0, 64).length());
+    assert!(
+        (column(&after, 0, 64) - column(&full, 0, 64)).length() <= 1e-4 * largest_column(&full, 0)
+    );
+    assert_eq!(largest_column(&after, 0), column(&after, 0, 64).length());
     let errs = relative_errors(&after, &full);
     assert!(errs.iter().all(|e| *e <= 1e-4), "{errs:?}");
 }
@@ -272,8 +236,8 @@ proptest! {
             1.0
         };
         // Both sides err by up to tol x largest x sum |I|.
-        let f_bound = 2.0 * tol * largest(&a, 0) * amps * m_scale;
-        let t_bound = 2.0 * tol * largest(&a, 2) * amps * m_scale;
+        let f_bound = 2.0 * tol * largest_column(&a, 0) * amps * m_scale;
+        let t_bound = 2.0 * tol * largest_column(&a, 2) * amps * m_scale;
         prop_assert!((cut.force_world_n - every.force_world_n).length() <= f_bound + 1e-30,
             "force {:?} vs {:?}", cut.force_world_n, every.force_world_n);
         prop_assert!((cut.torque_world_nm - every.torque_world_nm).length() <= t_bound + 1e-30,

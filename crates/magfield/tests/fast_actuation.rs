@@ -12,17 +12,10 @@ use magfield::{
 use magnav_core::{Actuation, Vec3};
 use proptest::prelude::*;
 
+mod common;
+use common::{array, largest_column, relative_errors, unit_vec};
+
 const REFERENCE_ORDER: usize = 14;
-
-fn seed_radii() -> Vec<f64> {
-    (0..10)
-        .map(|i| (150.0 - 14.0 * f64::from(i)) * 1e-6)
-        .collect()
-}
-
-fn array(n: usize) -> CoilSet {
-    CoilSet::spiral_array(n, n, 500e-6, Vec3::ZERO, &seed_radii()).unwrap()
-}
 
 /// The 4 x 4 array with field tables over every height the property tests reach (centroids
 /// 200..800 um, faces up to 125 um below and above), built once.
@@ -62,42 +55,9 @@ fn nickel_film() -> Magnet {
     Magnet::cuboid(Vec3::new(450e-6, 150e-6, 0.5e-6), soft()).unwrap()
 }
 
-fn column(a: &Actuation, group: usize, c: usize) -> Vec3 {
-    Vec3::new(
-        a.row(3 * group)[c],
-        a.row(3 * group + 1)[c],
-        a.row(3 * group + 2)[c],
-    )
-}
-
-fn largest_column(a: &Actuation, group: usize) -> f64 {
-    (0..a.n_coils())
-        .map(|c| column(a, group, c).length())
-        .fold(0.0, f64::max)
-}
-
-/// Worst column error of each row group (force, field, torque) over that group's largest column.
-fn relative_errors(fast: &Actuation, reference: &Actuation) -> [f64; 3] {
-    let mut out = [0.0; 3];
-    for (g, o) in out.iter_mut().enumerate() {
-        let err = (0..reference.n_coils())
-            .map(|c| (column(fast, g, c) - column(reference, g, c)).length())
-            .fold(0.0, f64::max);
-        *o = err / largest_column(reference, g);
-    }
-    out
-}
-
 fn reference(set: &CoilSet, magnet: &Magnet, pose: &MagnetPose) -> Actuation {
     let brute = magnet.clone().with_order(REFERENCE_ORDER).unwrap();
     actuation_volume(set, &brute, pose).unwrap()
-}
-
-fn unit_vec() -> impl Strategy<Value = Vec3> {
-    (0.0..std::f64::consts::TAU, -1.0f64..1.0).prop_map(|(phi, c)| {
-        let s = (1.0 - c * c).sqrt();
-        Vec3::new(s * phi.cos(), s * phi.sin(), c)
-    })
 }
 
 /// A centroid anywhere over the 4 x 4 array, or within 30 um of a coil's axis (right over it).

@@ -5,17 +5,13 @@ use magfield::{CircularLoop, Coil, CoilSet, PlanarSpiral, dipole_field};
 use magnav_core::{FieldError, FieldModel, FieldSample, Mat3, Vec3, units::MU0};
 use proptest::prelude::*;
 
+mod common;
+use common::unit_vec;
+
 const ZERO_SAMPLE: FieldSample = FieldSample {
     b: Vec3::ZERO,
     grad: Mat3::ZERO,
 };
-
-fn unit_vec() -> impl Strategy<Value = Vec3> {
-    (0.0..std::f64::consts::TAU, -1.0f64..1.0).prop_map(|(phi, c)| {
-        let s = (1.0 - c * c).sqrt();
-        Vec3::new(s * phi.cos(), s * phi.sin(), c)
-    })
-}
 
 fn point() -> impl Strategy<Value = Vec3> {
     (-3.0f64..3.0, -3.0f64..3.0, -3.0f64..3.0).prop_map(|(x, y, z)| Vec3::new(x, y, z))

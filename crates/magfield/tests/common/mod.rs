@@ -1,0 +1,56 @@
+//! What the integration tests share: the seed's spiral arrays, random unit vectors, and the
+//! column-wise comparison of two actuation maps.
+#![allow(clippy::unwrap_used, dead_code)]
+
+use magfield::CoilSet;
+use magnav_core::{Actuation, Vec3};
+use proptest::prelude::*;
+
+/// Radii of the seed microcoil's ten turns, outermost first, m.
+pub fn seed_radii() -> Vec<f64> {
+    (0..10)
+        .map(|i| (150.0 - 14.0 * f64::from(i)) * 1e-6)
+        .collect()
+}
+
+/// An n x n array of seed spirals, 500 um apart, centred on the origin.
+pub fn array(n: usize) -> CoilSet {
+    CoilSet::spiral_array(n, n, 500e-6, Vec3::ZERO, &seed_radii()).unwrap()
+}
+
+/// A uniformly distributed unit vector.
+pub fn unit_vec() -> impl Strategy<Value = Vec3> {
+    (0.0..std::f64::consts::TAU, -1.0f64..1.0).prop_map(|(phi, c)| {
+        let s = (1.0 - c * c).sqrt();
+        Vec3::new(s * phi.cos(), s * phi.sin(), c)
+    })
+}
+
+/// Column `c` of row group `group` (0 force, 1 field, 2 torque).
+pub fn column(a: &Actuation, group: usize, c: usize) -> Vec3 {
+    Vec3::new(
+        a.row(3 * group)[c],
+        a.row(3 * group + 1)[c],
+        a.row(3 * group + 2)[c],
+    )
+}
+
+/// The largest column of a row group.
+pub fn largest_column(a: &Actuation, group: usize) -> f64 {
+    (0..a.n_coils())
+        .map(|c| column(a, group, c).length())
+        .fold(0.0, f64::max)
+}
+
+/// Worst column error of each row group (force, field, torque) over that group's largest
+/// column of `reference`.
+pub fn relative_errors(got: &Actuation, reference: &Actuation) -> [f64; 3] {
+    let mut out = [0.0; 3];
+    for (g, o) in out.iter_mut().enumerate() {
+        let err = (0..reference.n_coils())
+            .map(|c| (column(got, g, c) - column(reference, g, c)).length())
+            .fold(0.0, f64::max);
+        *o = err / largest_column(reference, g);
+    }
+    out
+}
