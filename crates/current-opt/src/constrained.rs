@@ -358,17 +358,7 @@ impl ConstrainedAllocator {
                 .map(|(i, (lo, hi))| i.clamp(*lo, *hi))
                 .collect();
             let residual = problem.residual_norm(&x);
-            let scale: f64 = (0..problem.n_rows())
-                .map(|r| {
-                    problem.d[r].abs()
-                        + problem
-                            .row(r)
-                            .iter()
-                            .zip(&x)
-                            .map(|(a, i)| (a * i).abs())
-                            .sum::<f64>()
-                })
-                .sum();
+            let scale = problem.residual_scale(&x);
             let outcome = if !least_squares || residual <= 1e-9 * scale {
                 AllocationOutcome::Exact
             } else {

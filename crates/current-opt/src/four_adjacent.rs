@@ -221,17 +221,7 @@ impl CurrentAllocator for FourAdjacent {
         }
 
         let residual = problem.residual_norm(&currents);
-        let scale: f64 = (0..problem.n_rows())
-            .map(|r| {
-                problem.d[r].abs()
-                    + problem
-                        .row(r)
-                        .iter()
-                        .zip(&currents)
-                        .map(|(a, i)| (a * i).abs())
-                        .sum::<f64>()
-            })
-            .sum();
+        let scale = problem.residual_scale(&currents);
         let outcome = if inner_outcomes.len() == 1
             && !matches!(inner_outcomes[0], AllocationOutcome::LeastSquares { .. })
         {

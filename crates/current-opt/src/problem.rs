@@ -185,6 +185,23 @@ impl StackedProblem {
             .sqrt()
     }
 
+    /// The size against which a residual at `currents_a` is judged: `sum_r |d_r| + sum_l |A_rl I_l|`,
+    /// raw units (a residual that is a tiny fraction of it is round-off, not a miss).
+    #[must_use]
+    pub fn residual_scale(&self, currents_a: &[f64]) -> f64 {
+        (0..self.n_rows())
+            .map(|r| {
+                self.d[r].abs()
+                    + self
+                        .row(r)
+                        .iter()
+                        .zip(currents_a)
+                        .map(|(a, i)| (a * i).abs())
+                        .sum::<f64>()
+            })
+            .sum()
+    }
+
     /// Dissipated power `sum R I^2`, W.
     #[must_use]
     pub fn power_w(&self, currents_a: &[f64]) -> f64 {

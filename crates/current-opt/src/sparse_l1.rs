@@ -63,17 +63,7 @@ impl SparseL1 {
                 snapped.clamp(*lo, *hi)
             })
             .collect();
-        let scale: f64 = (0..problem.n_rows())
-            .map(|r| {
-                problem.d[r].abs()
-                    + problem
-                        .row(r)
-                        .iter()
-                        .zip(&x)
-                        .map(|(a, i)| (a * i).abs())
-                        .sum::<f64>()
-            })
-            .sum();
+        let scale = problem.residual_scale(&x);
         let residual = problem.residual_norm(&x);
         let outcome = if residual <= 1e-6 * scale {
             AllocationOutcome::Exact
