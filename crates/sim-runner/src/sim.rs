@@ -407,7 +407,7 @@ fn point_at(path: &[Vec2], s: f64) -> (Vec2, Vec2) {
 
 /// Plans with D* Lite; when its repair runs out of budget, plans this tick with A* from scratch
 /// on the same grid (D* Lite keeps its partial repair and resumes it on the next call). Returns
-/// the result and A*'s path when A* was used.
+/// the result and A*'s path when A* found one.
 fn plan_or_astar(
     planner: &mut DStarLite,
 ) -> (Result<(), magnav_core::PlanError>, Option<Vec<Cell>>) {
@@ -419,10 +419,9 @@ fn plan_or_astar(
     match planner_dstar::AStar::new(planner.grid().clone(), start, goal) {
         Ok(mut astar) => {
             let r = astar.plan().map(|_| ());
-            let path = astar.path();
-            (r, path.or(Some(Vec::new())))
+            (r, astar.path())
         }
-        Err(e) => (Err(e), Some(Vec::new())),
+        Err(e) => (Err(e), None),
     }
 }
 
@@ -953,9 +952,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                 a.planner_ok = result.is_ok();
                 match result {
                     Ok(_) => {
-                        if let Some(path) =
-                            fresh.filter(|p| !p.is_empty()).or_else(|| a.planner.path())
-                        {
+                        if let Some(path) = fresh.or_else(|| a.planner.path()) {
                             let grid = a.planner.grid();
                             a.path_world =
                                 path.iter().map(|c| grid.cell_center_world(*c)).collect();
