@@ -222,6 +222,22 @@ impl RobotModel {
 /// # Errors
 /// A message if the body or magnet is invalid.
 pub fn robot_model(kind: RobotKind, coils: &CoilSet, start: Vec2) -> Result<RobotModel, String> {
+    let mut model = robot_model_uncalibrated(kind)?;
+    let pose = model.magnet_pose(start, 0.0);
+    model
+        .magnet
+        .calibrate_order(coils, &pose, ACTUATION_TOLERANCE)
+        .map_err(|e| e.to_string())?;
+    Ok(model)
+}
+
+/// A robot model without the volume-rule calibration, at [`ACTUATION_TOLERANCE`]: enough for
+/// the error-controlled [`actuation`] and for a table domain; the calibrated order serves only
+/// the brute-force `_volume` references (calibrating against 1024 exact spirals takes ~0.3 s).
+///
+/// # Errors
+/// A message if the body or magnet is invalid.
+pub fn robot_model_uncalibrated(kind: RobotKind) -> Result<RobotModel, String> {
     let size_m = robot_body_size(kind);
     let (magnet, magnet_z_m, config) = match kind {
         RobotKind::NickelSu8 => {
@@ -253,20 +269,16 @@ pub fn robot_model(kind: RobotKind, coils: &CoilSet, start: Vec2) -> Result<Robo
     let dynamics = RobotDynamics::new(config).map_err(|e| e.to_string())?;
     let interaction_magnet =
         Magnet::point_dipole(magnet.volume_m3(), *magnet.material()).map_err(|e| e.to_string())?;
-    let mut model = RobotModel {
+    Ok(RobotModel {
         kind,
         interaction_magnet,
-        magnet,
+        magnet: magnet
+            .with_tolerance(ACTUATION_TOLERANCE)
+            .map_err(|e| e.to_string())?,
         magnet_z_m,
         dynamics,
         size_m,
-    };
-    let pose = model.magnet_pose(start, 0.0);
-    model
-        .magnet
-        .calibrate_order(coils, &pose, ACTUATION_TOLERANCE)
-        .map_err(|e| e.to_string())?;
-    Ok(model)
+    })
 }
 
 /// The in-plane force the coils can make on a robot at `pose` in every direction, N: the
@@ -334,19 +346,10 @@ pub fn friction_warnings(scenario: &Scenario) -> Vec<FrictionWarning> {
         return Vec::new();
     };
     let mut out = Vec::new();
-    // One model per kind: calibrating a cuboid against 1024 exact spirals takes ~0.3 s.
-    let mut models: Vec<(RobotKind, RobotModel)> = Vec::new();
     for (k, r) in scenario.robots.iter().enumerate() {
         let start = um2(r.start_um);
-        let model = match models.iter().find(|(kind, _)| *kind == r.kind) {
-            Some((_, m)) => m.clone(),
-            None => {
-                let Ok(m) = robot_model(r.kind, &rig.coils, start) else {
-                    continue;
-                };
-                models.push((r.kind, m.clone()));
-                m
-            }
+        let Ok(model) = robot_model_uncalibrated(r.kind) else {
+            continue;
         };
         let heading = r.heading_deg.to_radians();
         let Ok(a) = actuation(

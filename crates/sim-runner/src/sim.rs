@@ -603,8 +603,7 @@ pub(crate) fn attach_field_tables(scenario: &Scenario, rig: &mut CoilRig) -> Res
         crate::scenario::CoilSystemSpec::MicrocoilArray { .. }
     ) && let Some(spec) = scenario.robots.first()
     {
-        let probe =
-            robot_model(spec.kind, &rig.coils, um2(spec.start_um)).map_err(SimError::Build)?;
+        let probe = crate::build::robot_model_uncalibrated(spec.kind).map_err(SimError::Build)?;
         let z = probe.magnet_z_m;
         let domain = magfield::TableDomain::for_planar_robot(&rig.coils, &probe.magnet, z, z, 1e-3)
             .map_err(|e| SimError::Build(e.to_string()))?;
