@@ -18,8 +18,6 @@ use crate::build::CoilRig;
 #[derive(Debug)]
 pub struct HardwareLoop {
     guard: SafetyGuard<SimDriver>,
-    /// The limits the scenario sets (before thermal derating).
-    limits: Vec<CoilLimits>,
 }
 
 impl HardwareLoop {
@@ -45,10 +43,7 @@ impl HardwareLoop {
         let mut config = SafetyConfig::from_system(system, heartbeat_timeout_s);
         config.limits.clone_from(&rig.limits);
         let guard = SafetyGuard::new(driver, config).map_err(|e| e.to_string())?;
-        Ok(Self {
-            guard,
-            limits: rig.limits.clone(),
-        })
+        Ok(Self { guard })
     }
 
     /// Per-coil limits for the allocation of the next tick of length `dt_s`, commanded at
@@ -68,7 +63,8 @@ impl HardwareLoop {
         let config = self.guard.config();
         let temps = self.guard.temperatures_c();
         let held = self.guard.sent_a();
-        self.limits
+        config
+            .limits
             .iter()
             .enumerate()
             .map(|(i, l)| {
@@ -126,7 +122,7 @@ impl HardwareLoop {
     /// # Errors
     /// As [`Self::apply`].
     pub fn start(&mut self, t_s: f64) -> Result<(), String> {
-        let zeros = vec![0.0; self.limits.len()];
+        let zeros = vec![0.0; self.guard.config().limits.len()];
         self.apply(t_s, &zeros).map(|_| ())
     }
 
