@@ -211,7 +211,8 @@ fn regression_starts_breaking_separation_are_unsolvable() {
 
 /// Regression (found by `baselines_return_only_valid_plans`): prioritised planning let a robot
 /// park on its goal while a robot planned before it still passed next to that goal, a separation
-/// conflict under `min_separation: 2`. The goal's whole separation zone must stay free.
+/// conflict under `min_separation: 2`. The goal's whole separation zone must stay free; with
+/// it, the incomplete planner finds no plan here (it may fail, it may not return a wrong one).
 #[test]
 fn regression_prioritized_goal_zone_stays_free_after_arrival() {
     let grid = Grid::from_rows(&["...", "..@", "...", "..."]).unwrap();
