@@ -9,7 +9,6 @@ use magnav_core::HardwareError;
 use serde::{Deserialize, Serialize};
 use serialport::{ClearBuffer, DataBits, FlowControl, Parity, SerialPort, StopBits};
 
-use crate::channel_map::ChannelMap;
 use crate::session::{LinkConfig, ProtocolDriver};
 use crate::transport::{ByteStream, Transport};
 
@@ -27,43 +26,23 @@ pub struct SerialDriverConfig {
     /// Lock the port against other openers (`TIOCEXCL` and `flock` on Unix) so no second
     /// program can command the coils.
     pub exclusive: bool,
-    /// Coil index <-> device channel.
-    pub channel_map: ChannelMap,
-    /// How long to wait for each reply before retransmitting, s, on top of the wire time of
-    /// the frame and its reply at `baud_rate`.
-    pub reply_timeout_s: f64,
-    /// Transmissions of one frame (first try included) before giving up.
-    pub max_attempts: u32,
-    /// Session identifier (a new one restarts the device's sequence numbering).
-    pub session: u64,
+    /// Channel map, reply timeout (on top of the wire time of the frame and its reply at
+    /// `baud_rate`), attempts and session (written inline in a config file).
+    #[serde(flatten)]
+    pub link: LinkConfig,
 }
 
 impl SerialDriverConfig {
-    /// `n` channels in coil order on `path` at 115200 baud, exclusive, 20 ms reply timeout
-    /// (plus wire time), 20 attempts, a session identifier from the clock and the process id.
+    /// `n` channels in coil order on `path` at 115200 baud, exclusive, with [`LinkConfig::new`]'s
+    /// session defaults (20 ms reply timeout plus wire time, 20 attempts, a session identifier
+    /// from the clock and the process id).
     #[must_use]
     pub fn new(path: impl Into<String>, n: usize) -> Self {
-        // The session defaults live in one place: LinkConfig::new.
-        let link = LinkConfig::new(n);
         Self {
             path: path.into(),
             baud_rate: 115_200,
             exclusive: true,
-            channel_map: link.channel_map,
-            reply_timeout_s: link.reply_timeout_s,
-            max_attempts: link.max_attempts,
-            session: link.session,
-        }
-    }
-
-    /// The session settings, without the port.
-    #[must_use]
-    pub fn link_config(&self) -> LinkConfig {
-        LinkConfig {
-            channel_map: self.channel_map.clone(),
-            reply_timeout_s: self.reply_timeout_s,
-            max_attempts: self.max_attempts,
-            session: self.session,
+            link: LinkConfig::new(n),
         }
     }
 }
@@ -218,14 +197,13 @@ impl ProtocolDriver<SerialTransport> {
         if config.baud_rate == 0 {
             return Err(HardwareError::Link("baud rate must be > 0".into()));
         }
-        let link = config.link_config();
         Self::connect_with(
             SerialTransport {
                 path: config.path,
                 baud_rate: config.baud_rate,
                 exclusive: config.exclusive,
             },
-            link,
+            config.link,
         )
     }
 }

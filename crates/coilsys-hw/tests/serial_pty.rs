@@ -74,7 +74,7 @@ fn wait_for(
 fn commands_round_trip_over_a_pty() {
     let b = bench(emulator_config(4, FaultConfig::default(), 11));
     let mut cfg = SerialDriverConfig::new(b.path.clone(), 4);
-    cfg.channel_map = ChannelMap::new(vec![2, 0, 3, 1]).unwrap();
+    cfg.link.channel_map = ChannelMap::new(vec![2, 0, 3, 1]).unwrap();
     let mut d = SerialDriver::open(cfg).unwrap();
     assert!(d.enable(true).unwrap().enabled);
     let coils = [0.125, -0.5, 0.75, 1e-3];

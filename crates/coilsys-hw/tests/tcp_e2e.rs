@@ -51,7 +51,7 @@ fn commands_round_trip_through_the_channel_map() {
     let emu = emulator(4, FaultConfig::default(), 1);
     let mut cfg = TcpDriverConfig::new(emu.local_addr(), 4);
     // Coil 0 on channel 2, coil 1 on channel 0, coil 2 on channel 3, coil 3 on channel 1.
-    cfg.channel_map = ChannelMap::new(vec![2, 0, 3, 1]).unwrap();
+    cfg.link.channel_map = ChannelMap::new(vec![2, 0, 3, 1]).unwrap();
     let mut d = TcpDriver::connect(cfg).unwrap();
     let s = d.enable(true).unwrap();
     assert!(s.enabled);
