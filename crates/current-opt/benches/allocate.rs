@@ -26,12 +26,18 @@ fn dipole_force_per_ampere(coil: Vec2, robot: Vec3) -> Vec3 {
 }
 
 fn array_robot(p: Vec2, force: Vec3) -> RobotDemand {
+    side_array_robot(8, p, force)
+}
+
+/// A robot at `p` over a `side x side` array, pitch 500 um, centred on the origin.
+fn side_array_robot(side: usize, p: Vec2, force: Vec3) -> RobotDemand {
     let pitch = 500e-6;
-    let mut a = Actuation::zeros(KINDS.to_vec(), 64);
-    for l in 0..64 {
+    let half = (side as f64 - 1.0) / 2.0;
+    let mut a = Actuation::zeros(KINDS.to_vec(), side * side);
+    for l in 0..side * side {
         let c = Vec2::new(
-            ((l % 8) as f64 - 3.5) * pitch,
-            ((l / 8) as f64 - 3.5) * pitch,
+            ((l % side) as f64 - half) * pitch,
+            ((l / side) as f64 - half) * pitch,
         );
         let f = dipole_force_per_ampere(c, Vec3::new(p.x, p.y, 275e-6));
         a.set(RowKind::ForceX, l, f.x);
@@ -194,6 +200,75 @@ fn compare(c: &mut Criterion, name: &str, setup: &Setup, expect_active: Option<b
     });
 }
 
+/// 100 robots on the 16 x 16 two-pitch lattice of a 32 x 32 array (1024 coils, 300 rows): the
+/// truncated Newton matrix against the exact one (the same optimum), warm along a drifting demand.
+fn swarm(c: &mut Criterion) {
+    let sites: Vec<Vec2> = (0..256usize)
+        .filter(|s| (s * 97) % 256 < 100)
+        .map(|s| {
+            Vec2::new(
+                ((2 * (s % 16)) as f64 - 15.0) * 500e-6,
+                ((2 * (s / 16)) as f64 - 15.0) * 500e-6,
+            )
+        })
+        .collect();
+    assert_eq!(sites.len(), 100);
+    let setup = Setup::new(
+        sites
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let (s, co) = (k as f64).sin_cos();
+                side_array_robot(32, *p, Vec3::new(0.3e-6 * co, 0.3e-6 * s, -0.1e-6))
+            })
+            .collect(),
+    );
+    let request = setup.request();
+    let ticks = drifting(&setup);
+    let requests: Vec<AllocationRequest<'_>> = ticks
+        .iter()
+        .map(|robots| AllocationRequest {
+            robots,
+            ..setup.request()
+        })
+        .collect();
+    for (label, sparse) in [("truncated_newton", true), ("exact_newton", false)] {
+        let mut cold = MinPower::new();
+        cold.set_warm_start(false);
+        cold.set_sparse_newton(sparse);
+        let report = cold.allocate_report(&request).unwrap();
+        assert_eq!(report.allocation.outcome, AllocationOutcome::Exact);
+        eprintln!(
+            "swarm_100robots_32x32 {label}: cold Newton steps {}, finished truncated: {}",
+            report.iterations,
+            cold.last_solve_truncated()
+        );
+        c.bench_function(&format!("min_power/swarm_100robots_32x32/{label}"), |b| {
+            b.iter(|| black_box(cold.allocate(black_box(&request)).unwrap()));
+        });
+        let mut warm = MinPower::new();
+        warm.set_sparse_newton(sparse);
+        let mut steps = 0;
+        for r in &requests {
+            assert_eq!(warm.allocate(r).unwrap().outcome, AllocationOutcome::Exact);
+            steps = steps.max(warm.last_iterations());
+        }
+        eprintln!(
+            "swarm_100robots_32x32 {label}: warm drifting demand, at most {steps} Newton steps"
+        );
+        let mut k = 0;
+        c.bench_function(
+            &format!("min_power_warm/swarm_100robots_32x32/{label}"),
+            |b| {
+                b.iter(|| {
+                    k = (k + 1) % requests.len();
+                    black_box(warm.allocate(black_box(&requests[k])).unwrap())
+                });
+            },
+        );
+    }
+}
+
 /// The smallest force along a fixed direction (growing by 10 %) that saturates some coil while
 /// staying reachable: a realistic "bounds active" case for the array.
 fn bounded_array_setup() -> Setup {
@@ -267,6 +342,7 @@ fn benches(c: &mut Criterion) {
     );
     compare(c, "joint_3robots", &three, None);
     compare(c, "joint_10robots", &ten, None);
+    swarm(c);
 }
 
 criterion_group!(allocate, benches);

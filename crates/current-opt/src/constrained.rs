@@ -258,8 +258,10 @@ fn satisfied(options: &ConstraintOptions, extras: &Extras, check: &ConstraintChe
 /// then also the constrained optimum, at `MinPower`'s speed). Otherwise clarabel solves the conic
 /// program (second-order cones for power and friction, linear rows for supply and field); if the
 /// demand cannot be met under the constraints, the currents minimise the row-normalised residual
-/// under all of them (`LeastSquares`); if the constraints alone admit no currents (e.g. a field
-/// minimum out of reach), the previous currents clipped to the box (`Infeasible`).
+/// under all of them (`LeastSquares`); if the constraints alone admit no currents (`Infeasible`):
+/// under a power or supply budget the box's point nearest zero (a slew-bounded box can exclude
+/// zero, and then the budget), otherwise (e.g. a field minimum out of reach) the previous
+/// currents clipped to the box.
 ///
 /// ```
 /// use current_opt::{ConstrainedAllocator, ConstraintOptions};
@@ -366,12 +368,27 @@ impl ConstrainedAllocator {
             };
             return allocation_of(problem, x, outcome);
         }
-        allocation_of(
-            problem,
-            problem.hold_currents(),
-            AllocationOutcome::Infeasible,
-        )
+        // No currents meet the constraints. Under a power or supply budget the box's point of
+        // least power and supply (every coil at the bound nearest zero) is the one that comes
+        // closest: when it breaks a budget, every point of the box does.
+        let fallback = if self.options.max_power_w.is_some() || self.options.max_supply_a.is_some()
+        {
+            least_power_currents(problem)
+        } else {
+            problem.hold_currents()
+        };
+        allocation_of(problem, fallback, AllocationOutcome::Infeasible)
     }
+}
+
+/// The point of the box nearest zero.
+fn least_power_currents(problem: &StackedProblem) -> Vec<f64> {
+    problem
+        .lower_a
+        .iter()
+        .zip(&problem.upper_a)
+        .map(|(lo, hi)| 0.0f64.clamp(*lo, *hi))
+        .collect()
 }
 
 /// The conic program: min power subject to the rows (or, with `least_squares`, the row residual

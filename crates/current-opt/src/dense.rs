@@ -61,19 +61,15 @@ pub(crate) fn weighted_sq_norm(a: &[f64], w: &[f64]) -> f64 {
 /// healthy input.
 pub(crate) fn cholesky_in_place(g: &mut [f64], m: usize, floor: f64) {
     for j in 0..m {
-        let mut diag = g[j * m + j];
-        for k in 0..j {
-            diag -= g[j * m + k] * g[j * m + k];
-        }
+        let (above, from_j) = g.split_at_mut((j + 1) * m);
+        let row_j = &mut above[j * m..];
+        let diag = row_j[j] - dot(&row_j[..j], &row_j[..j]);
         let diag = if diag > floor { diag } else { floor };
         let inv = 1.0 / diag.sqrt();
-        g[j * m + j] = inv;
-        for i in j + 1..m {
-            let mut v = g[i * m + j];
-            for k in 0..j {
-                v -= g[i * m + k] * g[j * m + k];
-            }
-            g[i * m + j] = v * inv;
+        row_j[j] = inv;
+        let row_j = &row_j[..j];
+        for row_i in from_j.chunks_exact_mut(m) {
+            row_i[j] = (row_i[j] - dot(&row_i[..j], row_j)) * inv;
         }
     }
 }
@@ -81,10 +77,7 @@ pub(crate) fn cholesky_in_place(g: &mut [f64], m: usize, floor: f64) {
 /// Solves `L L^T x = b` in place (`b` becomes `x`) with the factor from [`cholesky_in_place`].
 pub(crate) fn cholesky_solve(l: &[f64], m: usize, b: &mut [f64]) {
     for i in 0..m {
-        let mut v = b[i];
-        for k in 0..i {
-            v -= l[i * m + k] * b[k];
-        }
+        let v = b[i] - dot(&l[i * m..i * m + i], &b[..i]);
         b[i] = v * l[i * m + i];
     }
     for i in (0..m).rev() {

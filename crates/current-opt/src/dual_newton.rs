@@ -28,6 +28,13 @@ const MAX_HALVINGS: usize = 60;
 const REL_TOL: f64 = 1e-12;
 /// Residual accepted when Newton steps stagnate (only rounding can stop them that early).
 const STAGNATION_TOL: f64 = 1e-9;
+/// From this many rows on, the Newton matrix is built from the significant entries only.
+const SPARSE_NEWTON_MIN_ROWS: usize = 32;
+/// An entry is significant when it exceeds this times its row's largest entry.
+const SPARSE_NEWTON_DROP: f64 = 1e-3;
+/// A truncated Newton step must shrink the residual at least this much, else the exact matrix
+/// takes over for the rest of the solve.
+const SPARSE_NEWTON_MIN_GAIN: f64 = 0.25;
 
 /// One box QP for the kernel. `a` is row-major `m x n`.
 #[derive(Debug, Clone, Copy)]
@@ -69,6 +76,15 @@ pub(crate) enum KernelStatus {
 /// `A x` m dot products over n coils, both SIMD-friendly). The Newton matrix of the free set is
 /// kept unfactored in `gram_raw` and updated by rank-1 terms for the coils that entered or left
 /// the free set since the last step; it is refactored (m^3/6) only when the free set changed.
+///
+/// Many rows (a swarm on a large array, m >= [`SPARSE_NEWTON_MIN_ROWS`]): a coil's pull on a
+/// robot falls like the fourth power of the distance, so each row has a few dozen significant
+/// entries among a thousand coils. The Newton matrix is then built column by column from the
+/// entries above [`SPARSE_NEWTON_DROP`] times their row's largest (`sum_i nnz_i^2` instead of
+/// `m^2 n`), while the dual value, its gradient and every stopping test use every entry: the
+/// iteration is an inexact Newton method with an exact fixed point, the optimum of the full
+/// problem, and converges linearly at a rate set by the dropped part (about three digits per
+/// step). A step that gains less than [`SPARSE_NEWTON_MIN_GAIN`] hands over to the exact matrix.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct DualNewton {
     /// Dual variables at the current iterate.
@@ -92,6 +108,16 @@ pub(crate) struct DualNewton {
     gram: Vec<f64>,
     /// The free set `gram_raw` describes.
     gram_free: Vec<bool>,
+    /// Whether the Newton matrix is built from the significant entries (`sig_*`) only (at the
+    /// end of a solve: whether it finished that way).
+    pub truncated: bool,
+    /// Never truncate the Newton matrix (the baseline).
+    pub exact_newton: bool,
+    /// The significant entries by coil: `sig_row[sig_ptr[i]..sig_ptr[i + 1]]` (ascending rows)
+    /// and their values.
+    sig_ptr: Vec<usize>,
+    sig_row: Vec<usize>,
+    sig_val: Vec<f64>,
     /// Whether `gram_raw` / `gram` describe `gram_free` in this solve.
     raw_valid: bool,
     factor_valid: bool,
@@ -158,6 +184,10 @@ impl DualNewton {
         self.gram_free.resize(n, false);
         self.raw_valid = false;
         self.factor_valid = false;
+        self.truncated = m >= SPARSE_NEWTON_MIN_ROWS && !self.exact_newton;
+        if self.truncated {
+            self.build_significant(p);
+        }
         self.iterations = 0;
         self.gram_builds = 0;
         self.clean = false;
@@ -210,14 +240,14 @@ impl DualNewton {
             if p.sigma == 0.0 && g > p_max + p_max_margin + 1e-10 * self.g_magnitude {
                 return KernelStatus::Infeasible;
             }
-            // The floor never excuses more than the stagnation tolerance.
-            let tol = if r_max <= base_tol || self.iterations == 0 {
+            // The floor never excuses more than the stagnation tolerance, so far above it (even
+            // for the looser test of a failed line search) it need not be computed.
+            let cap = STAGNATION_TOL * (d_norm + x_norm);
+            let tol = if r_max <= base_tol || self.iterations == 0 || r_max > 1e3 * (base_tol + cap)
+            {
                 base_tol
             } else {
-                base_tol
-                    + self
-                        .rounding_floor(p)
-                        .min(STAGNATION_TOL * (d_norm + x_norm))
+                base_tol + self.rounding_floor(p).min(cap)
             };
             if r_max <= tol {
                 self.clean = r_max <= base_tol;
@@ -250,6 +280,8 @@ impl DualNewton {
 
             let mut t = 1.0;
             let mut accepted = false;
+            let mut same_free_set = false;
+            let mut r_new = f64::INFINITY;
             for _ in 0..MAX_HALVINGS {
                 for ((tl, l), s) in self
                     .trial_lambda
@@ -267,13 +299,37 @@ impl DualNewton {
                     &mut self.trial_x,
                     &mut self.trial_r,
                 );
-                if g_trial >= g + ARMIJO * t * slope {
+                // On an unchanged free set the dual is one quadratic, and a truncated step is a
+                // contraction of its gradient: accept it on the residual, because near the
+                // optimum the gain in g it buys falls below g's rounding.
+                let contraction = self.truncated && t == 1.0 && {
+                    same_free_set = (0..n).all(|i| {
+                        (p.lo[i] < self.trial_z[i] && self.trial_z[i] < p.hi[i])
+                            == self.gram_free[i]
+                    });
+                    r_new = self.trial_r.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+                    same_free_set && r_new <= SPARSE_NEWTON_MIN_GAIN * r_max
+                };
+                if contraction || g_trial >= g + ARMIJO * t * slope {
                     g = g_trial;
                     self.g_magnitude = g_trial_mag;
                     accepted = true;
                     break;
                 }
                 t *= 0.5;
+            }
+            // There the exact step would have landed on the optimum: a poor gain is the dropped
+            // entries' doing, and the exact matrix takes over.
+            // So does a truncated step the line search cannot use.
+            if self.truncated
+                && (!accepted || (same_free_set && r_new > SPARSE_NEWTON_MIN_GAIN * r_max))
+            {
+                self.truncated = false;
+                self.raw_valid = false;
+                self.factor_valid = false;
+                if !accepted {
+                    continue;
+                }
             }
             if !accepted {
                 // Rounding stops progress at the optimum: accept a slightly looser stationarity.
@@ -288,6 +344,61 @@ impl DualNewton {
             std::mem::swap(&mut self.x, &mut self.trial_x);
             std::mem::swap(&mut self.z, &mut self.trial_z);
             std::mem::swap(&mut self.r, &mut self.trial_r);
+        }
+    }
+
+    /// The significant entries of `p.a` by coil (see [`DualNewton`]).
+    fn build_significant(&mut self, p: &KernelProblem<'_>) {
+        let (m, n) = (p.m, p.n);
+        let floors: Vec<f64> = (0..m)
+            .map(|r| {
+                SPARSE_NEWTON_DROP
+                    * p.a[r * n..(r + 1) * n]
+                        .iter()
+                        .fold(0.0f64, |acc, v| acc.max(v.abs()))
+            })
+            .collect();
+        // Two row-major passes (count per coil, then fill): the matrix is read along its rows.
+        self.sig_ptr.clear();
+        self.sig_ptr.resize(n + 1, 0);
+        for (r, floor) in floors.iter().enumerate() {
+            for (i, v) in p.a[r * n..(r + 1) * n].iter().enumerate() {
+                if v.abs() > *floor {
+                    self.sig_ptr[i + 1] += 1;
+                }
+            }
+        }
+        for i in 0..n {
+            self.sig_ptr[i + 1] += self.sig_ptr[i];
+        }
+        let nnz = self.sig_ptr[n];
+        self.sig_row.clear();
+        self.sig_row.resize(nnz, 0);
+        self.sig_val.clear();
+        self.sig_val.resize(nnz, 0.0);
+        let mut next = self.sig_ptr[..n].to_vec();
+        for (r, floor) in floors.iter().enumerate() {
+            for (i, v) in p.a[r * n..(r + 1) * n].iter().enumerate() {
+                if v.abs() > *floor {
+                    self.sig_row[next[i]] = r;
+                    self.sig_val[next[i]] = *v;
+                    next[i] += 1;
+                }
+            }
+        }
+    }
+
+    /// Adds `w` times the outer product of coil `i`'s significant column to `gram_raw`'s lower
+    /// triangle.
+    fn add_significant_column(&mut self, m: usize, i: usize, w: f64) {
+        let span = self.sig_ptr[i]..self.sig_ptr[i + 1];
+        let (rows, vals) = (&self.sig_row[span.clone()], &self.sig_val[span]);
+        for (k, (&a, &va)) in rows.iter().zip(vals).enumerate() {
+            let ca = va * w;
+            let out = &mut self.gram_raw[a * m..a * m + a + 1];
+            for (&b, &vb) in rows[..=k].iter().zip(&vals[..=k]) {
+                out[b] += ca * vb;
+            }
         }
     }
 }
@@ -315,6 +426,10 @@ impl DualNewton {
                 }
                 self.gram_free[i] = free;
                 let w = if free { self.h_inv[i] } else { -self.h_inv[i] };
+                if self.truncated {
+                    self.add_significant_column(m, i, w);
+                    continue;
+                }
                 for a in 0..m {
                     let ca = p.a[a * n + i] * w;
                     for b in 0..=a {
@@ -322,6 +437,15 @@ impl DualNewton {
                     }
                 }
             }
+        } else if self.truncated {
+            self.gram_raw.fill(0.0);
+            for i in 0..n {
+                self.gram_free[i] = p.lo[i] < self.z[i] && self.z[i] < p.hi[i];
+                if self.gram_free[i] {
+                    self.add_significant_column(m, i, self.h_inv[i]);
+                }
+            }
+            self.raw_valid = true;
         } else {
             // Full build: weighted rows B = A D H^-1, then m(m+1)/2 long dot products.
             self.scratch.clear();
@@ -559,5 +683,62 @@ mod tests {
             sigma: 0.0,
         };
         assert_eq!(k.solve(&p), KernelStatus::Infeasible);
+    }
+
+    /// 40 rows over 400 coils whose entries fall like the fourth power of the distance (as a
+    /// swarm on an array): the truncated Newton matrix must stay in use and reach the same
+    /// optimum as the exact one, bounds active.
+    #[test]
+    fn truncated_newton_matrix_reaches_the_exact_optimum() {
+        let (m, n) = (40usize, 400usize);
+        let a: Vec<f64> = (0..m * n)
+            .map(|k| {
+                let (r, i) = (k / n, k % n);
+                let centre = 5.0 + 9.7 * (r / 2) as f64;
+                let d = (i as f64 - centre).abs();
+                let sign = if (i + r) % 3 == 0 { -1.0 } else { 1.0 };
+                sign * (1.0 + 0.3 * (r % 2) as f64 * d) / (1.0 + d).powi(4)
+            })
+            .collect();
+        let x0: Vec<f64> = (0..n)
+            .map(|i| 0.28 * ((i * 7) % 11) as f64 / 10.0 - 0.14)
+            .collect();
+        let d: Vec<f64> = (0..m)
+            .map(|r| (0..n).map(|i| a[r * n + i] * x0[i]).sum())
+            .collect();
+        let h = vec![1.0; n];
+        let c = vec![0.0; n];
+        // The unbounded optimum reaches 0.148; x0 lies inside the box.
+        let lo = vec![-0.145; n];
+        let hi = vec![0.145; n];
+        let p = KernelProblem {
+            m,
+            n,
+            a: &a,
+            d: &d,
+            h: &h,
+            c: &c,
+            lo: &lo,
+            hi: &hi,
+            sigma: 0.0,
+        };
+        let mut truncated = DualNewton::default();
+        assert_eq!(truncated.solve(&p), KernelStatus::Converged);
+        assert!(truncated.truncated, "the truncated matrix was abandoned");
+        let mut exact = DualNewton {
+            exact_newton: true,
+            ..DualNewton::default()
+        };
+        assert_eq!(exact.solve(&p), KernelStatus::Converged);
+        assert!(
+            exact.x.iter().any(|x| x.abs() >= 0.145),
+            "no bound is active"
+        );
+        let diff = truncated
+            .x
+            .iter()
+            .zip(&exact.x)
+            .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()));
+        assert!(diff < 1e-9, "truncated and exact optima differ by {diff}");
     }
 }

@@ -167,6 +167,20 @@ impl MinPower {
         self.core.cold_start = !warm;
     }
 
+    /// Whether problems with many rows may build the Newton matrix from their significant entries
+    /// only (default `true`; `docs/allocation.md`, "Many robots"). Both reach the same optimum;
+    /// `false` is the baseline the speed-up is measured against.
+    pub fn set_sparse_newton(&mut self, sparse: bool) {
+        self.core.kernel.exact_newton = !sparse;
+    }
+
+    /// Whether the last exact solve finished on the truncated Newton matrix (it hands over to the
+    /// exact one when a step on an unchanged free set gains too little).
+    #[must_use]
+    pub fn last_solve_truncated(&self) -> bool {
+        self.core.kernel.truncated
+    }
+
     /// Newton steps of the last exact solve.
     #[must_use]
     pub fn last_iterations(&self) -> usize {

@@ -191,8 +191,7 @@ proptest! {
         let budget = frac * p_star;
         let options = ConstraintOptions { max_power_w: Some(budget), ..ConstraintOptions::default() };
         let out = ConstrainedAllocator::new(options).unwrap().allocate(&request).unwrap();
-        prop_assert!(problem.power_w(&out.currents_a) <= budget);
-        prop_assert!(matches!(out.outcome, AllocationOutcome::LeastSquares { .. }) || out.outcome == AllocationOutcome::Infeasible, "{:?}", out.outcome);
+        check_budget_fallback(&problem, &out, budget);
     }
 }
 
@@ -331,4 +330,50 @@ fn regression_weightless_hold_at_the_cone_apex() {
         .unwrap();
     assert_ne!(out.report.allocation.outcome, AllocationOutcome::Infeasible);
     assert!(out.check.hold_tangential_n[0] <= out.check.hold_capacity_n[0]);
+}
+
+/// Within the budget as a least-squares answer, or, when no currents of the (slew-bounded) box
+/// meet it, `Infeasible` at the box's point nearest zero, the least power there is.
+fn check_budget_fallback(problem: &StackedProblem, out: &magnav_core::Allocation, budget: f64) {
+    let nearest_zero: Vec<f64> = problem
+        .lower_a
+        .iter()
+        .zip(&problem.upper_a)
+        .map(|(lo, hi)| 0.0f64.clamp(*lo, *hi))
+        .collect();
+    match out.outcome {
+        AllocationOutcome::LeastSquares { .. } => {
+            assert!(problem.power_w(&out.currents_a) <= budget);
+        }
+        AllocationOutcome::Infeasible => {
+            assert!(
+                problem.power_w(&nearest_zero) > budget,
+                "a box point meets the budget"
+            );
+            assert_eq!(out.currents_a, nearest_zero);
+        }
+        other => panic!("unexpected outcome {other:?}"),
+    }
+}
+
+/// The first seed proptest found: the slew bounds keep every current away from zero, no point of
+/// the box meets the budget, and the allocator used to hold 2.6 W of previous currents against a
+/// 0.2 mW budget.
+#[test]
+fn regression_an_unreachable_power_budget_gives_the_least_power_currents() {
+    let case = case(3259328788178209076, 16, false, 1.0);
+    let request = case.request();
+    let problem = StackedProblem::from_request(&request).unwrap();
+    let reference = MinPower::new().allocate(&request).unwrap();
+    let budget = 0.1 * problem.power_w(&reference.currents_a);
+    let options = ConstraintOptions {
+        max_power_w: Some(budget),
+        ..ConstraintOptions::default()
+    };
+    let out = ConstrainedAllocator::new(options)
+        .unwrap()
+        .allocate(&request)
+        .unwrap();
+    assert_eq!(out.outcome, AllocationOutcome::Infeasible);
+    check_budget_fallback(&problem, &out, budget);
 }

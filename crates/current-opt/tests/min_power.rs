@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{Demand, random_case};
+use common::{Case, Demand, random_case, swarm_case};
 use current_opt::{
     InfeasiblePolicy, MinPower, OracleAccuracy, OracleStatus, StackedProblem, min_power_clarabel,
 };
@@ -51,7 +51,11 @@ fn check_against_clarabel(
     slew: bool,
     demand: Demand,
 ) {
-    let case = random_case(seed, n, rows, robots, ill, slew, demand);
+    check_case_against_clarabel(&random_case(seed, n, rows, robots, ill, slew, demand), ill);
+}
+
+fn check_case_against_clarabel(case: &Case, ill: bool) {
+    let robots = case.robots.len();
     let request = case.request();
     let problem = StackedProblem::from_request(&request).unwrap();
     let mut alloc = MinPower::new();
@@ -126,6 +130,19 @@ fn check_against_clarabel(
             );
         }
         other => panic!("unexpected outcome {other:?}"),
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+
+    // 12 to 20 robots (36 to 60 rows) on a 16 x 16 array: the Newton matrix is built from the
+    // significant entries only, the answer must still be the full problem's optimum.
+    #[test]
+    fn a_swarm_on_a_large_array_matches_clarabel(seed in any::<u64>(), robots in 12usize..=20) {
+        let case = swarm_case(seed, 16, robots);
+        prop_assert!(case.robots.len() * 3 >= 32, "the case exercises the truncated Newton matrix");
+        check_case_against_clarabel(&case, false);
     }
 }
 

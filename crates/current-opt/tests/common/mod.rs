@@ -121,3 +121,83 @@ pub fn random_case(
         dt_s,
     }
 }
+
+/// Force per ampere on a vertical point dipole (1.1e-6 A m^2, pointing down) at `robot` from a
+/// coil at `coil` on the plane z = 0 modelled as a vertical dipole (3e-7 A m^2 per ampere):
+/// every entry is non-zero and falls like the fourth power of the distance, as on a real array.
+pub fn dipole_force_per_ampere(coil: [f64; 2], robot: [f64; 3]) -> [f64; 3] {
+    let (m_coil, m_robot) = (3e-7, 1.1e-6);
+    let bz = |p: [f64; 3]| {
+        let r = [p[0] - coil[0], p[1] - coil[1], p[2]];
+        let d = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
+        1e-7 * m_coil * (3.0 * r[2] * r[2] / d.powi(5) - 1.0 / d.powi(3))
+    };
+    let h = 1e-7;
+    let mut f = [0.0; 3];
+    for (axis, out) in f.iter_mut().enumerate() {
+        let (mut plus, mut minus) = (robot, robot);
+        plus[axis] += h;
+        minus[axis] -= h;
+        *out = -m_robot * (bz(plus) - bz(minus)) / (2.0 * h);
+    }
+    f
+}
+
+/// A swarm on a `side x side` array (pitch 500 um): `robots` robots on distinct sites of a
+/// lattice two pitches apart (jittered by up to 100 um), three force rows each from
+/// [`dipole_force_per_ampere`], demands `A x0` for an `x0` drawn inside the box. Coil limits
+/// are drawn from 0.02 to 1 A so that the optimum has coils at their bounds.
+pub fn swarm_case(seed: u64, side: usize, robots: usize) -> Case {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let pitch = 500e-6;
+    let n = side * side;
+    let limits: Vec<CoilLimits> = (0..n)
+        .map(|_| CoilLimits::new(rng.random_range(0.02..1.0), 2.7))
+        .collect();
+    let previous_a = vec![0.0; n];
+    let sites = side / 2;
+    let mut free: Vec<usize> = (0..sites * sites).collect();
+    let kinds = vec![RowKind::ForceX, RowKind::ForceY, RowKind::ForceZ];
+    let mut acts = Vec::new();
+    for _ in 0..robots.min(sites * sites) {
+        let s = free.swap_remove(rng.random_range(0..free.len()));
+        let half = (side as f64 - 1.0) / 2.0;
+        let p = [
+            ((2 * (s % sites)) as f64 + 0.5 - half) * pitch + rng.random_range(-1e-4..1e-4),
+            ((2 * (s / sites)) as f64 + 0.5 - half) * pitch + rng.random_range(-1e-4..1e-4),
+            275e-6,
+        ];
+        let mut act = Actuation::zeros(kinds.clone(), n);
+        for l in 0..n {
+            let c = [
+                ((l % side) as f64 - half) * pitch,
+                ((l / side) as f64 - half) * pitch,
+            ];
+            let f = dipole_force_per_ampere(c, p);
+            for r in 0..3 {
+                act.row_mut(r)[l] = f[r];
+            }
+        }
+        acts.push(act);
+    }
+    let x0: Vec<f64> = limits
+        .iter()
+        .map(|l| l.max_current_a * rng.random_range(-0.95..0.95))
+        .collect();
+    let robots = acts
+        .into_iter()
+        .map(|act| {
+            let f = act.apply(&x0);
+            RobotDemand {
+                targets: act.kinds().iter().copied().zip(f).collect(),
+                actuation: act,
+            }
+        })
+        .collect();
+    Case {
+        robots,
+        limits,
+        previous_a,
+        dt_s: 0.01,
+    }
+}
