@@ -75,27 +75,15 @@ impl HardwareLoop {
                 let r = l.resistance_ohm;
                 let t = model.step(r, t_last, i_held, h);
                 let threshold = model.max_c - config.derate_band_k;
-                let ends_below = |current: f64| {
-                    let t1 = model.step(r, t, current.max(i_held), h);
-                    t1 <= threshold && model.step(r, t1, current, dt_s) <= threshold
-                };
-                let max_current_a = if ends_below(l.max_current_a) {
-                    l.max_current_a
-                } else if !ends_below(0.0) {
-                    0.0
-                } else {
-                    // The temperature after a tick rises monotonically with |I|: bisect.
-                    let (mut lo, mut hi) = (0.0, l.max_current_a);
-                    for _ in 0..40 {
-                        let mid = 0.5 * (lo + hi);
-                        if ends_below(mid) {
-                            lo = mid;
-                        } else {
-                            hi = mid;
-                        }
-                    }
-                    lo
-                };
+                let max_current_a = largest_safe_current(
+                    model,
+                    r,
+                    t,
+                    i_held,
+                    (h, dt_s),
+                    threshold,
+                    l.max_current_a,
+                );
                 CoilLimits {
                     max_current_a,
                     ..*l
@@ -142,6 +130,66 @@ impl HardwareLoop {
     pub fn temperatures_c(&self) -> &[f64] {
         self.guard.temperatures_c()
     }
+}
+
+/// The largest current (up to `limit_a`) that, after the rest of this substep at `i_held_a`
+/// (or more) and one tick of `dt_s` (`steps = (substep, dt_s)`), leaves the coil at or below
+/// `threshold_c`, starting from `t_c`; 0 when even no current does.
+fn largest_safe_current(
+    model: &coilsys_hw::ThermalModel,
+    r_ohm: f64,
+    t_c: f64,
+    i_held_a: f64,
+    (h, dt_s): (f64, f64),
+    threshold_c: f64,
+    limit_a: f64,
+) -> f64 {
+    // Temperature excess over the threshold at the end of the tick for a current sqrt(s): it
+    // rises monotonically with |I| and nearly linearly with I^2 (Joule heat).
+    let excess = |s: f64| {
+        let current = s.sqrt();
+        let t1 = model.step(r_ohm, t_c, current.max(i_held_a), h);
+        (t1 - threshold_c).max(model.step(r_ohm, t1, current, dt_s) - threshold_c)
+    };
+    let (mut lo, mut hi) = (0.0, limit_a * limit_a);
+    let (mut f_lo, mut f_hi) = (excess(lo), excess(hi));
+    if f_hi <= 0.0 {
+        return limit_a;
+    }
+    if f_lo > 0.0 {
+        return 0.0;
+    }
+    // Regula falsi on s = I^2 (Illinois variant: a bracket end kept twice has its value
+    // halved), `lo` always on the safe side, to 1e-12 of the squared limit.
+    let mut side = 0i8;
+    for _ in 0..100 {
+        if hi - lo <= 1e-12 * limit_a * limit_a {
+            break;
+        }
+        let secant = lo - f_lo * (hi - lo) / (f_hi - f_lo);
+        let s = if secant > lo && secant < hi {
+            secant
+        } else {
+            0.5 * (lo + hi)
+        };
+        let f = excess(s);
+        if f <= 0.0 {
+            lo = s;
+            f_lo = f;
+            if side == -1 {
+                f_hi *= 0.5;
+            }
+            side = -1;
+        } else {
+            hi = s;
+            f_hi = f;
+            if side == 1 {
+                f_lo *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    lo.sqrt()
 }
 
 #[cfg(test)]
@@ -195,5 +243,33 @@ mod tests {
         // From cold the full 1 A is allowed for a tick; hot, about the continuous limit of
         // the threshold temperature (0.595 A at 100 deg C; lower at 90).
         assert!(last < 0.6 && last > 0.4, "{last}");
+    }
+
+    proptest::proptest! {
+        /// The limit is safe (the tick ends at or below the threshold) and tight (1 uA more
+        /// would not be), from any temperature and held current.
+        #[test]
+        fn the_safe_current_is_safe_and_tight(
+            t_c in 20.0f64..99.0,
+            i_held in 0.0f64..1.0,
+            tau_ms in 5.0f64..200.0,
+        ) {
+            let model = coilsys_hw::ThermalModel::copper(60.0, tau_ms * 1e-3 / 60.0, 20.0, 100.0);
+            let (h, dt, threshold, r) = (0.0025, 0.01, 90.0, 2.7);
+            let i = largest_safe_current(&model, r, t_c, i_held, (h, dt), threshold, 1.0);
+            let end = |current: f64| {
+                let t1 = model.step(r, t_c, current.max(i_held), h);
+                t1.max(model.step(r, t1, current, dt))
+            };
+            proptest::prop_assert!((0.0..=1.0).contains(&i));
+            if i > 0.0 {
+                proptest::prop_assert!(end(i) <= threshold, "{} > {threshold}", end(i));
+            } else {
+                proptest::prop_assert!(end(1e-6) > threshold || end(0.0) > threshold);
+            }
+            if i < 1.0 && end(0.0) <= threshold {
+                proptest::prop_assert!(end(i + 1e-6) > threshold, "not tight: {i}");
+            }
+        }
     }
 }

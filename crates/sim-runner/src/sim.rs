@@ -20,7 +20,7 @@ use controller::{
     AlphaBeta, AlphaBetaFilter, AppliedLoads, MeasurementFilter, PidConfig, PidController,
     PlantModel, suggest_config,
 };
-use magfield::{MagnetState, actuation, magnet_interaction, wrench};
+use magfield::{MagnetState, Wrench, actuation, magnet_interaction, wrench};
 use magnav_core::{
     Actuation, AllocationOutcome, AllocationRequest, Cell, CellChange, ControlInput, Controller,
     CurrentAllocator, Planner, Pose2, RobotDemand, RobotState, RowKind, Vec2, Vec3,
@@ -29,6 +29,7 @@ use planner_dstar::{DStarLite, Footprint, Obstacle, OccupancyGrid, inflate};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -144,10 +145,18 @@ pub struct Summary {
     pub planner_ms_p50: f64,
     /// Planner time per replanning round, 99th percentile, ms.
     pub planner_ms_p99: f64,
-    /// Wall time per tick, median, us.
+    /// Wall time per tick (control and the simulated world), median, us.
     pub tick_us_p50: f64,
-    /// Wall time per tick, 99th percentile, us.
+    /// Wall time per tick (control and the simulated world), 99th percentile, us.
     pub tick_us_p99: f64,
+    /// Wall time of the control side of a tick, median, us: observation, estimation, planning,
+    /// control, actuation and allocation up to the command sent, what a real loop must fit in
+    /// its period (the world's substeps are the simulation's own cost).
+    #[serde(default)]
+    pub control_us_p50: f64,
+    /// Wall time of the control side of a tick, 99th percentile, us.
+    #[serde(default)]
+    pub control_us_p99: f64,
     /// Simulated time, s.
     pub sim_time_s: f64,
     /// Wall-clock time of the run, s.
@@ -813,6 +822,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
     let mut first_plans: Vec<Vec<Vec2>> = vec![Vec::new(); agents.len()];
     let mut planner_ms = Vec::new();
     let mut tick_us = Vec::new();
+    let mut control_us = Vec::new();
     let mut collisions = 0usize;
     let ticks = (scenario.duration_s / dt).round() as u64;
     let n = agents.len();
@@ -985,7 +995,8 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         }
 
         // 3. Control; 4. actuation at the measured pose.
-        let mut demands = Vec::with_capacity(n);
+        let mut poses = Vec::with_capacity(n);
+        let mut targets = Vec::with_capacity(n);
         let mut forces = Vec::with_capacity(n);
         for (k, a) in agents.iter_mut().enumerate() {
             // The reference moves along the path at the cruise speed, never more than `lead`
@@ -1027,20 +1038,26 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                     - std::f64::consts::FRAC_PI_2;
                 heading += d;
             }
-            let target_heading = heading;
-            let pose = a.model.magnet_pose(estimated[k], heading);
-            let act: Actuation =
-                actuation(&rig.coils, &a.model.magnet, &pose).map_err(|e| SimError::Runtime {
-                    t_s: t,
-                    what: e.to_string(),
-                })?;
-            let targets = a.model.targets(f, target_heading);
-            demands.push(RobotDemand {
-                actuation: act,
-                targets,
-            });
+            poses.push(a.model.magnet_pose(estimated[k], heading));
+            targets.push(a.model.targets(f, heading));
             forces.push(f);
         }
+        // Each robot's actuation is independent of the others': one per core.
+        let magnets: Vec<&magfield::Magnet> = agents.iter().map(|a| &a.model.magnet).collect();
+        let actuations: Vec<Actuation> = magnets
+            .par_iter()
+            .zip(&poses)
+            .map(|(magnet, pose)| actuation(&rig.coils, magnet, pose))
+            .collect::<Result<_, _>>()
+            .map_err(|e| SimError::Runtime {
+                t_s: t,
+                what: e.to_string(),
+            })?;
+        let mut demands: Vec<RobotDemand> = actuations
+            .into_iter()
+            .zip(targets)
+            .map(|(actuation, targets)| RobotDemand { actuation, targets })
+            .collect();
         // Known robot-robot forces (from the measured poses) are fed forward.
         let believed: Vec<(&RobotModel, Pose2)> = agents
             .iter()
@@ -1052,6 +1069,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         // 5. One allocation for every robot.
         let h = dt / f64::from(scenario.rates.substeps);
         let (allocation, achieved) = coils.allocate(&demands, t, dt, h, &mut events)?;
+        control_us.push(tick_start.elapsed().as_secs_f64() * 1e6);
         for (a, f) in agents.iter_mut().zip(achieved) {
             a.last_achieved = f.or(a.last_achieved);
         }
@@ -1067,12 +1085,15 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             let mut loads = Vec::with_capacity(n);
             let bodies: Vec<(&RobotModel, Pose2)> =
                 agents.iter().map(|a| (&a.model, a.truth.pose)).collect();
-            for (k, first) in true_force.iter_mut().enumerate() {
-                let w =
-                    magnetic_wrench(&rig, flowing, &bodies, k).map_err(|e| SimError::Runtime {
-                        t_s: t,
-                        what: e.to_string(),
-                    })?;
+            let wrenches: Vec<Wrench> = (0..n)
+                .into_par_iter()
+                .map(|k| magnetic_wrench(&rig, flowing, &bodies, k))
+                .collect::<Result<_, _>>()
+                .map_err(|e| SimError::Runtime {
+                    t_s: t,
+                    what: e.to_string(),
+                })?;
+            for (w, first) in wrenches.iter().zip(true_force.iter_mut()) {
                 if s == 0 {
                     *first = w.force_world_n.truncate();
                 }
@@ -1246,6 +1267,8 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         planner_ms_p99: percentile(&mut planner_ms, 0.99),
         tick_us_p50: percentile(&mut tick_us.clone(), 0.5),
         tick_us_p99: percentile(&mut tick_us, 0.99),
+        control_us_p50: percentile(&mut control_us.clone(), 0.5),
+        control_us_p99: percentile(&mut control_us, 0.99),
         sim_time_s: ticks as f64 * dt,
         wall_time_s: wall_start.elapsed().as_secs_f64(),
         object: None,

@@ -208,6 +208,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
     };
     let mut metrics = PushMetrics::default();
     let mut tick_us = Vec::new();
+    let mut control_us = Vec::new();
     let mut coils = CoilBook::new(scenario.allocator, &rig, dt, scenario.rates.substeps)?;
     let mut robot_obstacle = vec![false; n * n_obs];
     let mut robot_robot = vec![false; n * n];
@@ -367,6 +368,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
         // 5. One allocation for every robot, clamped to the limits.
         let h = dt / f64::from(scenario.rates.substeps);
         let (allocation, achieved) = coils.allocate(&demands, t, dt, h, &mut events)?;
+        control_us.push(tick_start.elapsed().as_secs_f64() * 1e6);
         for (r, f) in robots.iter_mut().zip(achieved) {
             r.last_achieved = f.or(r.last_achieved);
         }
@@ -575,6 +577,8 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
         planner_ms_p99: 0.0,
         tick_us_p50: percentile(&mut tick_us.clone(), 0.5),
         tick_us_p99: percentile(&mut tick_us, 0.99),
+        control_us_p50: percentile(&mut control_us.clone(), 0.5),
+        control_us_p99: percentile(&mut control_us, 0.99),
         sim_time_s: ticks_run as f64 * dt,
         wall_time_s: wall_start.elapsed().as_secs_f64(),
         object: Some(object_summary),
