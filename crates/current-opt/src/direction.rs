@@ -2,13 +2,14 @@
 
 use magnav_core::{AllocError, Allocation, AllocationOutcome, AllocationRequest, CurrentAllocator};
 
+use crate::config::ConfigError;
 use crate::dual_newton::KernelStatus;
 use crate::min_power::{MinPowerCore, least_squares_allocation};
 use crate::oracle::{OracleAccuracy, OracleStatus, max_scale_clarabel};
 use crate::problem::StackedProblem;
 use crate::report::{AllocationReport, allocation_of, report_of};
 
-/// Relative width at which the bisection on alpha stops.
+/// Relative width at which the bisection on alpha stops (the default).
 const BISECTION_REL: f64 = 1e-9;
 
 /// `max alpha in [0, 1]  s.t.  A I = alpha d`, box; then min power at that alpha.
@@ -22,6 +23,8 @@ pub struct DirectionPreserving {
     problem: StackedProblem,
     core: MinPowerCore,
     iterations: usize,
+    /// Relative width of the final bracket on alpha; 0 means the default [`BISECTION_REL`].
+    tolerance: f64,
 }
 
 impl DirectionPreserving {
@@ -29,6 +32,32 @@ impl DirectionPreserving {
     #[must_use]
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// With the returned alpha within `rel` (relative) below the largest reachable one, instead
+    /// of 1e-9. Each factor of ten costs about three exact solves: a joint problem of a hundred
+    /// robots on a thousand coils takes milliseconds per solve, and a robot slowed by 0.1 % more
+    /// than it had to be is slowed by nothing a controller notices.
+    ///
+    /// # Errors
+    /// [`ConfigError::Invalid`] unless `1e-12 <= rel <= 0.5`.
+    pub fn with_tolerance(mut self, rel: f64) -> Result<Self, ConfigError> {
+        if !(1e-12..=0.5).contains(&rel) {
+            return Err(ConfigError::Invalid {
+                name: "rel",
+                value: rel,
+            });
+        }
+        self.tolerance = rel;
+        Ok(self)
+    }
+
+    fn tolerance(&self) -> f64 {
+        if self.tolerance > 0.0 {
+            self.tolerance
+        } else {
+            BISECTION_REL
+        }
     }
 
     /// Allocates and returns the diagnostics as well.
@@ -69,13 +98,12 @@ impl DirectionPreserving {
         // clarabel's alpha is accurate to its tolerance only and may sit just outside the
         // reachable set: find a certified alpha below it, then bisect between the two with the
         // exact solver (convergence certifies reachability).
-        let Some((mut lo, mut hi)) = self.bracket(problem, alpha_lp) else {
+        // The bracket's last probe may have been the unreachable end.
+        let Some((mut lo, mut hi, mut lo_is_last)) = self.bracket(problem, alpha_lp) else {
             return least_squares_allocation(&mut self.core, problem);
         };
-        // The bracket's last probe may have been the unreachable end.
-        let mut lo_is_last = false;
         for _ in 0..40 {
-            if hi - lo <= BISECTION_REL * hi {
+            if hi - lo <= self.tolerance() * hi {
                 break;
             }
             let mid = 0.5 * (lo + hi);
@@ -120,26 +148,36 @@ fn certified(core: &mut MinPowerCore, problem: &StackedProblem, alpha: f64) -> b
 
 impl DirectionPreserving {
     /// A certified reachable alpha and an unreachable one (or 1, known unreachable) around
-    /// clarabel's estimate, by probing multiplicatively away from it.
-    fn bracket(&mut self, problem: &StackedProblem, alpha_lp: f64) -> Option<(f64, f64)> {
+    /// clarabel's estimate, by probing multiplicatively away from it, and whether the last probe
+    /// was the reachable end (its currents are then the kernel's).
+    fn bracket(&mut self, problem: &StackedProblem, alpha_lp: f64) -> Option<(f64, f64, bool)> {
         let reachable = |core: &mut MinPowerCore, alpha: f64| certified(core, problem, alpha);
-        let start = alpha_lp * (1.0 - 1e-9);
+        let tol = self.tolerance();
+        // Within the tolerance below clarabel's estimate (whose error is absolute, ~1e-9 in
+        // alpha, so it may sit on either side): with a coarse tolerance, this probe and the
+        // first one above make the final bracket.
+        let start = alpha_lp * (1.0 - tol.min(1e-3).max(1e-9));
         if reachable(&mut self.core, start) {
             let mut lo = start;
+            let mut lo_is_last = true;
             for up in [1e-6, 1e-3, 1e-1] {
                 let alpha = (alpha_lp * (1.0 + up)).min(1.0);
-                if alpha >= 1.0 || !reachable(&mut self.core, alpha) {
-                    return Some((lo, alpha.min(1.0)));
+                if alpha >= 1.0 {
+                    return Some((lo, 1.0, lo_is_last));
+                }
+                if !reachable(&mut self.core, alpha) {
+                    return Some((lo, alpha, false));
                 }
                 lo = alpha;
+                lo_is_last = true;
             }
-            Some((lo, 1.0))
+            Some((lo, 1.0, lo_is_last))
         } else {
             let mut hi = start;
             for down in [1e-6, 1e-3, 1e-1, 1.0] {
                 let alpha = alpha_lp * (1.0 - down);
                 if reachable(&mut self.core, alpha) {
-                    return Some((alpha, hi));
+                    return Some((alpha, hi, true));
                 }
                 hi = alpha;
             }

@@ -66,6 +66,35 @@ proptest! {
         }
     }
 
+    /// With a coarse tolerance the answer keeps the direction exactly and its alpha is within
+    /// the tolerance below the largest reachable one.
+    #[test]
+    fn direction_preserving_with_a_coarse_tolerance_is_within_it(seed in any::<u64>(), n in prop::sample::select(vec![16usize, 64]), rel in prop::sample::select(vec![1e-3, 1e-2])) {
+        let case = random_case(seed, n, 3, 1, false, false, Demand::Unreachable);
+        let problem = StackedProblem::from_request(&case.request()).unwrap();
+        let out = DirectionPreserving::new().with_tolerance(rel).unwrap().allocate(&case.request()).unwrap();
+        let x = &out.currents_a;
+        prop_assert!(problem.within_bounds(x));
+        if let AllocationOutcome::Scaled { alpha } = out.outcome {
+            let achieved = problem.apply(x);
+            let err: f64 = achieved.iter().zip(&problem.d).map(|(a, b)| (a - alpha * b).powi(2)).sum::<f64>().sqrt();
+            prop_assert!(err <= 1e-9 * abs_scale(&problem, x), "off direction by {}", err);
+            let mut rescaled = problem.clone();
+            for v in &mut rescaled.d { *v *= alpha; }
+            let lp = max_scale_clarabel(&rescaled, OracleAccuracy::Tight).or_else(|_| max_scale_clarabel(&rescaled, OracleAccuracy::Default)).unwrap();
+            // lp.extra[0] is the largest reachable alpha over the one returned.
+            prop_assert!(lp.extra[0] >= 1.0 - 1e-6, "alpha {alpha} is not reachable");
+            prop_assert!(lp.extra[0] <= 1.0 + 2.0 * rel + 1e-6, "alpha {alpha} is {} below the largest", lp.extra[0] - 1.0);
+        } else {
+            prop_assert_eq!(out.outcome, AllocationOutcome::Exact);
+        }
+    }
+
+    #[test]
+    fn direction_preserving_rejects_a_bad_tolerance(rel in prop::sample::select(vec![0.0, -1e-3, 0.9, f64::NAN])) {
+        prop_assert!(DirectionPreserving::new().with_tolerance(rel).is_err());
+    }
+
     #[test]
     fn direction_preserving_keeps_the_direction(seed in any::<u64>(), n in prop::sample::select(vec![4usize, 16, 64]), d in 0u8..4, slew in any::<bool>()) {
         let case = random_case(seed, n, 3, 1, false, slew, demand_of(d));
