@@ -156,7 +156,7 @@ impl DirectionPreserving {
         // Within the tolerance below clarabel's estimate (whose error is absolute, ~1e-9 in
         // alpha, so it may sit on either side): with a coarse tolerance, this probe and the
         // first one above make the final bracket.
-        let start = alpha_lp * (1.0 - tol.min(1e-3).max(1e-9));
+        let start = alpha_lp * (1.0 - tol.clamp(1e-9, 1e-3));
         if reachable(&mut self.core, start) {
             let mut lo = start;
             let mut lo_is_last = true;
