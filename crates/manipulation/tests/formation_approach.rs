@@ -6,12 +6,13 @@ mod common;
 use manipulation::formation::Phase;
 use proptest::prelude::*;
 
-/// Open bug, found by the property test below on one of its random inputs: the robot starting
-/// at (0.625, 2.13) mm, next to an obstacle, touches it on the way to its slot. Ignored until the
-/// approach planner keeps its clearance from a start this close; run with `--ignored`.
+/// Regression, found by the property test below on one of its random inputs: the robot starting
+/// at (0.625, 2.13) mm held still beside the top slot while the robot assigned to that slot moved
+/// first (farthest first); the slot lies 0.24 mm from the holder, a few um more than touching
+/// plus the clearance, and the mover's overshoot touched it. A robot whose target is crowded by
+/// a holder now waits until that holder has gone to its own slot.
 #[test]
-#[ignore = "open: approach from a start next to an obstacle touches it"]
-fn regression_approach_from_a_start_next_to_an_obstacle() {
+fn regression_approach_from_a_start_beside_another_robots_slot() {
     let arena = common::arena().unwrap_or_else(|e| panic!("{e}"));
     let starts = [
         common::v(0.625, 2.13),
@@ -24,15 +25,33 @@ fn regression_approach_from_a_start_next_to_an_obstacle() {
     assert_eq!(run.robot_robot_contacts, 0);
 }
 
+/// Regression (test harness), found by the random cases below: a run to `Push` simulated the
+/// tick that entered it, in which a robot that had just arrived at its pre-contact slot (124 um
+/// from the face) covered 106 um towards its pushing reference and nudged the object by 0.13 um,
+/// so "nobody pushed the object on the way" failed on the last arrival, not on a transit.
+#[test]
+fn regression_a_run_to_push_ends_before_the_first_push_tick() {
+    let arena = common::arena().unwrap_or_else(|e| panic!("{e}"));
+    let starts = [
+        common::v(0.3, 0.3),
+        common::v(0.796, 1.926),
+        common::v(2.511, 2.012),
+    ];
+    let run =
+        common::run(&arena, &starts, 1500, |p| p == Phase::Push).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(run.phases.last().copied(), Some(Phase::Push));
+    assert_eq!(run.robot_obstacle_contacts, 0);
+    assert_eq!(run.robot_robot_contacts, 0);
+    assert!(
+        (run.object.p_world - arena.start).length() < 1e-9,
+        "{:?}",
+        run.object.p_world
+    );
+}
+
 proptest! {
-    // A fixed RNG seed: the cases are the same on every run (the one that found the open bug
-    // above is kept as its own test), so CI is not at the mercy of a fresh draw.
-    #![proptest_config(ProptestConfig {
-        cases: 12,
-        rng_algorithm: proptest::test_runner::RngAlgorithm::ChaCha,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(9),
-        ..ProptestConfig::default()
-    })]
+    // Fresh random cases on every run (a failure is kept as its own regression test, as above).
+    #![proptest_config(ProptestConfig::with_cases(32))]
 
     #[test]
     fn approach_from_random_starts_is_collision_free(

@@ -230,14 +230,22 @@ impl FormationController {
                 self.transit = None;
                 return self.push_update(object_pose, robots);
             }
-            // Farthest first; the first robot with a path moves while the others hold.
+            // Robots whose target is clear of every holder first, then farthest first; the first
+            // robot with a path moves while the others hold. A target next to a holder (a start
+            // beside another robot's slot) leaves the mover touching distance plus a few um
+            // from it, and any overshoot touches: that robot waits until the holder has left.
+            let r = cfg.robot_radius_m();
+            let crowded = |i: usize| {
+                (0..robots.len())
+                    .filter(|&j| j != i && !t.done[j])
+                    .any(|j| (t.holds[j] - t.targets[i]).length() < self.plan.min_spacing_m())
+            };
             let mut order = remaining.clone();
             order.sort_by(|&a, &b| {
                 let da = (robots[a] - t.targets[a]).length();
                 let db = (robots[b] - t.targets[b]).length();
-                db.total_cmp(&da)
+                crowded(a).cmp(&crowded(b)).then(db.total_cmp(&da))
             });
-            let r = cfg.robot_radius_m();
             let margin = r + cfg.clearance_m + self.plan.robot_grid().cell_size_m() * 2.0;
             // The wide berth first; a robot that has drifted into another's berth (or a target
             // inside one) would find no path at all, so the berth shrinks to what the start

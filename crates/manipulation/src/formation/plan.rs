@@ -143,6 +143,13 @@ impl FormationPlan {
         self.standoff_m
     }
 
+    /// Smallest centre distance between adjacent slots, m (two robot radii, the clearance and a
+    /// cell diagonal).
+    #[must_use]
+    pub fn min_spacing_m(&self) -> f64 {
+        self.min_spacing_m
+    }
+
     /// Radius of the disc the object's grid was inflated by, m.
     #[must_use]
     pub fn formation_radius_m(&self) -> f64 {

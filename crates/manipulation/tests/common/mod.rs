@@ -85,7 +85,8 @@ pub struct Run {
 }
 
 /// Runs ideal robots (a saturated P force controller on position, a weak heading spring) under
-/// the formation controller until `stop` returns true for the phase or `max_ticks` pass.
+/// the formation controller until `stop` returns true for the phase or `max_ticks` pass (the
+/// update that enters that phase is not simulated).
 pub fn run(
     arena: &Arena,
     robot_starts: &[Vec2],
@@ -141,6 +142,11 @@ pub fn run(
         let update = controller.update(&object_pose, &robots)?;
         if out.phases.last() != Some(&update.phase) {
             out.phases.push(update.phase);
+        }
+        // The world stops at the update that enters the stop phase: a run to `Push` ends
+        // before anyone presses on the object.
+        if stop(update.phase) {
+            break;
         }
         for (b, r) in world.bodies[1..].iter_mut().zip(&update.references) {
             let f = kp * (*r - b.state.pose.p_world);
