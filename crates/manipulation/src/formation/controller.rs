@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::ManipulationError;
 use crate::formation::follower::PathFollower;
 use crate::formation::plan::FormationPlan;
+use crate::formation::regain::{Regain, regain_reference};
 use crate::formation::route::robot_path;
 
 /// What the formation is doing.
@@ -35,13 +36,17 @@ pub struct FormationUpdate {
     pub slots: Vec<Vec2>,
     /// Heading error of the object against its set-point while pushing, rad.
     pub heading_error_rad: f64,
+    /// Per robot: on its way back to a pushed face it had lost (the others hold meanwhile).
+    #[serde(default)]
+    pub regaining: Vec<bool>,
 }
 
 /// Stage of a transit.
 #[derive(Debug, Clone, PartialEq)]
 enum Stage {
-    /// Straight back from the face to these points (all robots at once: same direction).
-    BackOff(Vec<Vec2>),
+    /// Straight back from the face to these points (all robots at once: same direction); each
+    /// robot's flag latches once it has been within the arrival tolerance of its point.
+    BackOff(Vec<Vec2>, Vec<bool>),
     /// One robot at a time to its target.
     Move,
 }
@@ -66,6 +71,8 @@ pub struct FormationController {
     assignment: Vec<usize>,
     transit: Option<Transit>,
     holds: Vec<Vec2>,
+    /// Per robot, its way back to the face when it has lost it while pushing.
+    regain: Vec<Option<Regain>>,
 }
 
 impl FormationController {
@@ -80,6 +87,7 @@ impl FormationController {
             assignment: (0..n).collect(),
             transit: None,
             holds: Vec::new(),
+            regain: vec![None; n],
         }
     }
 
@@ -148,6 +156,7 @@ impl FormationController {
             references,
             slots,
             heading_error_rad,
+            regaining: self.regain.iter().map(Option::is_some).collect(),
         }
     }
 
@@ -171,7 +180,7 @@ impl FormationController {
         let targets: Vec<Vec2> = self.assignment.iter().map(|&k| pre[k]).collect();
         self.transit = Some(Transit {
             stage: match back_off {
-                Some(_) => Stage::BackOff(starts.clone()),
+                Some(_) => Stage::BackOff(starts.clone(), vec![false; robots.len()]),
                 None => Stage::Move,
             },
             targets,
@@ -195,18 +204,20 @@ impl FormationController {
         let Some(mut t) = self.transit.take() else {
             return Err(ManipulationError::NoRobotPath { remaining: vec![] });
         };
-        if let Stage::BackOff(points) = &t.stage {
-            let arrived = robots
-                .iter()
-                .zip(points)
-                .all(|(r, p)| (*r - *p).length() <= tol);
-            if !arrived {
+        if let Stage::BackOff(points, reached) = &mut t.stage {
+            // Latched per robot: holders hunt about their points by more than the tolerance
+            // (20 um against throws of 100-300 um on the array), and waiting for all of them
+            // to be within it at the same tick took 13 s of a 32 s re-orientation (fig9 seed 2).
+            for ((r, p), done) in robots.iter().zip(points.iter()).zip(reached.iter_mut()) {
+                *done |= (*r - *p).length() <= tol;
+            }
+            if !reached.iter().all(|d| *d) {
                 let refs = points.clone();
                 let slots = t.targets.clone();
                 self.transit = Some(t);
                 return Ok(self.answer(refs, slots, 0.0));
             }
-            t.holds = robots.to_vec();
+            t.holds = points.clone();
             t.stage = Stage::Move;
         }
         // The mover arrived: it holds its target from now on.
@@ -228,6 +239,7 @@ impl FormationController {
             if remaining.is_empty() {
                 self.phase = Phase::Push;
                 self.transit = None;
+                self.regain = vec![None; robots.len()];
                 return self.push_update(object_pose, robots);
             }
             // Robots whose target is clear of every holder first, then farthest first; the first
@@ -330,6 +342,38 @@ impl FormationController {
             .map(|s| s.lateral_m.abs())
             .fold(0.0, f64::max)
             .max(f64::MIN_POSITIVE);
+        // A pusher that has lost the face goes back round to its slot while the others hold
+        // the object without pressing (pushing on with a face short of a pusher turns it).
+        let regaining: Vec<Option<Vec2>> = self
+            .assignment
+            .iter()
+            .zip(robots)
+            .zip(self.regain.iter_mut())
+            .map(|((&k, &robot), state)| {
+                regain_reference(
+                    state,
+                    robot,
+                    &slots[k],
+                    seg.dir,
+                    cfg.robot_half_extent_m,
+                    cfg.arrive_tolerance_m,
+                )
+            })
+            .collect();
+        if regaining.iter().any(Option::is_some) {
+            let refs = self
+                .assignment
+                .iter()
+                .zip(&regaining)
+                .map(|(&k, r)| r.unwrap_or(slots[k].touching_world))
+                .collect();
+            let touching = self
+                .assignment
+                .iter()
+                .map(|&k| slots[k].touching_world)
+                .collect();
+            return Ok(self.answer(refs, touching, heading_error));
+        }
         let mut refs = Vec::with_capacity(robots.len());
         let mut touching = Vec::with_capacity(robots.len());
         for &k in &self.assignment {

@@ -14,6 +14,7 @@ mod config;
 mod controller;
 mod follower;
 mod plan;
+mod regain;
 mod route;
 mod slots;
 
