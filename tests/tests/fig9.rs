@@ -8,15 +8,14 @@ mod common;
 use magnav_tests::closest_robots;
 
 #[test]
-fn fig9_formation_pushes_the_object_to_its_goal_for_two_seeds() {
+fn fig9_formation_pushes_the_object_to_its_goal_for_four_seeds() {
     let base = common::shipped("fig9_formation_push.ron");
     let spec = base.object.clone().unwrap();
-    // The seeds run side by side: each is a push of about 5400 ticks. Seeds 1 and 3 succeed;
-    // on seeds 2, 4 and 5 the object turns by 8-10 deg while pushed (the heading loop's pushers
-    // are scaled by the thermally derated coils and thrown by the pose error), the slots of the
-    // next face land in an obstacle's margin and the formation stops (docs/runner.md).
+    // The seeds run side by side: each is a push of about 5600 ticks. Seeds 2, 4 and 5 failed
+    // before (the object turned 8-10 deg once an outer pusher was thrown round its corner, and
+    // the formation stopped at the next turn); all of seeds 1-6 succeed now (docs/runner.md).
     let runs: Vec<_> = std::thread::scope(|scope| {
-        let handles: Vec<_> = [1u64, 3]
+        let handles: Vec<_> = [1u64, 2, 4, 5]
             .into_iter()
             .map(|seed| {
                 let mut s = base.clone();
@@ -39,7 +38,7 @@ fn fig9_formation_pushes_the_object_to_its_goal_for_two_seeds() {
             "seed {seed}: the obstacles force two turns"
         );
         // The final pose is the truth, not the tracker's estimate: within the stated
-        // tolerances (measured: 81-86 um, under 0.5 deg).
+        // tolerances (measured on seeds 1-6: 73-90 um, under 0.25 deg).
         assert!(
             o.final_error_m <= spec.tolerance.position_um * 1e-6,
             "seed {seed}: {o:#?}"
@@ -48,20 +47,28 @@ fn fig9_formation_pushes_the_object_to_its_goal_for_two_seeds() {
             o.final_heading_error_rad.abs() <= spec.tolerance.heading_deg.to_radians(),
             "seed {seed}: {o:#?}"
         );
-        // Engaged pushers stay within most of the pusher spacing of their touching slots
-        // (measured: 530-630 um). Most of the time they are within a few tens of um; the peaks
-        // are single throws of a pusher away from the face, when the currents allocated at the
-        // estimated pose push harder and elsewhere at the true one, after which the pusher
-        // closes up again (docs/runner.md, "Formation push").
-        assert!(o.max_formation_error_m < 800e-6, "seed {seed}: {o:#?}");
-        // The object follows its planned route closely (measured RMSE: 2.3-14 um).
+        // Engaged pushers stay within half the pusher spacing of their touching slots
+        // (measured on seeds 1-6: 340-430 um). Most of the time they are within a few tens of
+        // um; the peaks are throws of a pusher away from the face, when the currents allocated
+        // at the estimated pose push harder and elsewhere at the true one (530-830 um before the
+        // power budget, which keeps hundreds of coils from a delicate balance at their limits).
+        assert!(o.max_formation_error_m < 600e-6, "seed {seed}: {o:#?}");
+        // Three robots average less than 20 W (measured on seeds 1-6: 12.9-13.8 W; ~50 W before
+        // the saturation margin and the power budget, docs/runner.md).
+        let watts = m.energy_j / m.sim_time_s;
+        assert!(watts < 20.0, "seed {seed}: {watts} W");
+        // The object follows its planned route closely (measured RMSE: 6-16 um).
         assert!(o.path_rmse_m < 50e-6, "seed {seed}: {o:#?}");
+        // Done in 54.9-57.0 s (approach 8.3-8.6 s, pushing 34.6-35.5 s, two re-orientations
+        // 12.0-13.9 s together).
         let done = o.completion_time_s.unwrap();
         assert!(done < base.duration_s, "seed {seed}: {o:#?}");
+        // The plate never touches an obstacle on the way.
+        assert_eq!(o.object_obstacle_contacts, 0, "seed {seed}");
         // The object never moved through an obstacle and the solver kept every overlap
         // below its stated 0.5 um tolerance.
         assert!(o.max_penetration_m < 0.5e-6, "seed {seed}: {o:#?}");
-        // Robots stay apart (measured: closest 620-730 um centre to centre; at 550 um two NdFeB
+        // Robots stay apart (measured: closest 660-740 um centre to centre; at 550 um two NdFeB
         // robots repel with ~4 uN, several times what the coils make).
         let (d, at) = closest_robots(&run.trace, m.robots.len());
         assert!(d > 550e-6, "seed {seed} t {at}: {d} m");

@@ -29,6 +29,15 @@ pub struct CoilBook {
     pub not_exact: usize,
     /// `(t, flowing currents)` per tick.
     pub log: Vec<(f64, Vec<f64>)>,
+    /// Fraction of the largest common scale of an infeasible joint demand that is asked for
+    /// (1: the largest itself). See [`CoilBook::with_saturation_margin`].
+    saturation_margin: f64,
+    /// Ticks whose scaled demand was backed off by the saturation margin.
+    pub backed_off: usize,
+    /// Largest electrical power of one allocation, W. See [`CoilBook::with_power_budget`].
+    power_budget_w: f64,
+    /// Ticks whose demand was scaled down to the power budget.
+    pub power_limited: usize,
 }
 
 impl CoilBook {
@@ -59,7 +68,30 @@ impl CoilBook {
             clamps: 0,
             not_exact: 0,
             log: Vec::new(),
+            saturation_margin: 1.0,
+            backed_off: 0,
+            power_budget_w: f64::INFINITY,
+            power_limited: 0,
         })
+    }
+
+    /// When the joint demand is beyond what the coils can make, ask for `margin` (in (0, 1]) of
+    /// the largest common scale alpha instead of alpha itself, at minimum power.
+    ///
+    /// Why: at alpha the direction-preserving allocation sits on the edge of the reachable set,
+    /// where the power grows without bound for the last few per cent of force. On the microcoil
+    /// array three pushers crossing the coil lines where their push direction is weakest ask
+    /// for 0.6 uN each and reach alpha = 0.88 with 304 of 320 coils at their derated limit
+    /// (453 W); 0.8 alpha needs 64 W and 132 coils. Those edge ticks also heat every coil, so
+    /// the guard's next-tick limits fall and the next ticks are infeasible too, and they throw
+    /// the robots: hundreds of coils at their limit in a delicate balance make several uN at a
+    /// true pose 20 um from the estimated one. A margin outside (0, 1] leaves the default (1).
+    #[must_use]
+    pub fn with_saturation_margin(mut self, margin: f64) -> Self {
+        if margin.is_finite() && margin > 0.0 && margin <= 1.0 {
+            self.saturation_margin = margin;
+        }
+        self
     }
 
     /// ONE allocation for every robot's demand ([`allocate_joint`]) within what the coils may
@@ -99,6 +131,33 @@ impl CoilBook {
                     .into(),
             });
         }
+        let mut allocation = match allocation.outcome {
+            AllocationOutcome::Scaled { alpha } if self.saturation_margin < 1.0 && alpha > 0.0 => {
+                match self.scaled_allocation(&request, self.saturation_margin * alpha, t)? {
+                    Some(a) => {
+                        self.backed_off += 1;
+                        a
+                    }
+                    None => allocation,
+                }
+            }
+            _ => allocation,
+        };
+        let scale = match allocation.outcome {
+            AllocationOutcome::Exact => Some(1.0),
+            AllocationOutcome::Scaled { alpha } => Some(alpha),
+            _ => None,
+        };
+        let power = self.power_w(&allocation.currents_a);
+        if let Some(scale) = scale
+            && power > self.power_budget_w
+        {
+            let within = scale * (self.power_budget_w / power).sqrt() * (1.0 - 1e-9);
+            if let Some(a) = self.scaled_allocation(&request, within, t)? {
+                self.power_limited += 1;
+                allocation = a;
+            }
+        }
         if allocation.outcome != AllocationOutcome::Exact {
             self.not_exact += 1;
         }
@@ -132,6 +191,67 @@ impl CoilBook {
             .map(|a| (a.len() >= 2).then(|| Vec2::new(a[0], a[1])))
             .collect();
         Ok((allocation, achieved))
+    }
+
+    /// The minimum-power allocation of every demand scaled by `scale`, labelled `Scaled` with
+    /// it; `None` when the allocator cannot meet even that exactly.
+    fn scaled_allocation(
+        &mut self,
+        request: &AllocationRequest<'_>,
+        scale: f64,
+        t: f64,
+    ) -> Result<Option<magnav_core::Allocation>, SimError> {
+        let scaled: Vec<RobotDemand> = request
+            .robots
+            .iter()
+            .map(|d| RobotDemand {
+                actuation: d.actuation.clone(),
+                targets: d.targets.iter().map(|(k, v)| (*k, v * scale)).collect(),
+            })
+            .collect();
+        let mut out = self
+            .allocator
+            .allocate(&AllocationRequest {
+                robots: &scaled,
+                ..*request
+            })
+            .map_err(|e| SimError::Runtime {
+                t_s: t,
+                what: e.to_string(),
+            })?;
+        if out.outcome != AllocationOutcome::Exact {
+            return Ok(None);
+        }
+        out.outcome = AllocationOutcome::Scaled { alpha: scale };
+        Ok(Some(out))
+    }
+
+    /// Scales every demand down (one common factor, directions kept) when its minimum-power
+    /// allocation would dissipate more than `budget_w`, W (a non-positive or non-finite budget
+    /// leaves none).
+    ///
+    /// Why: on the microcoil array the power a force costs varies by a factor of several
+    /// hundred with the robot's place over the coils (0.6 uN along x costs 0.08 W between two
+    /// coil columns and 46 W on one), and near the edge of what the coils can make it grows
+    /// without bound. Ticks above 30 W were a third of the fig9 push and three quarters of its
+    /// energy. A robot there gets less force for a tick or two and moves on. With the box
+    /// limits symmetric about zero, s I is feasible for s d whenever I is for d, so the
+    /// allocation at s = sqrt(budget / P) costs at most s^2 P = budget: one re-allocation.
+    #[must_use]
+    pub fn with_power_budget(mut self, budget_w: f64) -> Self {
+        if budget_w.is_finite() && budget_w > 0.0 {
+            self.power_budget_w = budget_w;
+        }
+        self
+    }
+
+    /// Electrical power of `currents_a`, W.
+    fn power_w(&self, currents_a: &[f64]) -> f64 {
+        currents_a
+            .iter()
+            .zip(&self.rig_limits)
+            .map(|(i, l)| l.resistance_ohm * i * i)
+            .sum()
     }
 
     /// Substep `s` (of length `h`) of the tick at `t`: a slew-limited amplifier ramps to the
@@ -193,5 +313,110 @@ impl CoilBook {
                 detail: format!("{:?}", e.kind),
             });
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::scenario::{CoilSystemSpec, RobotKind};
+
+    /// Regression (fig9, ~50 W for three robots): three NdFeB pushers side by side on a coil
+    /// column, where a push along x is weakest, asked for 0.6 uN each. At the largest common
+    /// scale the allocation drove nearly every coil to its limit; the margin asks for 0.8 of it,
+    /// keeps every robot's direction and costs a fraction of the power, and a power budget
+    /// caps it.
+    #[test]
+    fn regression_a_saturated_push_does_not_drive_every_coil_to_its_limit() {
+        let rig = crate::build::coil_rig(&CoilSystemSpec::MicrocoilArray {
+            rows: 8,
+            cols: 8,
+            pitch_um: Some(500.0),
+            max_current_a: Some(0.75),
+        })
+        .unwrap();
+        // Coil centres at -1.75 + 0.5 k mm: x on a column, y between rows, 1 mm apart.
+        let at: Vec<Vec2> = [-1.0e-3, 0.0, 1.0e-3]
+            .iter()
+            .map(|&y| Vec2::new(-0.25e-3, y))
+            .collect();
+        let model = crate::build::robot_model(RobotKind::NdFeB, &rig.coils, at[1]).unwrap();
+        let push = Vec2::new(0.6e-6, 0.0);
+        let demands: Vec<RobotDemand> = at
+            .iter()
+            .map(|p| RobotDemand {
+                actuation: magfield::actuation(
+                    &rig.coils,
+                    &model.magnet,
+                    &model.magnet_pose(*p, 0.0),
+                )
+                .unwrap(),
+                targets: model.targets(push, 0.0),
+            })
+            .collect();
+        let power = |a: &magnav_core::Allocation| -> f64 {
+            a.currents_a
+                .iter()
+                .zip(&rig.limits)
+                .map(|(i, l)| l.resistance_ohm * i * i)
+                .sum()
+        };
+        let (dt, h) = (0.01, 0.005);
+        let mut events = Vec::new();
+        let mut edge = CoilBook::new(AllocatorSpec::MinPower, &rig, dt, 2).unwrap();
+        let (at_edge, _) = edge.allocate(&demands, 0.0, dt, h, &mut events).unwrap();
+        let AllocationOutcome::Scaled { alpha } = at_edge.outcome else {
+            panic!(
+                "the push must be beyond the coils here: {:?}",
+                at_edge.outcome
+            );
+        };
+        let mut margin = CoilBook::new(AllocatorSpec::MinPower, &rig, dt, 2)
+            .unwrap()
+            .with_saturation_margin(0.8);
+        let (backed, achieved) = margin.allocate(&demands, 0.0, dt, h, &mut events).unwrap();
+        let AllocationOutcome::Scaled { alpha: asked } = backed.outcome else {
+            panic!("{:?}", backed.outcome);
+        };
+        assert!((asked - 0.8 * alpha).abs() < 1e-12, "{asked} vs {alpha}");
+        assert_eq!(margin.backed_off, 1);
+        // Each robot gets 0.8 alpha of its push, in its direction (no bending).
+        for f in achieved {
+            let f = f.unwrap();
+            assert!((f - push * asked).length() < 1e-3 * push.length(), "{f:?}");
+        }
+        let at_limit = |a: &magnav_core::Allocation| {
+            a.currents_a
+                .iter()
+                .filter(|i| i.abs() > 0.99 * 0.75)
+                .count()
+        };
+        // A budget below that: the power meets it in one re-allocation, directions kept.
+        let mut budget = CoilBook::new(AllocatorSpec::MinPower, &rig, dt, 2)
+            .unwrap()
+            .with_saturation_margin(0.8)
+            .with_power_budget(10.0);
+        let (limited, achieved) = budget.allocate(&demands, 0.0, dt, h, &mut events).unwrap();
+        let AllocationOutcome::Scaled { alpha: s } = limited.outcome else {
+            panic!("{:?}", limited.outcome);
+        };
+        assert_eq!(budget.power_limited, 1);
+        assert!(power(&limited) <= 10.0 + 1e-9, "{} W", power(&limited));
+        assert!(s < asked && s > 0.0);
+        for f in achieved {
+            let f = f.unwrap();
+            assert!((f - push * s).length() < 1e-3 * push.length(), "{f:?}");
+        }
+        let (p_edge, p_margin) = (power(&at_edge), power(&backed));
+        // Measured on this 8 x 8 array: alpha 0.70 with 52 of 64 coils at the limit, 80 W;
+        // 0.8 alpha: 36 W, 12 coils.
+        assert!(p_margin < 0.5 * p_edge, "{p_margin} W vs {p_edge} W");
+        assert!(
+            at_limit(&backed) < at_limit(&at_edge) / 2,
+            "{} vs {} coils at the limit",
+            at_limit(&backed),
+            at_limit(&at_edge)
+        );
     }
 }

@@ -57,6 +57,14 @@ const SETTLE_S: f64 = 0.5;
 /// The run ends as a failure when the formation has found no transit path for this long, s:
 /// the robots hold still, so nothing would change (and every held tick replans).
 const STUCK_S: f64 = 5.0;
+/// When the joint demand is beyond the coils, this fraction of the largest reachable common
+/// scale is asked for (`CoilBook::with_saturation_margin`): the last 20 % cost 7 times the
+/// power on the array's weak coil lines, heat every coil and throw the robots.
+const SATURATION_MARGIN: f64 = 0.8;
+/// Largest power of one tick's allocation, W (`CoilBook::with_power_budget`): the three
+/// pushers at their nominal force crossing a coil line cost ~20 W; above the budget a tick's
+/// demands are scaled down together.
+const POWER_BUDGET_W: f64 = 30.0;
 /// A pusher has lost contact when it has not touched the object for this long, s: the
 /// object's heading loop rocks it by ~10 um at the outer pushers, which parts a pusher from
 /// the face for a tick or two without the formation letting go.
@@ -209,7 +217,10 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
     let mut metrics = PushMetrics::default();
     let mut tick_us = Vec::new();
     let mut control_us = Vec::new();
-    let mut coils = CoilBook::new(scenario.allocator, &rig, dt, scenario.rates.substeps)?;
+    let mut coils = CoilBook::new(scenario.allocator, &rig, dt, scenario.rates.substeps)?
+        .with_saturation_margin(SATURATION_MARGIN)
+        .with_power_budget(POWER_BUDGET_W);
+    let mut was_regaining = vec![false; n];
     let mut robot_obstacle = vec![false; n * n_obs];
     let mut robot_robot = vec![false; n * n];
     let mut object_obstacle = vec![false; n_obs];
@@ -287,6 +298,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
                     references: robots.iter().map(|r| r.reference).collect(),
                     slots: robots.iter().map(|r| r.reference).collect(),
                     heading_error_rad: 0.0,
+                    regaining: vec![false; n],
                 }
             }
         };
@@ -303,6 +315,22 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
                     .push((update.segment, update.slots.clone()));
             }
             last_phase = Some((update.phase, update.segment));
+        }
+        for (k, (now, was)) in update
+            .regaining
+            .iter()
+            .zip(was_regaining.iter_mut())
+            .enumerate()
+        {
+            if *now && !*was {
+                events.push(Event {
+                    t_s: t,
+                    kind: "pusher_regain".into(),
+                    robot: k as i64,
+                    detail: format!("{} lost the face: back round to its slot", robots[k].name),
+                });
+            }
+            *was = *now;
         }
         if update.phase == Phase::Done && done_at.is_none() {
             done_at = Some(t);
