@@ -177,6 +177,7 @@ impl FormationController {
             None => robots.to_vec(),
         };
         self.assignment = best_assignment(&starts, &pre);
+        self.regain = vec![None; robots.len()];
         let targets: Vec<Vec2> = self.assignment.iter().map(|&k| pre[k]).collect();
         self.transit = Some(Transit {
             stage: match back_off {
@@ -391,6 +392,7 @@ impl FormationController {
     }
 
     fn finish(&mut self, robots: &[Vec2], dir: Vec2) {
+        self.regain = vec![None; robots.len()];
         let back = self.plan.config().push_depth_m + self.plan.standoff_m();
         self.holds = robots.iter().map(|&p| p - dir * back).collect();
         self.phase = Phase::Done;
