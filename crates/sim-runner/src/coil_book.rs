@@ -109,6 +109,28 @@ impl CoilBook {
         h: f64,
         events: &mut Vec<Event>,
     ) -> Result<(magnav_core::Allocation, Vec<Option<Vec2>>), SimError> {
+        self.allocate_keeping(demands, &[], t, dt, h, events)
+    }
+
+    /// As [`CoilBook::allocate`], with `keep[k][r]` the part of robot k's target row r that the
+    /// saturation margin and the power budget leave whole when they scale the demands (the
+    /// scaled target is s (target + keep) - keep; missing entries are 0): the known
+    /// robot-robot forces fed forward. Scaled with the rest, a pusher at scale 0.35 felt 65 % of
+    /// its neighbour's 0.4 uN repulsion uncompensated and drifted off its face. When keeping
+    /// them whole cannot be met (or not within the budget in three tries), everything is
+    /// scaled.
+    ///
+    /// # Errors
+    /// [`SimError::Runtime`] when the allocator fails.
+    pub fn allocate_keeping(
+        &mut self,
+        demands: &[RobotDemand],
+        keep: &[Vec<f64>],
+        t: f64,
+        dt: f64,
+        h: f64,
+        events: &mut Vec<Event>,
+    ) -> Result<(magnav_core::Allocation, Vec<Option<Vec2>>), SimError> {
         let previous = self.commanded_a.clone();
         let tick_limits = self.hardware.limits_for_next_tick(dt, h);
         let request = AllocationRequest {
@@ -133,7 +155,12 @@ impl CoilBook {
         }
         let mut allocation = match allocation.outcome {
             AllocationOutcome::Scaled { alpha } if self.saturation_margin < 1.0 && alpha > 0.0 => {
-                match self.scaled_allocation(&request, self.saturation_margin * alpha, t)? {
+                let scale = self.saturation_margin * alpha;
+                let backed = match self.scaled_allocation(&request, scale, keep, t)? {
+                    Some(a) => Some(a),
+                    None => self.scaled_allocation(&request, scale, &[], t)?,
+                };
+                match backed {
                     Some(a) => {
                         self.backed_off += 1;
                         a
@@ -152,8 +179,26 @@ impl CoilBook {
         if let Some(scale) = scale
             && power > self.power_budget_w
         {
-            let within = scale * (self.power_budget_w / power).sqrt() * (1.0 - 1e-9);
-            if let Some(a) = self.scaled_allocation(&request, within, t)? {
+            let budget = self.power_budget_w;
+            let within = scale * (budget / power).sqrt() * (1.0 - 1e-9);
+            // Keeping the fed-forward part whole, the power is no longer s^2 P: a few tries.
+            let mut s_try = within;
+            let mut found = None;
+            for _ in 0..3 {
+                let Some(a) = self.scaled_allocation(&request, s_try, keep, t)? else {
+                    break;
+                };
+                let p = self.power_w(&a.currents_a);
+                if p <= budget * (1.0 + 1e-9) {
+                    found = Some(a);
+                    break;
+                }
+                s_try *= (budget / p).sqrt() * (1.0 - 1e-9);
+            }
+            if found.is_none() {
+                found = self.scaled_allocation(&request, within, &[], t)?;
+            }
+            if let Some(a) = found {
                 self.power_limited += 1;
                 allocation = a;
             }
@@ -193,20 +238,31 @@ impl CoilBook {
         Ok((allocation, achieved))
     }
 
-    /// The minimum-power allocation of every demand scaled by `scale`, labelled `Scaled` with
-    /// it; `None` when the allocator cannot meet even that exactly.
+    /// The minimum-power allocation of every demand scaled by `scale` around `keep` (see
+    /// [`CoilBook::allocate_keeping`]), labelled `Scaled` with it; `None` when the allocator
+    /// cannot meet that exactly.
     fn scaled_allocation(
         &mut self,
         request: &AllocationRequest<'_>,
         scale: f64,
+        keep: &[Vec<f64>],
         t: f64,
     ) -> Result<Option<magnav_core::Allocation>, SimError> {
         let scaled: Vec<RobotDemand> = request
             .robots
             .iter()
-            .map(|d| RobotDemand {
+            .enumerate()
+            .map(|(k, d)| RobotDemand {
                 actuation: d.actuation.clone(),
-                targets: d.targets.iter().map(|(k, v)| (*k, v * scale)).collect(),
+                targets: d
+                    .targets
+                    .iter()
+                    .enumerate()
+                    .map(|(r, (kind, v))| {
+                        let o = keep.get(k).and_then(|row| row.get(r)).copied().unwrap_or(0.0);
+                        (*kind, scale * (v + o) - o)
+                    })
+                    .collect(),
             })
             .collect();
         let mut out = self
@@ -392,6 +448,26 @@ mod tests {
                 .filter(|i| i.abs() > 0.99 * 0.75)
                 .count()
         };
+        // A part kept whole (a fed-forward repulsion on robot 0): only the rest is scaled.
+        let keep = vec![vec![-0.2e-6, 0.0, 0.0], Vec::new(), Vec::new()];
+        let mut kept = CoilBook::new(AllocatorSpec::MinPower, &rig, dt, 2)
+            .unwrap()
+            .with_saturation_margin(0.8);
+        let (a, achieved) = kept
+            .allocate_keeping(&demands, &keep, 0.0, dt, h, &mut events)
+            .unwrap();
+        let AllocationOutcome::Scaled { alpha: s } = a.outcome else {
+            panic!("{:?}", a.outcome);
+        };
+        let want = [
+            (push + Vec2::new(-0.2e-6, 0.0)) * s - Vec2::new(-0.2e-6, 0.0),
+            push * s,
+            push * s,
+        ];
+        for (f, w) in achieved.iter().zip(want) {
+            let f = f.unwrap();
+            assert!((f - w).length() < 1e-3 * push.length(), "{f:?} vs {w:?}");
+        }
         // A budget below that: the power meets it in one re-allocation, directions kept.
         let mut budget = CoilBook::new(AllocatorSpec::MinPower, &rig, dt, 2)
             .unwrap()

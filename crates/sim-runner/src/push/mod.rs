@@ -391,11 +391,27 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
                 )
             })
             .collect();
+        let unfed: Vec<Vec<f64>> = demands
+            .iter()
+            .map(|d| d.targets.iter().map(|(_, v)| *v).collect())
+            .collect();
         feed_forward_robot_robot(&mut demands, &believed);
+        // The fed-forward part of each target: the margin and the budget scale the rest only.
+        let keep: Vec<Vec<f64>> = demands
+            .iter()
+            .zip(&unfed)
+            .map(|(d, before)| {
+                d.targets
+                    .iter()
+                    .zip(before)
+                    .map(|((_, after), b)| b - after)
+                    .collect()
+            })
+            .collect();
 
         // 5. One allocation for every robot, clamped to the limits.
         let h = dt / f64::from(scenario.rates.substeps);
-        let (allocation, achieved) = coils.allocate(&demands, t, dt, h, &mut events)?;
+        let (allocation, achieved) = coils.allocate_keeping(&demands, &keep, t, dt, h, &mut events)?;
         control_us.push(tick_start.elapsed().as_secs_f64() * 1e6);
         for (r, f) in robots.iter_mut().zip(achieved) {
             r.last_achieved = f.or(r.last_achieved);
