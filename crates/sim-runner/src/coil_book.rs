@@ -259,7 +259,11 @@ impl CoilBook {
                     .iter()
                     .enumerate()
                     .map(|(r, (kind, v))| {
-                        let o = keep.get(k).and_then(|row| row.get(r)).copied().unwrap_or(0.0);
+                        let o = keep
+                            .get(k)
+                            .and_then(|row| row.get(r))
+                            .copied()
+                            .unwrap_or(0.0);
                         (*kind, scale * (v + o) - o)
                     })
                     .collect(),

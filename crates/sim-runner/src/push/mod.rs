@@ -411,7 +411,8 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
 
         // 5. One allocation for every robot, clamped to the limits.
         let h = dt / f64::from(scenario.rates.substeps);
-        let (allocation, achieved) = coils.allocate_keeping(&demands, &keep, t, dt, h, &mut events)?;
+        let (allocation, achieved) =
+            coils.allocate_keeping(&demands, &keep, t, dt, h, &mut events)?;
         control_us.push(tick_start.elapsed().as_secs_f64() * 1e6);
         for (r, f) in robots.iter_mut().zip(achieved) {
             r.last_achieved = f.or(r.last_achieved);
