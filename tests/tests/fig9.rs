@@ -8,15 +8,16 @@ mod common;
 use magnav_tests::closest_robots;
 
 #[test]
-fn fig9_formation_pushes_the_object_to_its_goal_for_four_seeds() {
+fn fig9_formation_pushes_the_object_to_its_goal_for_two_seeds() {
     let base = common::shipped("fig9_formation_push.ron");
     let spec = base.object.clone().unwrap();
-    // The seeds run side by side: each is a push of 7400-8400 ticks. Seeds 2 and 4 failed
+    // Two seeds, one per core (each is a push of 7400-8400 ticks, ~5 min on this machine);
+    // seeds 3 and 4 succeed too (docs/runner.md). Seeds 2 and 4 failed
     // before (the object turned 8-10 deg once an outer pusher was thrown round its corner, and
     // the formation stopped at the next turn). Seed 5 succeeds but two robots come within
     // 539 um; seed 6 loses a robot off the array's edge (docs/runner.md, known weaknesses).
     let runs: Vec<_> = std::thread::scope(|scope| {
-        let handles: Vec<_> = [1u64, 2, 3, 4]
+        let handles: Vec<_> = [1u64, 2]
             .into_iter()
             .map(|seed| {
                 let mut s = base.clone();

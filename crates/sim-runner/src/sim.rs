@@ -213,9 +213,6 @@ struct Agent {
     in_collision: Vec<bool>,
 }
 
-/// How close below the largest reachable scale a crowded joint problem's common scale is.
-const JOINT_ALPHA_TOLERANCE: f64 = 1e-3;
-
 /// One allocation for every robot, in which a robot the coils cannot serve (off the array, say)
 /// does not spoil the others: when the joint problem is not exact, the robots that cannot be
 /// served alone are dropped (their targets freed) and the rest are allocated again. Returns the
@@ -236,12 +233,7 @@ pub fn allocate_joint(
     // Robots competing for the same coils can make the joint problem infeasible although each
     // is servable alone. A least-squares answer then bends every robot's force (tens of uN of
     // residual on a 16-robot swarm); scaling every demand by one factor keeps their directions.
-    // Alpha to 0.1 % (a few exact solves) rather than 1e-9 (thirty): on a swarm each solve of
-    // the joint problem costs milliseconds.
-    let scaled = current_opt::DirectionPreserving::new()
-        .with_tolerance(JOINT_ALPHA_TOLERANCE)
-        .unwrap_or_default()
-        .allocate(request)?;
+    let scaled = current_opt::DirectionPreserving::new().allocate(request)?;
     if let AllocationOutcome::Scaled { alpha } = scaled.outcome
         && alpha > 0.0
     {
