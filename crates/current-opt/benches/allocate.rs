@@ -133,6 +133,20 @@ fn drifting(setup: &Setup) -> Vec<Vec<RobotDemand>> {
         .collect()
 }
 
+/// One request per tick of `ticks`, with `setup`'s coils.
+fn tick_requests<'a>(
+    setup: &'a Setup,
+    ticks: &'a [Vec<RobotDemand>],
+) -> Vec<AllocationRequest<'a>> {
+    ticks
+        .iter()
+        .map(|robots| AllocationRequest {
+            robots,
+            ..setup.request()
+        })
+        .collect()
+}
+
 /// MinPower cold (every call from zero: the worst case of a tick), warm on a drifting demand
 /// (the closed-loop case), and clarabel on the identical QP, in one run.
 fn compare(c: &mut Criterion, name: &str, setup: &Setup, expect_active: Option<bool>) {
@@ -168,13 +182,7 @@ fn compare(c: &mut Criterion, name: &str, setup: &Setup, expect_active: Option<b
         b.iter(|| black_box(alloc.allocate(black_box(&request)).unwrap()));
     });
     let ticks = drifting(setup);
-    let requests: Vec<AllocationRequest<'_>> = ticks
-        .iter()
-        .map(|robots| AllocationRequest {
-            robots,
-            ..setup.request()
-        })
-        .collect();
+    let requests = tick_requests(setup, &ticks);
     let mut warm = MinPower::new();
     let mut steps = 0;
     for r in &requests {
@@ -225,13 +233,7 @@ fn swarm(c: &mut Criterion) {
     );
     let request = setup.request();
     let ticks = drifting(&setup);
-    let requests: Vec<AllocationRequest<'_>> = ticks
-        .iter()
-        .map(|robots| AllocationRequest {
-            robots,
-            ..setup.request()
-        })
-        .collect();
+    let requests = tick_requests(&setup, &ticks);
     for (label, sparse) in [("truncated_newton", true), ("exact_newton", false)] {
         let mut cold = MinPower::new();
         cold.set_warm_start(false);
