@@ -441,6 +441,48 @@ fn plan_detail(report: &PlanReport) -> String {
     )
 }
 
+/// Wall times of a run's ticks: the whole tick and its control side (see [`Summary`]).
+#[derive(Debug, Default)]
+pub(crate) struct TickClock {
+    start: Option<std::time::Instant>,
+    tick_us: Vec<f64>,
+    control_us: Vec<f64>,
+}
+
+impl TickClock {
+    /// A tick begins.
+    pub(crate) fn begin(&mut self) {
+        self.start = Some(std::time::Instant::now());
+    }
+
+    fn since_begin_us(&self) -> f64 {
+        self.start.map_or(0.0, |s| s.elapsed().as_secs_f64() * 1e6)
+    }
+
+    /// This tick's command is sent: the control side ends.
+    pub(crate) fn control_done(&mut self) {
+        let us = self.since_begin_us();
+        self.control_us.push(us);
+    }
+
+    /// The tick (world included) ends.
+    pub(crate) fn tick_done(&mut self) {
+        let us = self.since_begin_us();
+        self.tick_us.push(us);
+    }
+
+    /// Tick p50, tick p99, control side p50, control side p99, us.
+    pub(crate) fn percentiles(&self) -> [f64; 4] {
+        let (mut tick, mut control) = (self.tick_us.clone(), self.control_us.clone());
+        [
+            percentile(&mut tick, 0.5),
+            percentile(&mut tick, 0.99),
+            percentile(&mut control, 0.5),
+            percentile(&mut control, 0.99),
+        ]
+    }
+}
+
 pub(crate) fn percentile(values: &mut [f64], q: f64) -> f64 {
     if values.is_empty() {
         return 0.0;
@@ -821,8 +863,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
     };
     let mut first_plans: Vec<Vec<Vec2>> = vec![Vec::new(); agents.len()];
     let mut planner_ms = Vec::new();
-    let mut tick_us = Vec::new();
-    let mut control_us = Vec::new();
+    let mut clock = TickClock::default();
     let mut collisions = 0usize;
     let ticks = (scenario.duration_s / dt).round() as u64;
     let n = agents.len();
@@ -838,7 +879,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
     };
 
     for tick in 0..ticks {
-        let tick_start = std::time::Instant::now();
+        clock.begin();
         let t = tick as f64 * dt;
         if tick % 100 == 0 {
             progress(tick as f64 / ticks as f64);
@@ -1069,7 +1110,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         // 5. One allocation for every robot.
         let h = dt / f64::from(scenario.rates.substeps);
         let (allocation, achieved) = coils.allocate(&demands, t, dt, h, &mut events)?;
-        control_us.push(tick_start.elapsed().as_secs_f64() * 1e6);
+        clock.control_done();
         for (a, f) in agents.iter_mut().zip(achieved) {
             a.last_achieved = f.or(a.last_achieved);
         }
@@ -1230,7 +1271,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                 outcome: outcome_label.clone(),
             });
         }
-        tick_us.push(tick_start.elapsed().as_secs_f64() * 1e6);
+        clock.tick_done();
     }
     progress(1.0);
 
@@ -1249,6 +1290,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             path_length_m: a.travelled_m,
         })
         .collect();
+    let [tick_us_p50, tick_us_p99, control_us_p50, control_us_p99] = clock.percentiles();
     let summary = Summary {
         scenario: scenario.name.clone(),
         seed: scenario.seed,
@@ -1265,10 +1307,10 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         },
         planner_ms_p50: percentile(&mut planner_ms.clone(), 0.5),
         planner_ms_p99: percentile(&mut planner_ms, 0.99),
-        tick_us_p50: percentile(&mut tick_us.clone(), 0.5),
-        tick_us_p99: percentile(&mut tick_us, 0.99),
-        control_us_p50: percentile(&mut control_us.clone(), 0.5),
-        control_us_p99: percentile(&mut control_us, 0.99),
+        tick_us_p50,
+        tick_us_p99,
+        control_us_p50,
+        control_us_p99,
         sim_time_s: ticks as f64 * dt,
         wall_time_s: wall_start.elapsed().as_secs_f64(),
         object: None,

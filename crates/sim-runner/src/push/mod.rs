@@ -47,9 +47,8 @@ use crate::build::{RobotModel, coil_rig, robot_model};
 use crate::coil_book::CoilBook;
 use crate::scenario::{Scenario, obstacle_polygons, um2};
 use crate::sim::{
-    Event, RobotSummary, RunOutput, SimError, Summary, TraceRow, attach_field_tables,
-    estimator_gains, feed_forward_robot_robot, magnetic_wrench, outcome_label, percentile,
-    pid_config,
+    Event, RobotSummary, RunOutput, SimError, Summary, TickClock, TraceRow, attach_field_tables,
+    estimator_gains, feed_forward_robot_robot, magnetic_wrench, outcome_label, pid_config,
 };
 
 /// Time the loop keeps running after the formation is done (robots back off), s.
@@ -215,8 +214,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
         ..PushTrace::default()
     };
     let mut metrics = PushMetrics::default();
-    let mut tick_us = Vec::new();
-    let mut control_us = Vec::new();
+    let mut clock = TickClock::default();
     let mut coils = CoilBook::new(scenario.allocator, &rig, dt, scenario.rates.substeps)?
         .with_saturation_margin(SATURATION_MARGIN)
         .with_power_budget(POWER_BUDGET_W);
@@ -236,7 +234,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
     let mut ticks_run = 0u64;
 
     for tick in 0..ticks {
-        let tick_start = std::time::Instant::now();
+        clock.begin();
         let t = tick as f64 * dt;
         if tick % 100 == 0 {
             progress(tick as f64 / ticks as f64);
@@ -413,7 +411,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
         let h = dt / f64::from(scenario.rates.substeps);
         let (allocation, achieved) =
             coils.allocate_keeping(&demands, &keep, t, dt, h, &mut events)?;
-        control_us.push(tick_start.elapsed().as_secs_f64() * 1e6);
+        clock.control_done();
         for (r, f) in robots.iter_mut().zip(achieved) {
             r.last_achieved = f.or(r.last_achieved);
         }
@@ -556,7 +554,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
             y_m: object_now.p_world.y,
             heading_rad: object_now.heading_rad,
         });
-        tick_us.push(tick_start.elapsed().as_secs_f64() * 1e6);
+        clock.tick_done();
     }
     progress(1.0);
 
@@ -604,6 +602,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
             path_length_m: r.travelled_m,
         })
         .collect();
+    let [tick_us_p50, tick_us_p99, control_us_p50, control_us_p99] = clock.percentiles();
     let summary = Summary {
         scenario: scenario.name.clone(),
         seed: scenario.seed,
@@ -620,10 +619,10 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
         },
         planner_ms_p50: 0.0,
         planner_ms_p99: 0.0,
-        tick_us_p50: percentile(&mut tick_us.clone(), 0.5),
-        tick_us_p99: percentile(&mut tick_us, 0.99),
-        control_us_p50: percentile(&mut control_us.clone(), 0.5),
-        control_us_p99: percentile(&mut control_us, 0.99),
+        tick_us_p50,
+        tick_us_p99,
+        control_us_p50,
+        control_us_p99,
         sim_time_s: ticks_run as f64 * dt,
         wall_time_s: wall_start.elapsed().as_secs_f64(),
         object: Some(object_summary),
