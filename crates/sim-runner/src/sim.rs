@@ -120,6 +120,44 @@ pub struct RobotSummary {
     pub path_length_m: f64,
 }
 
+/// A robot's tracking error accumulated over a run (its distance from the planned path).
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct TrackingError {
+    sq_sum: f64,
+    count: usize,
+    max: f64,
+}
+
+impl TrackingError {
+    /// One sample, m.
+    pub(crate) fn record(&mut self, e: f64) {
+        self.sq_sum += e * e;
+        self.count += 1;
+        self.max = self.max.max(e);
+    }
+
+    /// The robot's summary with these errors.
+    pub(crate) fn summary(
+        &self,
+        name: &str,
+        reached_at: Option<f64>,
+        path_length_m: f64,
+    ) -> RobotSummary {
+        RobotSummary {
+            name: name.to_string(),
+            reached_goal: reached_at.is_some(),
+            time_to_goal_s: reached_at,
+            rms_tracking_error_m: if self.count > 0 {
+                (self.sq_sum / self.count as f64).sqrt()
+            } else {
+                0.0
+            },
+            max_tracking_error_m: self.max,
+            path_length_m,
+        }
+    }
+}
+
 /// `summary.json`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Summary {
@@ -206,9 +244,7 @@ struct Agent {
     s_ref: f64,
     estimator: AlphaBetaFilter,
     last_achieved: Option<Vec2>,
-    err_sq_sum: f64,
-    err_count: usize,
-    err_max: f64,
+    tracking: TrackingError,
     travelled_m: f64,
     in_collision: Vec<bool>,
 }
@@ -811,9 +847,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             s_ref: 0.0,
             estimator: AlphaBetaFilter::new(estimator_gains),
             last_achieved: None,
-            err_sq_sum: 0.0,
-            err_count: 0,
-            err_max: 0.0,
+            tracking: TrackingError::default(),
             travelled_m: 0.0,
             in_collision: vec![
                 false;
@@ -1250,9 +1284,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             }
             if a.reached_at.is_none() {
                 let e = project_on_polyline(p, &a.path_world).0;
-                a.err_sq_sum += e * e;
-                a.err_count += 1;
-                a.err_max = a.err_max.max(e);
+                a.tracking.record(e);
             }
             trace.push(TraceRow {
                 t_s: t + dt,
@@ -1277,18 +1309,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
 
     let robots: Vec<RobotSummary> = agents
         .iter()
-        .map(|a| RobotSummary {
-            name: a.name.clone(),
-            reached_goal: a.reached_at.is_some(),
-            time_to_goal_s: a.reached_at,
-            rms_tracking_error_m: if a.err_count > 0 {
-                (a.err_sq_sum / a.err_count as f64).sqrt()
-            } else {
-                0.0
-            },
-            max_tracking_error_m: a.err_max,
-            path_length_m: a.travelled_m,
-        })
+        .map(|a| a.tracking.summary(&a.name, a.reached_at, a.travelled_m))
         .collect();
     let [tick_us_p50, tick_us_p99, control_us_p50, control_us_p99] = clock.percentiles();
     let summary = Summary {

@@ -47,8 +47,9 @@ use crate::build::{RobotModel, coil_rig, robot_model};
 use crate::coil_book::CoilBook;
 use crate::scenario::{Scenario, obstacle_polygons, um2};
 use crate::sim::{
-    Event, RobotSummary, RunOutput, SimError, Summary, TickClock, TraceRow, attach_field_tables,
-    estimator_gains, feed_forward_robot_robot, magnetic_wrench, outcome_label, pid_config,
+    Event, RobotSummary, RunOutput, SimError, Summary, TickClock, TraceRow, TrackingError,
+    attach_field_tables, estimator_gains, feed_forward_robot_robot, magnetic_wrench, outcome_label,
+    pid_config,
 };
 
 /// Time the loop keeps running after the formation is done (robots back off), s.
@@ -80,9 +81,7 @@ struct Robot {
     reference: Vec2,
     last_achieved: Option<Vec2>,
     travelled_m: f64,
-    err_sq_sum: f64,
-    err_count: usize,
-    err_max: f64,
+    tracking: TrackingError,
 }
 
 fn runtime(t_s: f64) -> impl Fn(String) -> SimError {
@@ -180,9 +179,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
             reference: start,
             last_achieved: None,
             travelled_m: 0.0,
-            err_sq_sum: 0.0,
-            err_count: 0,
-            err_max: 0.0,
+            tracking: TrackingError::default(),
         });
     }
     let n = robots.len();
@@ -527,9 +524,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
             r.travelled_m += (p - before[k]).length();
             if pushing && touching_object[k] {
                 let e = (p - update.slots[k]).length();
-                r.err_sq_sum += e * e;
-                r.err_count += 1;
-                r.err_max = r.err_max.max(e);
+                r.tracking.record(e);
             }
             trace.push(TraceRow {
                 t_s: t + dt,
@@ -589,18 +584,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
     };
     let robot_summaries: Vec<RobotSummary> = robots
         .iter()
-        .map(|r| RobotSummary {
-            name: r.name.clone(),
-            reached_goal: done_at.is_some(),
-            time_to_goal_s: done_at,
-            rms_tracking_error_m: if r.err_count > 0 {
-                (r.err_sq_sum / r.err_count as f64).sqrt()
-            } else {
-                0.0
-            },
-            max_tracking_error_m: r.err_max,
-            path_length_m: r.travelled_m,
-        })
+        .map(|r| r.tracking.summary(&r.name, done_at, r.travelled_m))
         .collect();
     let [tick_us_p50, tick_us_p99, control_us_p50, control_us_p99] = clock.percentiles();
     let summary = Summary {
