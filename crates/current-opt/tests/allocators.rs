@@ -165,6 +165,34 @@ proptest! {
     }
 }
 
+/// clarabel stopped 1e-5 of the peak away from the LP vertex, so a coil that is off at the vertex
+/// carried 12 uA and four currents were interior. The crossover puts it on the vertex.
+#[test]
+fn regression_sparse_l1_returns_the_vertex_not_the_interior_point_near_it() {
+    let case = random_case(
+        18376694588783076716,
+        8,
+        3,
+        1,
+        false,
+        false,
+        Demand::Reachable,
+    );
+    let problem = StackedProblem::from_request(&case.request()).unwrap();
+    let out = SparseL1::new().allocate(&case.request()).unwrap();
+    let x = &out.currents_a;
+    assert_eq!(out.outcome, AllocationOutcome::Exact);
+    assert!(problem.within_bounds(x));
+    let on_breakpoint =
+        |l: usize| x[l] == 0.0 || x[l] == problem.lower_a[l] || x[l] == problem.upper_a[l];
+    let interior = (0..8).filter(|&l| !on_breakpoint(l)).count();
+    assert!(
+        interior <= 3,
+        "{interior} currents off every breakpoint: {x:?}"
+    );
+    assert!(problem.residual_norm(x) <= 1e-9 * problem.residual_scale(x));
+}
+
 /// Force per ampere on a -z magnet (moment `m_robot`) above a planar coil modelled as a vertical
 /// dipole: F = m_robot . grad B_z with the moment down, by central differences. Synthetic but with
 /// the right symmetry and decay.
