@@ -64,7 +64,7 @@ impl SparseL1 {
                 snapped.clamp(*lo, *hi)
             })
             .collect();
-        let x = vertex_near(problem, &snapped).unwrap_or(snapped);
+        let x = onto_the_face(problem, &snapped).unwrap_or(snapped);
         let scale = problem.residual_scale(&x);
         let residual = problem.residual_norm(&x);
         let outcome = if residual <= 1e-6 * scale {
@@ -76,61 +76,66 @@ impl SparseL1 {
     }
 }
 
-/// The LP vertex that an interior-point solution `x` approximates (a crossover), or `None`.
+/// Currents within this fraction of the peak of a breakpoint (bound or zero) are taken to sit on
+/// it: clarabel's interior point stops up to ~1e-5 of the peak away from the face it converges to.
+const ON_BREAKPOINT_REL: f64 = 1e-4;
+
+/// The interior-point solution `x` moved onto the optimal face it approximates (a crossover), or
+/// `None` when that does not improve it.
 ///
 /// clarabel stops within its tolerance of the optimal face, where a current that is zero or at a
-/// bound at the vertex can still be 1e-5 of the peak away from it. At a vertex at most m currents
-/// lie strictly between their breakpoints (lower bound, zero, upper bound) and the others sit on
-/// one. So the m currents farthest from a breakpoint stay free, the others move to their nearest
-/// breakpoint, and the free ones solve the m x m system `A_B x_B = d - A_N x_N` exactly. `None`
-/// when that point leaves the box, misses the demand or costs more amperes than `x`: then the
-/// interior point is the better answer.
-fn vertex_near(problem: &StackedProblem, x: &[f64]) -> Option<Vec<f64>> {
+/// bound there can still be 1e-5 of the peak away from it (a coil that should be off carries
+/// microamperes). Currents that close to a breakpoint (lower bound, zero, upper bound) move onto
+/// it, and the others, the free set `F`, absorb the change by the least-norm correction
+/// `x_F += A_F^T (A_F A_F^T)^-1 (d - A x)`. When the optimum is a vertex, `F` is its basis; when
+/// a whole face is optimal (a symmetric coil layout), the interior point's balanced currents
+/// stay balanced. `None` when the result leaves the box, misses the demand or costs more
+/// amperes than `x`.
+fn onto_the_face(problem: &StackedProblem, x: &[f64]) -> Option<Vec<f64>> {
     let (m, n) = (problem.n_rows(), problem.n_coils);
-    if m == 0 || n <= m {
+    let peak = x.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    if m == 0 || peak == 0.0 {
         return None;
     }
-    let breakpoint = |l: usize| {
+    let near = |l: usize| {
         let (lo, hi) = (problem.lower_a[l], problem.upper_a[l]);
-        let mut best = if (x[l] - lo).abs() <= (hi - x[l]).abs() {
-            lo
-        } else {
-            hi
-        };
-        if lo < 0.0 && 0.0 < hi && x[l].abs() < (x[l] - best).abs() {
-            best = 0.0;
-        }
-        best
+        let zero = (lo < 0.0 && 0.0 < hi).then_some(0.0);
+        [Some(lo), Some(hi), zero]
+            .into_iter()
+            .flatten()
+            .find(|b| (x[l] - b).abs() <= ON_BREAKPOINT_REL * peak)
     };
-    let mut order: Vec<usize> = (0..n).collect();
-    order.sort_by(|&a, &b| {
-        let (da, db) = ((x[a] - breakpoint(a)).abs(), (x[b] - breakpoint(b)).abs());
-        db.total_cmp(&da)
-    });
-    let free = &order[..m];
-    let mut v: Vec<f64> = (0..n).map(breakpoint).collect();
-    for &l in free {
-        v[l] = 0.0;
+    let mut v = x.to_vec();
+    let mut free = Vec::new();
+    for l in 0..n {
+        match near(l) {
+            Some(b) => v[l] = b,
+            None => free.push(l),
+        }
+    }
+    if free.len() < m {
+        return None;
     }
     // Rows scaled to unit norm: force and torque rows differ by orders of magnitude.
     let norms = problem.row_norms();
     let basis: Vec<Vec<f64>> = (0..m)
         .map(|r| free.iter().map(|&l| problem.row(r)[l] / norms[r]).collect())
         .collect();
-    let mut rhs: Vec<f64> = (0..m)
+    let mut y: Vec<f64> = (0..m)
         .map(|r| (problem.d[r] - dot(problem.row(r), &v)) / norms[r])
         .collect();
     let mut gram: Vec<f64> = (0..m * m)
         .map(|k| dot(&basis[k / m], &basis[k % m]))
         .collect();
     cholesky_in_place(&mut gram, m, 1e-300);
-    cholesky_solve(&gram, m, &mut rhs);
+    cholesky_solve(&gram, m, &mut y);
     for (j, &l) in free.iter().enumerate() {
-        v[l] = (0..m).map(|r| basis[r][j] * rhs[r]).sum();
+        v[l] += (0..m).map(|r| basis[r][j] * y[r]).sum::<f64>();
     }
     let l1 = |c: &[f64]| c.iter().map(|i| i.abs()).sum::<f64>();
-    let exact = problem.residual_norm(&v) <= 1e-9 * problem.residual_scale(&v)
-        || problem.residual_norm(&v) <= problem.residual_norm(x);
+    let residual = problem.residual_norm(&v);
+    let exact =
+        residual <= 1e-9 * problem.residual_scale(&v) || residual <= problem.residual_norm(x);
     (v.iter().all(|i| i.is_finite())
         && problem.within_bounds(&v)
         && exact

@@ -166,7 +166,9 @@ proptest! {
 }
 
 /// clarabel stopped 1e-5 of the peak away from the LP vertex, so a coil that is off at the vertex
-/// carried 12 uA and four currents were interior. The crossover puts it on the vertex.
+/// carried 12 uA and four currents were interior. The crossover moves it onto the vertex (and
+/// `every_allocator_makes_the_two_plus_two_pattern_on_the_microcoils` checks that a whole optimal
+/// face keeps the interior point's balanced currents instead of jumping to one of its vertices).
 #[test]
 fn regression_sparse_l1_returns_the_vertex_not_the_interior_point_near_it() {
     let case = random_case(
