@@ -11,6 +11,16 @@ use crate::report::{AllocationReport, allocation_of, report_of};
 
 /// Relative width at which the bisection on alpha stops (the default).
 const BISECTION_REL: f64 = 1e-9;
+/// From this many rows on, alpha is bracketed by the exact solver alone: clarabel's LP over a
+/// thousand coils and a hundred robots takes seconds.
+const KERNEL_ONLY_MIN_ROWS: usize = 32;
+/// Probes of the kernel-only search before it settles for its certified lower end.
+const KERNEL_ONLY_MAX_PROBES: usize = 40;
+/// Newton steps a probe of the kernel-only search may take. Near the edge of the reachable set
+/// the multipliers grow without bound and the kernel can take its full cap of steps to stall;
+/// a probe that has not converged by then counts as unreachable (which can only make alpha
+/// smaller, never wrong).
+const KERNEL_ONLY_PROBE_STEPS: usize = 30;
 
 /// `max alpha in [0, 1]  s.t.  A I = alpha d`, box; then min power at that alpha.
 ///
@@ -83,6 +93,9 @@ impl DirectionPreserving {
                 self.core.kernel.x.clone(),
                 AllocationOutcome::Exact,
             );
+        }
+        if problem.n_rows() >= KERNEL_ONLY_MIN_ROWS {
+            return self.search_with_the_kernel(problem);
         }
         let lp = match max_scale_clarabel(problem, OracleAccuracy::Tight)
             .or_else(|_| max_scale_clarabel(problem, OracleAccuracy::Default))
@@ -183,6 +196,45 @@ impl DirectionPreserving {
             }
             None
         }
+    }
+}
+
+impl DirectionPreserving {
+    /// The largest scale by the exact solver alone (many rows), after alpha = 1 failed.
+    ///
+    /// The bracket starts at [0, bound], where the bound comes from the failed solve's
+    /// multipliers (see `MinPowerCore::scale_bound`); every probe that fails tightens the upper
+    /// end by its own multipliers' bound as well. The lower end is always certified (the
+    /// returned currents meet `A I = alpha d` in the box), so a probe that stalls without a
+    /// certificate costs only optimality: the answer is then a little below the largest scale,
+    /// never above it.
+    fn search_with_the_kernel(&mut self, problem: &StackedProblem) -> Allocation {
+        let mut hi = self.core.scale_bound(problem).unwrap_or(1.0).min(1.0);
+        if !certified(&mut self.core, problem, 0.0) {
+            return least_squares_allocation(&mut self.core, problem);
+        }
+        let mut lo = 0.0;
+        let mut x_lo = self.core.kernel.x.clone();
+        let mut probes = 0;
+        self.core.kernel.iteration_cap = KERNEL_ONLY_PROBE_STEPS;
+        while hi - lo > self.tolerance() * hi && probes < KERNEL_ONLY_MAX_PROBES {
+            probes += 1;
+            // The bound is usually tight: try just under it before halving.
+            let mid = if probes == 1 {
+                hi * (1.0 - self.tolerance())
+            } else {
+                0.5 * (lo + hi)
+            };
+            if certified(&mut self.core, problem, mid) {
+                lo = mid;
+                x_lo.clone_from(&self.core.kernel.x);
+            } else {
+                hi = self.core.scale_bound(problem).map_or(mid, |b| b.min(mid));
+            }
+        }
+        self.core.kernel.iteration_cap = 0;
+        self.iterations = probes;
+        allocation_of(problem, x_lo, AllocationOutcome::Scaled { alpha: lo })
     }
 }
 

@@ -123,6 +123,9 @@ pub(crate) struct DualNewton {
     factor_valid: bool,
     /// Newton steps taken by the last solve.
     pub iterations: usize,
+    /// Iteration cap below [`MAX_ITERATIONS`] (0: that cap), for probes that only need to know
+    /// whether a problem converges quickly.
+    pub iteration_cap: usize,
     /// Whether the last solve met the plain relative tolerance (not only the rounding-floor or
     /// stagnation exits).
     pub clean: bool,
@@ -268,7 +271,12 @@ impl DualNewton {
                 self.polish(p, eps);
                 return KernelStatus::Converged;
             }
-            if self.iterations >= MAX_ITERATIONS {
+            let step_cap = if self.iteration_cap > 0 {
+                self.iteration_cap.min(MAX_ITERATIONS)
+            } else {
+                MAX_ITERATIONS
+            };
+            if self.iterations >= step_cap {
                 return KernelStatus::Stalled;
             }
             self.iterations += 1;

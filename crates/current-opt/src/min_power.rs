@@ -3,6 +3,7 @@
 use magnav_core::{AllocError, Allocation, AllocationOutcome, AllocationRequest, CurrentAllocator};
 use serde::{Deserialize, Serialize};
 
+use crate::dense::{axpy, dot};
 use crate::dual_newton::{DualNewton, KernelProblem, KernelStatus};
 use crate::problem::StackedProblem;
 use crate::report::{AllocationReport, allocation_of, report_of};
@@ -77,6 +78,31 @@ impl MinPowerCore {
 
     /// The currents in the box nearest the demand in the row-normalised 2-norm, ties broken by
     /// a tiny power term (which keeps the problem strictly convex, so the answer is unique).
+    /// An upper bound on the largest reachable scale, from the kernel's last multipliers `y`:
+    /// any `I` in the box with `A I = alpha d` has `alpha d.y = (A^T y).I <= sum_l max(lo_l
+    /// (A^T y)_l, hi_l (A^T y)_l)`, so alpha is at most that support value over `d.y` (when
+    /// `d.y > 0`). After an infeasible solve the multipliers have run far along the ray that
+    /// certifies infeasibility, and the bound is close to the largest scale.
+    pub(crate) fn scale_bound(&self, problem: &StackedProblem) -> Option<f64> {
+        let (m, n) = (problem.n_rows(), problem.n_coils);
+        let y = &self.kernel.lambda;
+        if y.len() != m || self.a_n.len() != m * n {
+            return None;
+        }
+        let mut z = vec![0.0; n];
+        for (r, yr) in y.iter().enumerate() {
+            axpy(&mut z, *yr, &self.a_n[r * n..(r + 1) * n]);
+        }
+        let support: f64 = z
+            .iter()
+            .zip(problem.lower_a.iter().zip(&problem.upper_a))
+            .map(|(z, (lo, hi))| (z * lo).max(z * hi))
+            .sum();
+        let along = dot(&self.d_n, y);
+        let bound = support / along;
+        (along > 0.0 && bound.is_finite() && bound >= 0.0).then_some(bound)
+    }
+
     pub(crate) fn solve_least_squares(&mut self, problem: &StackedProblem) -> KernelStatus {
         let n = problem.n_coils.max(1);
         let mean_r = problem.resistance_ohm.iter().sum::<f64>() / n as f64;

@@ -92,7 +92,7 @@ const ON_BREAKPOINT_REL: f64 = 1e-4;
 /// stay balanced. `None` when the result leaves the box, misses the demand or costs more
 /// amperes than `x`.
 fn onto_the_face(problem: &StackedProblem, x: &[f64]) -> Option<Vec<f64>> {
-    let (m, n) = (problem.n_rows(), problem.n_coils);
+    let m = problem.n_rows();
     let peak = x.iter().fold(0.0f64, |a, b| a.max(b.abs()));
     if m == 0 || peak == 0.0 {
         return None;
@@ -107,9 +107,9 @@ fn onto_the_face(problem: &StackedProblem, x: &[f64]) -> Option<Vec<f64>> {
     };
     let mut v = x.to_vec();
     let mut free = Vec::new();
-    for l in 0..n {
+    for (l, vl) in v.iter_mut().enumerate() {
         match near(l) {
-            Some(b) => v[l] = b,
+            Some(b) => *vl = b,
             None => free.push(l),
         }
     }

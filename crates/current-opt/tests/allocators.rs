@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{Demand, random_case};
+use common::{Demand, random_case, swarm_case};
 use current_opt::{
     DirectionPreserving, FourAdjacent, MinPower, OracleAccuracy, Regularised, SparseL1,
     StackedProblem, max_scale_clarabel, subtract_feed_forward,
@@ -161,6 +161,42 @@ proptest! {
         prop_assert_eq!(out.outcome, joint.outcome);
         for (a, b) in out.currents_a.iter().zip(&joint.currents_a) {
             prop_assert!((a - b).abs() <= 1e-12 * (1.0 + b.abs()));
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+
+    // 12 to 20 robots (36 to 60 rows) on a 16 x 16 array asked 1.2 to 3 times what the coils can
+    // make together: alpha is found by the exact solver alone, without clarabel. It must be
+    // certified (the direction exact, the box kept), never above the LP's largest scale, and at
+    // most 2 % below it (probes near the edge that stall count as unreachable).
+    #[test]
+    fn direction_preserving_on_a_swarm_finds_a_certified_scale_near_the_largest(seed in any::<u64>(), robots in 12usize..=20, k in 1.2f64..3.0) {
+        let mut case = swarm_case(seed, 16, robots);
+        for demand in &mut case.robots {
+            for target in &mut demand.targets {
+                target.1 *= k;
+            }
+        }
+        let problem = StackedProblem::from_request(&case.request()).unwrap();
+        prop_assert!(problem.n_rows() >= 32, "the case exercises the kernel-only search");
+        let lp = max_scale_clarabel(&problem, OracleAccuracy::Tight).or_else(|_| max_scale_clarabel(&problem, OracleAccuracy::Default)).unwrap();
+        let largest = lp.extra[0].min(1.0);
+        let out = DirectionPreserving::new().allocate(&case.request()).unwrap();
+        let x = &out.currents_a;
+        prop_assert!(problem.within_bounds(x));
+        match out.outcome {
+            AllocationOutcome::Exact => prop_assert!(largest >= 1.0 - 1e-6, "exact where the LP says {}", largest),
+            AllocationOutcome::Scaled { alpha } => {
+                let achieved = problem.apply(x);
+                let err: f64 = achieved.iter().zip(&problem.d).map(|(a, b)| (a - alpha * b).powi(2)).sum::<f64>().sqrt();
+                prop_assert!(err <= 1e-9 * abs_scale(&problem, x), "off direction by {}", err);
+                prop_assert!(alpha <= largest * (1.0 + 1e-6), "alpha {} above the LP's {}", alpha, largest);
+                prop_assert!(alpha >= 0.98 * largest, "alpha {} far below the LP's {}", alpha, largest);
+            }
+            other => prop_assert!(false, "{:?}", other),
         }
     }
 }

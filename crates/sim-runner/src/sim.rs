@@ -249,6 +249,9 @@ struct Agent {
     in_collision: Vec<bool>,
 }
 
+/// From this many stacked rows on, the crowded fallback settles for a scale within 0.1 %.
+const SWARM_ROWS: usize = 32;
+
 /// One allocation for every robot, in which a robot the coils cannot serve (off the array, say)
 /// does not spoil the others: when the joint problem is not exact, the robots that cannot be
 /// served alone are dropped (their targets freed) and the rest are allocated again. Returns the
@@ -269,7 +272,17 @@ pub fn allocate_joint(
     // Robots competing for the same coils can make the joint problem infeasible although each
     // is servable alone. A least-squares answer then bends every robot's force (tens of uN of
     // residual on a 16-robot swarm); scaling every demand by one factor keeps their directions.
-    let scaled = current_opt::DirectionPreserving::new().allocate(request)?;
+    // A swarm's scale within 0.1 % (each factor of ten costs three exact solves of the whole
+    // swarm); small problems keep the default, which fig9's chaotic outcomes depend on.
+    let rows: usize = request.robots.iter().map(|d| d.targets.len()).sum();
+    let scaled = if rows >= SWARM_ROWS {
+        current_opt::DirectionPreserving::new()
+            .with_tolerance(1e-3)
+            .unwrap_or_default()
+            .allocate(request)?
+    } else {
+        current_opt::DirectionPreserving::new().allocate(request)?
+    };
     if let AllocationOutcome::Scaled { alpha } = scaled.outcome
         && alpha > 0.0
     {
