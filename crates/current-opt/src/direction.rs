@@ -16,11 +16,6 @@ const BISECTION_REL: f64 = 1e-9;
 const KERNEL_ONLY_MIN_ROWS: usize = 32;
 /// Probes of the kernel-only search before it settles for its certified lower end.
 const KERNEL_ONLY_MAX_PROBES: usize = 40;
-/// Newton steps a probe of the kernel-only search may take. Near the edge of the reachable set
-/// the multipliers grow without bound and the kernel can take its full cap of steps to stall;
-/// a probe that has not converged by then counts as unreachable (which can only make alpha
-/// smaller, never wrong).
-const KERNEL_ONLY_PROBE_STEPS: usize = 30;
 
 /// `max alpha in [0, 1]  s.t.  A I = alpha d`, box; then min power at that alpha.
 ///
@@ -144,8 +139,20 @@ impl DirectionPreserving {
 fn certified(core: &mut MinPowerCore, problem: &StackedProblem, alpha: f64) -> bool {
     // Cold: probes near the edge of the reachable set have large multipliers, and a start from
     // a neighbouring probe can stop at a looser residual than the certificate needs.
-    if core.solve_scaled(problem, alpha, false) != KernelStatus::Converged {
-        return false;
+    certified_from(core, problem, alpha, false).0
+}
+
+/// [`certified`] from the last clean optimum's multipliers (`warm`) or from zero, with how the
+/// solve ended.
+fn certified_from(
+    core: &mut MinPowerCore,
+    problem: &StackedProblem,
+    alpha: f64,
+    warm: bool,
+) -> (bool, KernelStatus) {
+    let status = core.solve_scaled(problem, alpha, warm);
+    if status != KernelStatus::Converged {
+        return (false, status);
     }
     let x = &core.kernel.x;
     let (mut err, mut scale) = (0.0f64, 0.0f64);
@@ -156,7 +163,7 @@ fn certified(core: &mut MinPowerCore, problem: &StackedProblem, alpha: f64) -> b
         scale += (alpha * problem.d[r]).abs()
             + row.iter().zip(x).map(|(a, i)| (a * i).abs()).sum::<f64>();
     }
-    err.sqrt() <= 1e-10 * scale
+    (err.sqrt() <= 1e-10 * scale, status)
 }
 
 impl DirectionPreserving {
@@ -206,8 +213,8 @@ impl DirectionPreserving {
     /// multipliers (see `MinPowerCore::scale_bound`); every probe that fails tightens the upper
     /// end by its own multipliers' bound as well. The lower end is always certified (the
     /// returned currents meet `A I = alpha d` in the box), so a probe that stalls without a
-    /// certificate costs only optimality: the answer is then a little below the largest scale,
-    /// never above it.
+    /// certificate (near the edge the multipliers grow without bound) costs only optimality:
+    /// the answer is then a little below the largest scale, never above it.
     fn search_with_the_kernel(&mut self, problem: &StackedProblem) -> Allocation {
         let mut hi = self.core.scale_bound(problem).unwrap_or(1.0).min(1.0);
         if !certified(&mut self.core, problem, 0.0) {
@@ -216,7 +223,6 @@ impl DirectionPreserving {
         let mut lo = 0.0;
         let mut x_lo = self.core.kernel.x.clone();
         let mut probes = 0;
-        self.core.kernel.iteration_cap = KERNEL_ONLY_PROBE_STEPS;
         while hi - lo > self.tolerance() * hi && probes < KERNEL_ONLY_MAX_PROBES {
             probes += 1;
             // The bound is usually tight: try just under it before halving.
@@ -225,14 +231,21 @@ impl DirectionPreserving {
             } else {
                 0.5 * (lo + hi)
             };
-            if certified(&mut self.core, problem, mid) {
+            // Warm from the last certified probe first: near the edge a cold start can take the
+            // kernel's 100 steps to stall where the neighbouring optimum's multipliers need a
+            // few. A warm start that is not certified (and not proved infeasible) gets a cold
+            // retry, since its stagnation exit can be looser than the certificate needs.
+            let (mut ok, status) = certified_from(&mut self.core, problem, mid, true);
+            if !ok && status != KernelStatus::Infeasible {
+                ok = certified(&mut self.core, problem, mid);
+            }
+            if ok {
                 lo = mid;
                 x_lo.clone_from(&self.core.kernel.x);
             } else {
                 hi = self.core.scale_bound(problem).map_or(mid, |b| b.min(mid));
             }
         }
-        self.core.kernel.iteration_cap = 0;
         self.iterations = probes;
         allocation_of(problem, x_lo, AllocationOutcome::Scaled { alpha: lo })
     }

@@ -123,9 +123,6 @@ pub(crate) struct DualNewton {
     factor_valid: bool,
     /// Newton steps taken by the last solve.
     pub iterations: usize,
-    /// Iteration cap below [`MAX_ITERATIONS`] (0: that cap), for probes that only need to know
-    /// whether a problem converges quickly.
-    pub iteration_cap: usize,
     /// Whether the last solve met the plain relative tolerance (not only the rounding-floor or
     /// stagnation exits).
     pub clean: bool,
@@ -271,12 +268,7 @@ impl DualNewton {
                 self.polish(p, eps);
                 return KernelStatus::Converged;
             }
-            let step_cap = if self.iteration_cap > 0 {
-                self.iteration_cap.min(MAX_ITERATIONS)
-            } else {
-                MAX_ITERATIONS
-            };
-            if self.iterations >= step_cap {
+            if self.iterations >= MAX_ITERATIONS {
                 return KernelStatus::Stalled;
             }
             self.iterations += 1;
