@@ -807,20 +807,46 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
     // reference functions; the loop's actuation is error-controlled per call) and a grid.
     let mut models: Vec<(crate::scenario::RobotKind, RobotModel, OccupancyGrid)> = Vec::new();
     for spec in &scenario.robots {
+        if !models.iter().any(|(k, _, _)| *k == spec.kind) {
+            let model =
+                robot_model(spec.kind, &rig.coils, um2(spec.start_um)).map_err(SimError::Build)?;
+            let inflation = scenario
+                .planner
+                .inflation_um
+                .map_or(model.bounding_radius_m(), |v| um2((v, 0.0)).x);
+            let grid = static_grid(scenario, &rig, &obstacles, inflation)?;
+            models.push((spec.kind, model, grid));
+        }
+    }
+    // Each robot's gains come from the coils' force capacity at its start (eight allocations):
+    // independent per robot, so on every core (a tenth of a second each on 1024 coils).
+    let configs: Vec<PidConfig> = scenario
+        .robots
+        .par_iter()
+        .map(|spec| {
+            let model = models
+                .iter()
+                .find(|(k, _, _)| *k == spec.kind)
+                .map(|(_, m, _)| m)
+                .ok_or_else(|| SimError::Build(format!("no model for `{}`", spec.name)))?;
+            pid_config(
+                scenario,
+                &rig,
+                model,
+                um2(spec.start_um),
+                spec.heading_deg,
+                dt,
+                sigma,
+            )
+        })
+        .collect::<Result<_, _>>()?;
+    for (spec, config) in scenario.robots.iter().zip(configs) {
         let start = um2(spec.start_um);
-        let (model, grid) = match models.iter().find(|(k, _, _)| *k == spec.kind) {
-            Some((_, m, g)) => (m.clone(), g.clone()),
-            None => {
-                let model = robot_model(spec.kind, &rig.coils, start).map_err(SimError::Build)?;
-                let inflation = scenario
-                    .planner
-                    .inflation_um
-                    .map_or(model.bounding_radius_m(), |v| um2((v, 0.0)).x);
-                let grid = static_grid(scenario, &rig, &obstacles, inflation)?;
-                models.push((spec.kind, model.clone(), grid.clone()));
-                (model, grid)
-            }
-        };
+        let (model, grid) = models
+            .iter()
+            .find(|(k, _, _)| *k == spec.kind)
+            .map(|(_, m, g)| (m.clone(), g.clone()))
+            .ok_or_else(|| SimError::Build(format!("no model for `{}`", spec.name)))?;
         let start_cell = grid.cell_at_world(start).ok_or_else(|| {
             SimError::Build(format!(
                 "robot `{}` starts outside the planner grid",
@@ -836,7 +862,6 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         })?;
         let planner = DStarLite::new(grid, start_cell, goal_cell)
             .map_err(|e| SimError::Build(e.to_string()))?;
-        let config = pid_config(scenario, &rig, &model, start, spec.heading_deg, dt, sigma)?;
         let estimator_gains = estimator_gains(&config, sigma, dt)?;
         let controller = PidController::new(config).map_err(|e| SimError::Build(e.to_string()))?;
         agents.push(Agent {
