@@ -234,15 +234,10 @@ fn swarm(c: &mut Criterion) {
     let request = setup.request();
     let ticks = drifting(&setup);
     let requests = tick_requests(&setup, &ticks);
-    for (label, sparse, parallel) in [
-        ("truncated_newton", true, true),
-        ("truncated_newton_one_core", true, false),
-        ("exact_newton", false, true),
-    ] {
+    for (label, sparse) in [("truncated_newton", true), ("exact_newton", false)] {
         let mut cold = MinPower::new();
         cold.set_warm_start(false);
         cold.set_sparse_newton(sparse);
-        cold.set_parallel(parallel);
         let report = cold.allocate_report(&request).unwrap();
         assert_eq!(report.allocation.outcome, AllocationOutcome::Exact);
         eprintln!(
@@ -255,7 +250,6 @@ fn swarm(c: &mut Criterion) {
         });
         let mut warm = MinPower::new();
         warm.set_sparse_newton(sparse);
-        warm.set_parallel(parallel);
         let mut steps = 0;
         for r in &requests {
             assert_eq!(warm.allocate(r).unwrap().outcome, AllocationOutcome::Exact);

@@ -16,8 +16,6 @@
 //! method globally convergent, and once the set of saturated coils is right a full step lands on
 //! the optimum exactly (the dual is quadratic on that piece). See docs/allocation.md.
 
-use rayon::prelude::*;
-
 use crate::dense::{axpy, cholesky_in_place, cholesky_solve, dot, weighted_sq_norm};
 
 /// Iteration cap; healthy problems take 1 to 10 steps.
@@ -37,12 +35,6 @@ const SPARSE_NEWTON_DROP: f64 = 1e-3;
 /// A truncated Newton step must shrink the residual at least this much, else the exact matrix
 /// takes over for the rest of the solve.
 const SPARSE_NEWTON_MIN_GAIN: f64 = 0.25;
-
-/// From this many entries of `A` on (100 robots on 1024 coils have 307,200), the two passes
-/// over `A` in each evaluation of the dual run on every core.
-const PARALLEL_MIN_ENTRIES: usize = 1 << 17;
-/// Columns per parallel block of `A^T lambda`.
-const PARALLEL_COLUMNS: usize = 256;
 
 /// One box QP for the kernel. `a` is row-major `m x n`.
 #[derive(Debug, Clone, Copy)]
@@ -121,8 +113,6 @@ pub(crate) struct DualNewton {
     pub truncated: bool,
     /// Never truncate the Newton matrix (the baseline).
     pub exact_newton: bool,
-    /// Evaluate the dual on one core even for large problems (the baseline).
-    pub serial: bool,
     /// The significant entries by coil: `sig_row[sig_ptr[i]..sig_ptr[i + 1]]` (ascending rows)
     /// and their values.
     sig_ptr: Vec<usize>,
@@ -226,10 +216,8 @@ impl DualNewton {
 
         let mut best_r = f64::INFINITY;
         let mut stagnant = 0usize;
-        let parallel = !self.serial && p.m * p.n >= PARALLEL_MIN_ENTRIES;
         let (mut g, g_mag) = evaluate(
             p,
-            parallel,
             &self.h_inv,
             &self.lambda,
             &mut self.z,
@@ -305,7 +293,6 @@ impl DualNewton {
                 }
                 let (g_trial, g_trial_mag) = evaluate(
                     p,
-                    parallel,
                     &self.h_inv,
                     &self.trial_lambda,
                     &mut self.trial_z,
@@ -594,7 +581,6 @@ impl DualNewton {
 /// Dual value at `lambda`; fills the unclipped minimiser `z`, the clipped `x` and the dual gradient `r`.
 fn evaluate(
     p: &KernelProblem<'_>,
-    parallel: bool,
     h_inv: &[f64],
     lambda: &[f64],
     z: &mut [f64],
@@ -602,26 +588,12 @@ fn evaluate(
     r: &mut [f64],
 ) -> (f64, f64) {
     let (m, n) = (p.m, p.n);
-    // z holds c + A^T lambda first (m axpys over contiguous rows). On many cores each takes a
-    // block of columns and sums the rows in the same order, so the result is bit for bit the
-    // serial one.
-    let column_block = |(b, zb): (usize, &mut [f64])| {
-        let c0 = b * PARALLEL_COLUMNS;
-        zb.copy_from_slice(&p.c[c0..c0 + zb.len()]);
-        for (k, l) in lambda.iter().enumerate() {
-            if *l != 0.0 {
-                axpy(zb, *l, &p.a[k * n + c0..k * n + c0 + zb.len()]);
-            }
+    // z holds c + A^T lambda first (m axpys over contiguous rows).
+    z.copy_from_slice(p.c);
+    for (k, l) in lambda.iter().enumerate() {
+        if *l != 0.0 {
+            axpy(z, *l, &p.a[k * n..(k + 1) * n]);
         }
-    };
-    if parallel {
-        z.par_chunks_mut(PARALLEL_COLUMNS)
-            .enumerate()
-            .for_each(column_block);
-    } else {
-        z.chunks_mut(PARALLEL_COLUMNS)
-            .enumerate()
-            .for_each(column_block);
     }
     let mut g = 0.0;
     let mut magnitude = 0.0;
@@ -635,19 +607,12 @@ fn evaluate(
         g += quad - lin * xi;
         magnitude += quad + (lin * xi).abs();
     }
-    let x: &[f64] = x;
-    let residual = |(k, rk): (usize, &mut f64)| {
-        *rk = p.d[k] - dot(&p.a[k * n..(k + 1) * n], x) - p.sigma * lambda[k];
-    };
-    if parallel {
-        r[..m].par_iter_mut().enumerate().for_each(residual);
-    } else {
-        r[..m].iter_mut().enumerate().for_each(residual);
-    }
     let mut lam_sq = 0.0;
-    for (l, d) in lambda.iter().zip(&p.d[..m]) {
-        g += l * d;
-        magnitude += (l * d).abs();
+    for k in 0..m {
+        let l = lambda[k];
+        r[k] = p.d[k] - dot(&p.a[k * n..(k + 1) * n], x) - p.sigma * l;
+        g += l * p.d[k];
+        magnitude += (l * p.d[k]).abs();
         lam_sq += l * l;
     }
     (

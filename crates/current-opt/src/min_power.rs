@@ -193,13 +193,6 @@ impl MinPower {
         self.core.cold_start = !warm;
     }
 
-    /// Whether large problems (100 robots on 1024 coils) evaluate their dual on every core
-    /// (default) or on one (the baseline of the bench). The answer is the same bit for bit:
-    /// each core sums its block of columns in the serial order.
-    pub fn set_parallel(&mut self, parallel: bool) {
-        self.core.kernel.serial = !parallel;
-    }
-
     /// Whether problems with many rows may build the Newton matrix from their significant entries
     /// only (default `true`; `docs/allocation.md`, "Many robots"). Both reach the same optimum;
     /// `false` is the baseline the speed-up is measured against.

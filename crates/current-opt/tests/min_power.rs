@@ -147,27 +147,6 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 4, ..ProptestConfig::default() })]
-
-    // 50 to 100 robots on 32 x 32 coils (153,600 to 307,200 entries): the dual is evaluated on
-    // every core, and the answer must be the one-core answer bit for bit (runs replay exactly
-    // whatever the machine).
-    #[test]
-    fn a_large_swarm_on_every_core_is_the_one_core_answer_bit_for_bit(seed in any::<u64>(), robots in 50usize..=100) {
-        let case = swarm_case(seed, 32, robots);
-        let mut parallel = MinPower::new();
-        let mut serial = MinPower::new();
-        serial.set_parallel(false);
-        let a = parallel.allocate(&case.request()).unwrap();
-        let b = serial.allocate(&case.request()).unwrap();
-        prop_assert_eq!(a.outcome, b.outcome);
-        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        prop_assert_eq!(bits(&a.currents_a), bits(&b.currents_a));
-        prop_assert_eq!(bits(&parallel.multipliers()), bits(&serial.multipliers()));
-    }
-}
-
-proptest! {
     #![proptest_config(ProptestConfig::with_cases(96))]
 
     #[test]
