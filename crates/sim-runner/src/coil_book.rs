@@ -13,6 +13,8 @@ use crate::sim::{Event, SimError, allocate_joint, make_allocator};
 /// The allocator, the guarded driver and their books for one run.
 pub struct CoilBook {
     allocator: Box<dyn CurrentAllocator>,
+    /// The joint allocator of a swarm ([`crate::sim::allocate_swarm`]).
+    swarm: current_opt::DirectionPreserving,
     hardware: HardwareLoop,
     rig_limits: Vec<magnav_core::CoilLimits>,
     /// The currents commanded this tick, A.
@@ -59,6 +61,7 @@ impl CoilBook {
         let n = rig.coils.len();
         Ok(Self {
             allocator: make_allocator(spec)?,
+            swarm: crate::sim::swarm_allocator(),
             hardware,
             rig_limits: rig.limits.clone(),
             commanded_a: vec![0.0; n],
@@ -139,11 +142,16 @@ impl CoilBook {
             previous_a: &previous,
             dt_s: dt,
         };
-        let (allocation, dropped) =
-            allocate_joint(self.allocator.as_mut(), &request).map_err(|e| SimError::Runtime {
-                t_s: t,
-                what: e.to_string(),
-            })?;
+        let rows: usize = demands.iter().map(|d| d.targets.len()).sum();
+        let joint = if rows >= crate::sim::SWARM_ROWS {
+            crate::sim::allocate_swarm(&mut self.swarm, self.allocator.as_mut(), &request)
+        } else {
+            allocate_joint(self.allocator.as_mut(), &request)
+        };
+        let (allocation, dropped) = joint.map_err(|e| SimError::Runtime {
+            t_s: t,
+            what: e.to_string(),
+        })?;
         for k in dropped {
             events.push(Event {
                 t_s: t,

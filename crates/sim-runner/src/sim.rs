@@ -249,8 +249,12 @@ struct Agent {
     in_collision: Vec<bool>,
 }
 
-/// From this many stacked rows on, the crowded fallback settles for a scale within 0.1 %.
-const SWARM_ROWS: usize = 32;
+/// From this many stacked rows on (eleven robots), a joint allocation is a swarm's
+/// ([`allocate_swarm`]).
+pub const SWARM_ROWS: usize = 32;
+
+/// Relative tolerance of a swarm's common scale (see [`allocate_swarm`]).
+pub const SWARM_SCALE_TOLERANCE: f64 = 0.1;
 
 /// One allocation for every robot, in which a robot the coils cannot serve (off the array, say)
 /// does not spoil the others: when the joint problem is not exact, the robots that cannot be
@@ -272,23 +276,48 @@ pub fn allocate_joint(
     // Robots competing for the same coils can make the joint problem infeasible although each
     // is servable alone. A least-squares answer then bends every robot's force (tens of uN of
     // residual on a 16-robot swarm); scaling every demand by one factor keeps their directions.
-    // A swarm's scale within 0.1 % (each factor of ten costs three exact solves of the whole
-    // swarm); small problems keep the default, which fig9's chaotic outcomes depend on.
-    let rows: usize = request.robots.iter().map(|d| d.targets.len()).sum();
-    let scaled = if rows >= SWARM_ROWS {
-        current_opt::DirectionPreserving::new()
-            .with_tolerance(1e-3)
-            .unwrap_or_default()
-            .allocate(request)?
-    } else {
-        current_opt::DirectionPreserving::new().allocate(request)?
-    };
+    let scaled = current_opt::DirectionPreserving::new().allocate(request)?;
     if let AllocationOutcome::Scaled { alpha } = scaled.outcome
         && alpha > 0.0
     {
         return Ok((scaled, Vec::new()));
     }
     Ok((allocation, dropped))
+}
+
+/// The joint allocation of a swarm ([`SWARM_ROWS`] rows or more): `swarm` (kept from tick to
+/// tick, so its exact solve starts warm like the scenario's allocator) first, then `allocator`'s
+/// fallback only when no common scale is reachable.
+///
+/// A reachable demand gets the same min-power optimum as [`allocate_joint`]. An unreachable one
+/// gets one common scale within [`SWARM_SCALE_TOLERANCE`] below the largest, every robot keeping
+/// its direction, and a robot the coils cannot serve alone is scaled or dropped as there. What
+/// differs is the cost of a crowded tick (100 robots on 1024 coils): `allocate_joint` pays for
+/// the allocator's least-squares fallback (100 stalled steps of the kernel, 0.5 s) before it
+/// looks for the scale, and then the scale to 1e-9 (seconds); here the scale comes first and
+/// is found to 10 %, a few warm probes away from the failed solve's weak-duality bound.
+///
+/// # Errors
+/// As [`CurrentAllocator::allocate`].
+pub fn allocate_swarm(
+    swarm: &mut current_opt::DirectionPreserving,
+    allocator: &mut dyn CurrentAllocator,
+    request: &AllocationRequest<'_>,
+) -> Result<(magnav_core::Allocation, Vec<usize>), magnav_core::AllocError> {
+    let (allocation, dropped) = allocate_dropping(swarm, request)?;
+    match allocation.outcome {
+        AllocationOutcome::Exact => Ok((allocation, dropped)),
+        AllocationOutcome::Scaled { alpha } if alpha > 0.0 => Ok((allocation, dropped)),
+        _ => allocate_dropping(allocator, request),
+    }
+}
+
+/// A direction-preserving allocator for [`allocate_swarm`].
+#[must_use]
+pub fn swarm_allocator() -> current_opt::DirectionPreserving {
+    current_opt::DirectionPreserving::new()
+        .with_tolerance(SWARM_SCALE_TOLERANCE)
+        .unwrap_or_default()
 }
 
 fn allocate_dropping(
@@ -1517,6 +1546,109 @@ mod tests {
         let f1 = robots[1].actuation.apply(&a.currents_a)[0];
         assert!((f0 - 0.8e-6 * alpha).abs() < 1e-12 && (f1 + 0.8e-6 * alpha).abs() < 1e-12);
         assert!(a.currents_a.iter().all(|i| i.abs() <= 1.0 + 1e-12));
+    }
+
+    /// 16 robots (32 rows) sharing 48 coils, each row a random mix of every coil, asking
+    /// `ask` times what the currents `x0` in the box make: the swarm request of `allocate_swarm`.
+    fn swarm_request(seed: u64, ask: f64) -> (Vec<RobotDemand>, Vec<CoilLimits>) {
+        use rand::RngExt;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let n = 48;
+        let limits = vec![CoilLimits::new(1.0, 2.0); n];
+        let x0: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let robots = (0..16)
+            .map(|_| {
+                let kinds = vec![RowKind::ForceX, RowKind::ForceY];
+                let mut act = Actuation::zeros(kinds.clone(), n);
+                for r in 0..2 {
+                    for l in 0..n {
+                        act.row_mut(r)[l] = rng.random_range(-1e-6..1e-6);
+                    }
+                }
+                let f = act.apply(&x0);
+                RobotDemand {
+                    targets: kinds
+                        .into_iter()
+                        .zip(f.into_iter().map(|v| ask * v))
+                        .collect(),
+                    actuation: act,
+                }
+            })
+            .collect();
+        (robots, limits)
+    }
+
+    /// A crowded swarm keeps every robot's direction at one scale within the tolerance below
+    /// the largest (clarabel's LP), without the least-squares detour.
+    #[test]
+    fn a_crowded_swarm_gets_one_scale_within_the_tolerance_of_the_largest() {
+        for seed in 0..4 {
+            let (robots, limits) = swarm_request(seed, 3.0);
+            let n = limits.len();
+            let previous = vec![0.0; n];
+            let request = AllocationRequest {
+                robots: &robots,
+                limits: &limits,
+                previous_a: &previous,
+                dt_s: 0.01,
+            };
+            let problem = current_opt::StackedProblem::from_request(&request).unwrap();
+            let largest =
+                current_opt::max_scale_clarabel(&problem, current_opt::OracleAccuracy::Tight)
+                    .unwrap()
+                    .extra[0];
+            assert!(largest < 1.0, "seed {seed}: the swarm must be crowded");
+            let (a, dropped) = allocate_swarm(
+                &mut swarm_allocator(),
+                &mut current_opt::MinPower::new(),
+                &request,
+            )
+            .unwrap();
+            assert!(dropped.is_empty());
+            let AllocationOutcome::Scaled { alpha } = a.outcome else {
+                panic!("seed {seed}: {:?}", a.outcome)
+            };
+            assert!(
+                alpha <= largest * (1.0 + 1e-6),
+                "seed {seed}: {alpha} vs {largest}"
+            );
+            assert!(
+                alpha >= (1.0 - SWARM_SCALE_TOLERANCE) * largest,
+                "seed {seed}: {alpha} vs {largest}"
+            );
+            assert!(problem.within_bounds(&a.currents_a));
+            for d in &robots {
+                let f = d.actuation.apply(&a.currents_a);
+                for (fr, (_, t)) in f.iter().zip(&d.targets) {
+                    assert!(
+                        (fr - alpha * t).abs() <= 1e-9 * t.abs().max(1e-9),
+                        "seed {seed}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// A swarm the coils can serve gets the same min-power currents as `allocate_joint`.
+    #[test]
+    fn a_servable_swarm_gets_the_min_power_currents() {
+        let (robots, limits) = swarm_request(9, 0.5);
+        let previous = vec![0.0; limits.len()];
+        let request = AllocationRequest {
+            robots: &robots,
+            limits: &limits,
+            previous_a: &previous,
+            dt_s: 0.01,
+        };
+        let (swarm, _) = allocate_swarm(
+            &mut swarm_allocator(),
+            &mut current_opt::MinPower::new(),
+            &request,
+        )
+        .unwrap();
+        let (joint, _) = allocate_joint(&mut current_opt::MinPower::new(), &request).unwrap();
+        assert_eq!(swarm.outcome, AllocationOutcome::Exact);
+        assert_eq!(swarm.currents_a, joint.currents_a);
     }
 
     /// Past its budget D* Lite hands the tick to A*: the path is still a shortest one.
