@@ -4,7 +4,10 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use current_opt::{MinPower, OracleAccuracy, StackedProblem, min_power_clarabel};
+use current_opt::{
+    DirectionPreserving, MinPower, OracleAccuracy, StackedProblem, max_scale_clarabel,
+    min_power_clarabel,
+};
 use magnav_core::{
     Actuation, AllocationOutcome, AllocationRequest, CoilLimits, CurrentAllocator, RobotDemand,
     RowKind, Vec2, Vec3,
@@ -208,9 +211,9 @@ fn compare(c: &mut Criterion, name: &str, setup: &Setup, expect_active: Option<b
     });
 }
 
-/// 100 robots on the 16 x 16 two-pitch lattice of a 32 x 32 array (1024 coils, 300 rows): the
-/// truncated Newton matrix against the exact one (the same optimum), warm along a drifting demand.
-fn swarm(c: &mut Criterion) {
+/// 100 robots on the 16 x 16 two-pitch lattice of a 32 x 32 array, each asked `force_n` (in a
+/// direction that turns from robot to robot) and 0.1 uN down.
+fn swarm_setup(force_n: f64) -> Setup {
     let sites: Vec<Vec2> = (0..256usize)
         .filter(|s| (s * 97) % 256 < 100)
         .map(|s| {
@@ -221,16 +224,22 @@ fn swarm(c: &mut Criterion) {
         })
         .collect();
     assert_eq!(sites.len(), 100);
-    let setup = Setup::new(
+    Setup::new(
         sites
             .iter()
             .enumerate()
             .map(|(k, p)| {
                 let (s, co) = (k as f64).sin_cos();
-                side_array_robot(32, *p, Vec3::new(0.3e-6 * co, 0.3e-6 * s, -0.1e-6))
+                side_array_robot(32, *p, Vec3::new(force_n * co, force_n * s, -0.1e-6))
             })
             .collect(),
-    );
+    )
+}
+
+/// 100 robots on the 16 x 16 two-pitch lattice of a 32 x 32 array (1024 coils, 300 rows): the
+/// truncated Newton matrix against the exact one (the same optimum), warm along a drifting demand.
+fn swarm(c: &mut Criterion) {
+    let setup = swarm_setup(0.3e-6);
     let request = setup.request();
     let ticks = drifting(&setup);
     let requests = tick_requests(&setup, &ticks);
@@ -269,6 +278,42 @@ fn swarm(c: &mut Criterion) {
             },
         );
     }
+}
+
+/// The same swarm asked more than the coils can make together: the largest common scale by the
+/// exact solver alone (the runner's 10 % and a tight 1e-3), against clarabel's LP of that scale,
+/// which the search used to start from (and then certify with exact probes).
+fn crowded_swarm(c: &mut Criterion) {
+    let setup = swarm_setup(3e-6);
+    let request = setup.request();
+    let problem = StackedProblem::from_request(&request).unwrap();
+    assert_ne!(
+        MinPower::new().allocate(&request).unwrap().outcome,
+        AllocationOutcome::Exact,
+        "the crowded swarm must be beyond the coils"
+    );
+    let lp = max_scale_clarabel(&problem, OracleAccuracy::Tight).unwrap();
+    let mut group = c.benchmark_group("crowded_swarm_100robots_32x32");
+    group.sample_size(10);
+    for tolerance in [0.1, 1e-3] {
+        let mut dp = DirectionPreserving::new()
+            .with_tolerance(tolerance)
+            .unwrap();
+        let out = dp.allocate(&request).unwrap();
+        eprintln!(
+            "crowded_swarm_100robots_32x32: tolerance {tolerance}: {:?} (clarabel's largest {:.6})",
+            out.outcome, lp.extra[0]
+        );
+        group.bench_function(format!("direction_preserving_{tolerance}"), |b| {
+            b.iter(|| black_box(dp.allocate(black_box(&request)).unwrap()));
+        });
+    }
+    group.bench_function("clarabel_max_scale", |b| {
+        b.iter(|| {
+            black_box(max_scale_clarabel(black_box(&problem), OracleAccuracy::Tight).unwrap())
+        });
+    });
+    group.finish();
 }
 
 /// The smallest force along a fixed direction (growing by 10 %) that saturates some coil while
@@ -345,6 +390,7 @@ fn benches(c: &mut Criterion) {
     compare(c, "joint_3robots", &three, None);
     compare(c, "joint_10robots", &ten, None);
     swarm(c);
+    crowded_swarm(c);
 }
 
 criterion_group!(allocate, benches);
