@@ -284,14 +284,15 @@ fn swarm(c: &mut Criterion) {
 /// exact solver alone (the runner's 10 % and a tight 1e-3), against clarabel's LP of that scale,
 /// which the search used to start from (and then certify with exact probes).
 fn crowded_swarm(c: &mut Criterion) {
-    let setup = swarm_setup(3e-6);
+    // The first force, doubling from 3 uN, that the coils cannot make for all robots at once.
+    let setup = (0..8)
+        .map(|k| swarm_setup(3e-6 * f64::from(1 << k)))
+        .find(|s| {
+            MinPower::new().allocate(&s.request()).unwrap().outcome != AllocationOutcome::Exact
+        })
+        .expect("some force is beyond the coils");
     let request = setup.request();
     let problem = StackedProblem::from_request(&request).unwrap();
-    assert_ne!(
-        MinPower::new().allocate(&request).unwrap().outcome,
-        AllocationOutcome::Exact,
-        "the crowded swarm must be beyond the coils"
-    );
     let lp = max_scale_clarabel(&problem, OracleAccuracy::Tight).unwrap();
     let mut group = c.benchmark_group("crowded_swarm_100robots_32x32");
     group.sample_size(10);
