@@ -847,17 +847,20 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             models.push((spec.kind, model, grid));
         }
     }
+    let model_of = |spec: &crate::scenario::RobotSpec| {
+        models
+            .iter()
+            .find(|(k, _, _)| *k == spec.kind)
+            .map(|(_, m, g)| (m, g))
+            .ok_or_else(|| SimError::Build(format!("no model for `{}`", spec.name)))
+    };
     // Each robot's gains come from the coils' force capacity at its start (eight allocations):
     // independent per robot, so on every core (a tenth of a second each on 1024 coils).
     let configs: Vec<PidConfig> = scenario
         .robots
         .par_iter()
         .map(|spec| {
-            let model = models
-                .iter()
-                .find(|(k, _, _)| *k == spec.kind)
-                .map(|(_, m, _)| m)
-                .ok_or_else(|| SimError::Build(format!("no model for `{}`", spec.name)))?;
+            let (model, _) = model_of(spec)?;
             pid_config(
                 scenario,
                 &rig,
@@ -871,11 +874,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         .collect::<Result<_, _>>()?;
     for (spec, config) in scenario.robots.iter().zip(configs) {
         let start = um2(spec.start_um);
-        let (model, grid) = models
-            .iter()
-            .find(|(k, _, _)| *k == spec.kind)
-            .map(|(_, m, g)| (m.clone(), g.clone()))
-            .ok_or_else(|| SimError::Build(format!("no model for `{}`", spec.name)))?;
+        let (model, grid) = model_of(spec).map(|(m, g)| (m.clone(), g.clone()))?;
         let start_cell = grid.cell_at_world(start).ok_or_else(|| {
             SimError::Build(format!(
                 "robot `{}` starts outside the planner grid",
