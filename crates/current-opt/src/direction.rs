@@ -223,6 +223,8 @@ impl DirectionPreserving {
         let mut lo = 0.0;
         let mut x_lo = self.core.kernel.x.clone();
         let mut probes = 0;
+        // Newton steps of every probe: the report's iterations.
+        let mut steps = 0;
         while hi - lo > self.tolerance() * hi && probes < KERNEL_ONLY_MAX_PROBES {
             probes += 1;
             // The bound is usually tight: try just under it before halving.
@@ -236,8 +238,10 @@ impl DirectionPreserving {
             // few. A warm start that is not certified (and not proved infeasible) gets a cold
             // retry, since its stagnation exit can be looser than the certificate needs.
             let (mut ok, status) = certified_from(&mut self.core, problem, mid, true);
+            steps += self.core.kernel.iterations;
             if !ok && status != KernelStatus::Infeasible {
                 ok = certified(&mut self.core, problem, mid);
+                steps += self.core.kernel.iterations;
             }
             if ok {
                 lo = mid;
@@ -246,7 +250,7 @@ impl DirectionPreserving {
                 hi = self.core.scale_bound(problem).map_or(mid, |b| b.min(mid));
             }
         }
-        self.iterations = probes;
+        self.iterations = steps;
         allocation_of(problem, x_lo, AllocationOutcome::Scaled { alpha: lo })
     }
 }
