@@ -128,6 +128,9 @@ pub(crate) struct DualNewton {
     pub clean: bool,
     /// Gram builds from scratch and rank-1 updated refactorisations in the last solve.
     pub gram_builds: usize,
+    /// Scratch of the exact line search: the breakpoints of the dual along the step, as (step
+    /// length, change of curvature).
+    breakpoints: Vec<(f64, f64)>,
     /// Sum of the magnitudes of the terms of the last accepted dual value.
     g_magnitude: f64,
 }
@@ -282,6 +285,7 @@ impl DualNewton {
             let mut accepted = false;
             let mut same_free_set = false;
             let mut r_new = f64::INFINITY;
+            let mut exact_tried = false;
             for _ in 0..MAX_HALVINGS {
                 for ((tl, l), s) in self
                     .trial_lambda
@@ -310,11 +314,30 @@ impl DualNewton {
                     r_new = self.trial_r.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
                     same_free_set && r_new <= SPARSE_NEWTON_MIN_GAIN * r_max
                 };
-                if contraction || g_trial >= g + ARMIJO * t * slope {
+                if contraction
+                    || g_trial >= g + ARMIJO * t * slope
+                    || !self.truncated && t == 1.0 && self.lands_on_the_piece(p, r_max)
+                {
                     g = g_trial;
                     self.g_magnitude = g_trial_mag;
                     accepted = true;
                     break;
+                }
+                // The full step crossed kinks of the dual. Halving alone crawls when the dual is
+                // far more curved inside a coil's box than outside (a penalised problem with a
+                // tiny power weight: every coil is free only in a thin slab of multipliers), so
+                // the next try is the maximum of the dual along the step, which lands inside
+                // such a slab. Hard rows (sigma = 0) keep plain halving: near their optimum the
+                // maximum along the step sits on a coil's kink a rounding error away, and
+                // accepting such steps would never reach the rounding exit below.
+                if !exact_tried && p.sigma > 0.0 {
+                    exact_tried = true;
+                    if let Some(t_max) = self.exact_step(p, slope)
+                        && t_max < t
+                    {
+                        t = t_max;
+                        continue;
+                    }
                 }
                 t *= 0.5;
             }
@@ -345,6 +368,89 @@ impl DualNewton {
             std::mem::swap(&mut self.z, &mut self.trial_z);
             std::mem::swap(&mut self.r, &mut self.trial_r);
         }
+    }
+
+    /// Whether the full exact step in `trial_*` stayed on the current iterate's piece of the
+    /// dual (no coil crossed a side of its box) and shrank the residual.
+    ///
+    /// There the dual is one concave quadratic and the exact step goes to its maximum, so it
+    /// gains in exact arithmetic. Near the optimum that gain falls below the rounding of `g`
+    /// and the Armijo test rejects the very step that lands on the optimum; the tiny steps it
+    /// accepts instead never converge (CI drew such a swarm probe, which stalled 3 % below the
+    /// largest scale).
+    fn lands_on_the_piece(&self, p: &KernelProblem<'_>, r_max: f64) -> bool {
+        let side = |z: f64, i: usize| (z > p.lo[i]) as u8 + (z >= p.hi[i]) as u8;
+        let r_new = self.trial_r.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        r_new <= SPARSE_NEWTON_MIN_GAIN * r_max
+            && (0..p.n).all(|i| side(self.z[i], i) == side(self.trial_z[i], i))
+    }
+
+    /// The step length that maximises the dual along `self.step` from the current iterate, with
+    /// `slope` the directional derivative at zero; `None` when the dual grows without bound
+    /// along it or the step is degenerate.
+    ///
+    /// Along `lambda + t s` the dual is concave and piecewise quadratic: its derivative
+    /// `slope - t sigma |s|^2 - sum_i u_i (x_i(t) - x_i(0))` (with `u = A^T s`) falls with
+    /// curvature `sigma |s|^2 + sum_{i free} u_i^2 / h_i`, which changes where a coil enters or
+    /// leaves its box. One sort of those breakpoints finds the zero.
+    fn exact_step(&mut self, p: &KernelProblem<'_>, slope: f64) -> Option<f64> {
+        let n = p.n;
+        if slope.is_nan() || slope <= 0.0 {
+            return None;
+        }
+        self.scratch.clear();
+        self.scratch.resize(n, 0.0);
+        for (r, s) in self.step.iter().enumerate() {
+            if *s != 0.0 {
+                axpy(&mut self.scratch, *s, &p.a[r * n..(r + 1) * n]);
+            }
+        }
+        let mut curvature = p.sigma * dot(&self.step, &self.step);
+        self.breakpoints.clear();
+        for i in 0..n {
+            let u = self.scratch[i];
+            let v = u * self.h_inv[i];
+            if v == 0.0 || !v.is_finite() {
+                continue;
+            }
+            let k = u * v;
+            // z_i + t v is inside [lo, hi] for t in [enter, leave].
+            let (a, b) = ((p.lo[i] - self.z[i]) / v, (p.hi[i] - self.z[i]) / v);
+            let (enter, leave) = if v > 0.0 { (a, b) } else { (b, a) };
+            if leave <= 0.0 {
+                continue;
+            }
+            if enter <= 0.0 {
+                curvature += k;
+            } else {
+                self.breakpoints.push((enter, k));
+            }
+            self.breakpoints.push((leave, -k));
+        }
+        self.breakpoints
+            .sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+        let (mut t, mut derivative) = (0.0, slope);
+        let mut inside = false;
+        for &(t_next, change) in &self.breakpoints {
+            let at_next = derivative - curvature * (t_next - t);
+            if at_next <= 0.0 && curvature > 0.0 {
+                inside = true;
+                break;
+            }
+            derivative = at_next;
+            t = t_next;
+            curvature += change;
+        }
+        if !inside {
+            // Past the last breakpoint every coil is clipped: only the penalty curves the dual
+            // (the running sum would carry the rounding of all the changes).
+            curvature = p.sigma * dot(&self.step, &self.step);
+        }
+        if curvature <= 0.0 {
+            return None;
+        }
+        let t_max = t + derivative / curvature;
+        (t_max.is_finite() && t_max > 0.0).then_some(t_max)
     }
 
     /// The significant entries of `p.a` by coil (see [`DualNewton`]).

@@ -5,8 +5,8 @@ mod common;
 
 use common::{Demand, random_case, swarm_case};
 use current_opt::{
-    DirectionPreserving, FourAdjacent, MinPower, OracleAccuracy, Regularised, SparseL1,
-    StackedProblem, max_scale_clarabel, subtract_feed_forward,
+    DirectionPreserving, FourAdjacent, MinPower, OracleAccuracy, OracleStatus, Regularised,
+    SparseL1, StackedProblem, max_scale_clarabel, subtract_feed_forward,
 };
 use magnav_core::{
     Actuation, AllocationOutcome, AllocationRequest, CoilLimits, CurrentAllocator, RobotDemand,
@@ -38,31 +38,90 @@ fn abs_scale(problem: &StackedProblem, x: &[f64]) -> f64 {
         .max(1e-300)
 }
 
+/// clarabel's largest scale and its relative accuracy: a fully solved LP is good to 1e-6, one
+/// clarabel only `AlmostSolved` to its reduced tolerances (5e-5 on the gap) to 1e-4. A
+/// `Solved` answer is preferred, from the tight settings first.
+fn largest_scale(problem: &StackedProblem) -> (f64, f64) {
+    let mut almost = None;
+    for accuracy in [OracleAccuracy::Tight, OracleAccuracy::Default] {
+        match max_scale_clarabel(problem, accuracy) {
+            Ok(lp) if lp.status == OracleStatus::Solved => return (lp.extra[0], 1e-6),
+            Ok(lp) if lp.status == OracleStatus::AlmostSolved => {
+                almost.get_or_insert(lp.extra[0]);
+            }
+            _ => {}
+        }
+    }
+    (almost.expect("clarabel solves the direction LP"), 1e-4)
+}
+
+/// Solves a random `Regularised` case and checks the box, the reported residual and that the
+/// projected gradient of the objective vanishes.
+fn regularised_stationarity(
+    seed: u64,
+    n: usize,
+    demand: Demand,
+    ill: bool,
+    mu: f64,
+) -> Result<(), String> {
+    let case = random_case(seed, n, 3, 1, ill, true, demand);
+    let problem = StackedProblem::from_request(&case.request()).unwrap();
+    let lambda = 1e-6;
+    let out = Regularised::new(lambda, mu)
+        .unwrap()
+        .allocate(&case.request())
+        .unwrap();
+    let x = &out.currents_a;
+    if !problem.within_bounds(x) {
+        return Err("outside the box".into());
+    }
+    let AllocationOutcome::LeastSquares { residual } = out.outcome else {
+        return Err(format!("outcome {:?}", out.outcome));
+    };
+    if (residual - problem.residual_norm(x)).abs() > 1e-12 * residual.max(1e-30) {
+        return Err(format!(
+            "residual {residual} is not the currents' {}",
+            problem.residual_norm(x)
+        ));
+    }
+    // Projected gradient of |W(Ax - d)|^2 + lambda sum R x^2 + mu |x - p|^2 vanishes.
+    let w = 1e6;
+    let e: Vec<f64> = problem
+        .apply(x)
+        .iter()
+        .zip(&problem.d)
+        .map(|(a, b)| w * (a - b))
+        .collect();
+    for l in 0..n {
+        let grad = 2.0 * (0..3).map(|r| w * problem.row(r)[l] * e[r]).sum::<f64>()
+            + 2.0 * (lambda * problem.resistance_ohm[l] + mu) * x[l]
+            - 2.0 * mu * problem.previous_a[l];
+        let tol = 1e-7 * (1.0 + grad.abs().max(e.iter().fold(0.0f64, |a, b| a.max(b.abs()))));
+        let (lo, hi) = (problem.lower_a[l], problem.upper_a[l]);
+        let bad = if x[l] <= lo {
+            grad < -tol
+        } else if x[l] >= hi {
+            grad > tol
+        } else {
+            grad.abs() > tol
+        };
+        if bad {
+            return Err(format!(
+                "coil {l} at {} in [{lo}, {hi}] has gradient {grad} (tol {tol})",
+                x[l]
+            ));
+        }
+    }
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
     #[test]
     fn regularised_never_fails_and_is_stationary(seed in any::<u64>(), n in prop::sample::select(vec![4usize, 16, 64]), d in 0u8..4, ill in any::<bool>(), mu in prop::sample::select(vec![0.0, 1e-3])) {
-        let case = random_case(seed, n, 3, 1, ill, true, demand_of(d));
-        let problem = StackedProblem::from_request(&case.request()).unwrap();
-        let lambda = 1e-6;
-        let out = Regularised::new(lambda, mu).unwrap().allocate(&case.request()).unwrap();
-        let x = &out.currents_a;
-        prop_assert!(problem.within_bounds(x));
-        let AllocationOutcome::LeastSquares { residual } = out.outcome else { panic!("{:?}", out.outcome) };
-        prop_assert!((residual - problem.residual_norm(x)).abs() <= 1e-12 * residual.max(1e-30));
-        // Projected gradient of |W(Ax - d)|^2 + lambda sum R x^2 + mu |x - p|^2 vanishes.
-        let w = 1e6;
-        let e: Vec<f64> = problem.apply(x).iter().zip(&problem.d).map(|(a, b)| w * (a - b)).collect();
-        for l in 0..n {
-            let grad = 2.0 * (0..3).map(|r| w * problem.row(r)[l] * e[r]).sum::<f64>()
-                + 2.0 * (lambda * problem.resistance_ohm[l] + mu) * x[l]
-                - 2.0 * mu * problem.previous_a[l];
-            let tol = 1e-7 * (1.0 + grad.abs().max(e.iter().fold(0.0f64, |a, b| a.max(b.abs()))));
-            let (lo, hi) = (problem.lower_a[l], problem.upper_a[l]);
-            if x[l] <= lo { prop_assert!(grad >= -tol); }
-            else if x[l] >= hi { prop_assert!(grad <= tol); }
-            else { prop_assert!(grad.abs() <= tol, "coil {} gradient {}", l, grad); }
+        if let Err(why) = regularised_stationarity(seed, n, demand_of(d), ill, mu) {
+            prop_assert!(false, "{}", why);
         }
     }
 
@@ -122,7 +181,7 @@ proptest! {
                 // Only when even alpha = 0 is unreachable (slew bounds exclude A I = 0).
                 prop_assert!(slew);
                 let lp = max_scale_clarabel(&problem, OracleAccuracy::Default);
-                prop_assert!(lp.map(|s| s.status == current_opt::OracleStatus::Infeasible).unwrap_or(true));
+                prop_assert!(lp.map(|s| s.status == OracleStatus::Infeasible).unwrap_or(true));
             }
             AllocationOutcome::Infeasible => prop_assert!(false, "never Infeasible"),
         }
@@ -182,18 +241,18 @@ proptest! {
         }
         let problem = StackedProblem::from_request(&case.request()).unwrap();
         prop_assert!(problem.n_rows() >= 32, "the case exercises the kernel-only search");
-        let lp = max_scale_clarabel(&problem, OracleAccuracy::Tight).or_else(|_| max_scale_clarabel(&problem, OracleAccuracy::Default)).unwrap();
-        let largest = lp.extra[0].min(1.0);
+        let (largest, accuracy) = largest_scale(&problem);
+        let largest = largest.min(1.0);
         let out = DirectionPreserving::new().allocate(&case.request()).unwrap();
         let x = &out.currents_a;
         prop_assert!(problem.within_bounds(x));
         match out.outcome {
-            AllocationOutcome::Exact => prop_assert!(largest >= 1.0 - 1e-6, "exact where the LP says {}", largest),
+            AllocationOutcome::Exact => prop_assert!(largest >= 1.0 - accuracy, "exact where the LP says {}", largest),
             AllocationOutcome::Scaled { alpha } => {
                 let achieved = problem.apply(x);
                 let err: f64 = achieved.iter().zip(&problem.d).map(|(a, b)| (a - alpha * b).powi(2)).sum::<f64>().sqrt();
                 prop_assert!(err <= 1e-9 * abs_scale(&problem, x), "off direction by {}", err);
-                prop_assert!(alpha <= largest * (1.0 + 1e-6), "alpha {} above the LP's {}", alpha, largest);
+                prop_assert!(alpha <= largest * (1.0 + accuracy), "alpha {} above the LP's {} (to {})", alpha, largest, accuracy);
                 prop_assert!(alpha >= 0.98 * largest, "alpha {} far below the LP's {}", alpha, largest);
             }
             other => prop_assert!(false, "{:?}", other),
@@ -414,4 +473,50 @@ fn regression_direction_probes_start_cold() {
             out.outcome
         );
     }
+}
+
+/// CI drew a zero demand on an ill-conditioned 16-coil problem where the kernel stalled and
+/// `Regularised` returned its unconverged iterate: a coil on its lower bound with a gradient
+/// pushing it inwards.
+#[test]
+fn regression_regularised_does_not_return_a_stalled_iterate() {
+    regularised_stationarity(14_559_776_251_184_364_483, 16, Demand::Zero, true, 0.0).unwrap();
+}
+
+/// A 1000-case run of `direction_preserving_on_a_swarm_finds_a_certified_scale_near_the_largest`
+/// drew a swarm whose probe at alpha = 0.800 (the largest is 0.828) stalled: one residual step
+/// from the optimum, the full Newton step's gain fell below the rounding of the dual value, the
+/// Armijo test rejected it and the tiny steps it accepted instead never converged. The search
+/// then took 0.800 as unreachable.
+#[test]
+fn regression_swarm_probe_accepts_the_full_step_below_the_dual_rounding() {
+    let mut case = swarm_case(1_219_862_932_742_989_644, 16, 12);
+    for demand in &mut case.robots {
+        for target in &mut demand.targets {
+            target.1 *= 1.615_322_775_861_923_7;
+        }
+    }
+    let problem = StackedProblem::from_request(&case.request()).unwrap();
+    let (largest, accuracy) = largest_scale(&problem);
+    let out = DirectionPreserving::new()
+        .allocate(&case.request())
+        .unwrap();
+    let AllocationOutcome::Scaled { alpha } = out.outcome else {
+        panic!("{:?}", out.outcome)
+    };
+    let x = &out.currents_a;
+    assert!(problem.within_bounds(x));
+    let err: f64 = problem
+        .apply(x)
+        .iter()
+        .zip(&problem.d)
+        .map(|(a, b)| (a - alpha * b).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!(
+        err <= 1e-9 * abs_scale(&problem, x),
+        "off direction by {err}"
+    );
+    assert!(alpha <= largest * (1.0 + accuracy));
+    assert!(alpha >= 0.99 * largest, "alpha {alpha}, largest {largest}");
 }
