@@ -323,14 +323,15 @@ impl DualNewton {
                     accepted = true;
                     break;
                 }
-                // The full step crossed kinks of the dual. Halving alone crawls when the dual is
-                // far more curved inside a coil's box than outside (a penalised problem with a
-                // tiny power weight: every coil is free only in a thin slab of multipliers), so
-                // the next try is the maximum of the dual along the step, which lands inside
-                // such a slab. Hard rows (sigma = 0) keep plain halving: near their optimum the
-                // maximum along the step sits on a coil's kink a rounding error away, and
-                // accepting such steps would never reach the rounding exit below.
-                if !exact_tried && p.sigma > 0.0 {
+                // The full and the half step crossed kinks of the dual. Halving alone crawls
+                // when the dual is far more curved inside a coil's box than outside (a tiny
+                // power weight makes every coil free only in a thin slab of multipliers; a
+                // swarm's crowded probes have hundreds of kinks), so the next try is the maximum
+                // of the dual along the step, which lands inside such a slab. A half step that
+                // works is kept: it is usually one kink away from the full step. Hard rows on a
+                // few robots have few kinks and halving reaches them in a step or two, so there
+                // the search stays plain halving (and their traces as they were).
+                if !exact_tried && t < 1.0 && (p.sigma > 0.0 || m >= SPARSE_NEWTON_MIN_ROWS) {
                     exact_tried = true;
                     if let Some(t_max) = self.exact_step(p, slope)
                         && t_max < t
