@@ -848,4 +848,53 @@ mod tests {
             .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()));
         assert!(diff < 1e-9, "truncated and exact optima differ by {diff}");
     }
+
+    proptest::proptest! {
+        /// The exact line search stops where the dual stops rising along the step: the
+        /// directional derivative `s . r(lambda + t s)` vanishes there (g is C^1 and concave
+        /// along the line), and when it reports no maximum the dual still rises far out.
+        #[test]
+        fn exact_step_stops_where_the_dual_stops_rising(
+            a in proptest::collection::vec(-1.0f64..1.0, 36),
+            d in proptest::collection::vec(-3.0f64..3.0, 3),
+            h in proptest::collection::vec(1e-4f64..1.0, 12),
+            lambda in proptest::collection::vec(-2.0f64..2.0, 3),
+            step in proptest::collection::vec(-2.0f64..2.0, 3),
+            sigma in proptest::sample::select(vec![0.0, 1e-3, 1.0]),
+        ) {
+            let (m, n) = (3, 12);
+            let (c, lo, hi) = (vec![0.0; n], vec![-1.0; n], vec![0.5; n]);
+            let p = KernelProblem { m, n, a: &a, d: &d, h: &h, c: &c, lo: &lo, hi: &hi, sigma };
+            let mut k = DualNewton { h_inv: h.iter().map(|v| 1.0 / v).collect(), ..DualNewton::default() };
+            let (mut z, mut x, mut r) = (vec![0.0; n], vec![0.0; n], vec![0.0; m]);
+            evaluate(&p, &k.h_inv, &lambda, &mut z, &mut x, &mut r);
+            let mut slope = dot(&r, &step);
+            k.step.clone_from(&step);
+            if slope < 0.0 {
+                k.step.iter_mut().for_each(|v| *v = -*v);
+                slope = -slope;
+            }
+            proptest::prop_assume!(slope > 1e-9);
+            k.z = z;
+            let (h_inv, dir) = (k.h_inv.clone(), k.step.clone());
+            let along = |t: f64| {
+                let moved: Vec<f64> = lambda.iter().zip(&dir).map(|(l, s)| l + t * s).collect();
+                let (mut z, mut x, mut r) = (vec![0.0; n], vec![0.0; n], vec![0.0; m]);
+                evaluate(&p, &h_inv, &moved, &mut z, &mut x, &mut r);
+                dot(&r, &dir)
+            };
+            match k.exact_step(&p, slope) {
+                Some(t) => {
+                    let scale = slope + dot(&dir, &dir) * (1.0 + sigma * t);
+                    let derivative = along(t);
+                    proptest::prop_assert!(t > 0.0);
+                    proptest::prop_assert!(derivative.abs() <= 1e-9 * scale, "derivative {} at t = {}", derivative, t);
+                }
+                None => {
+                    proptest::prop_assert_eq!(sigma, 0.0);
+                    proptest::prop_assert!(along(1e6) > 0.0);
+                }
+            }
+        }
+    }
 }
