@@ -80,6 +80,12 @@ impl SparseL1 {
 /// it: clarabel's interior point stops up to ~1e-5 of the peak away from the face it converges to.
 const ON_BREAKPOINT_REL: f64 = 1e-4;
 
+/// How much more L1 the point on the face may cost than clarabel's. clarabel stops at a
+/// relative gap and infeasibility of 1e-8, so its point can undercut the exact optimum by about
+/// that much: a vertex that met the rows exactly cost 3.3e-9 more than a point off them by
+/// 1.2e-9 (`regression_sparse_l1_crossover_allows_for_clarabels_accuracy`).
+const L1_SLACK_REL: f64 = 1e-7;
+
 /// The interior-point solution `x` moved onto the optimal face it approximates (a crossover), or
 /// `None` when that does not improve it.
 ///
@@ -139,7 +145,7 @@ fn onto_the_face(problem: &StackedProblem, x: &[f64]) -> Option<Vec<f64>> {
     (v.iter().all(|i| i.is_finite())
         && problem.within_bounds(&v)
         && exact
-        && l1(&v) <= l1(x) * (1.0 + 1e-9))
+        && l1(&v) <= l1(x) * (1.0 + L1_SLACK_REL))
         .then_some(v)
 }
 

@@ -520,3 +520,35 @@ fn regression_swarm_probe_accepts_the_full_step_below_the_dual_rounding() {
     assert!(alpha <= largest * (1.0 + accuracy));
     assert!(alpha >= 0.99 * largest, "alpha {alpha}, largest {largest}");
 }
+
+/// A 1000-case run of `sparse_l1_uses_few_coils_and_fewest_amperes` drew a problem where the
+/// crossover found the vertex (coil 61's 31 uA to zero) but rejected it: it met the rows exactly
+/// and cost 3.3e-9 more amperes than clarabel's point, which missed them by 1.2e-9, within
+/// clarabel's 1e-8 tolerance. Four currents stayed strictly inside their box.
+#[test]
+fn regression_sparse_l1_crossover_allows_for_clarabels_accuracy() {
+    let case = random_case(
+        14_659_644_370_161_028_973,
+        64,
+        3,
+        1,
+        false,
+        false,
+        Demand::Reachable,
+    );
+    let problem = StackedProblem::from_request(&case.request()).unwrap();
+    let x = SparseL1::new()
+        .allocate(&case.request())
+        .unwrap()
+        .currents_a;
+    assert!(problem.within_bounds(&x));
+    assert!(problem.residual_norm(&x) <= 1e-9 * problem.residual_scale(&x));
+    let peak = x.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    let t = 1e-5 * peak;
+    let interior = (0..x.len())
+        .filter(|&l| {
+            x[l].abs() > t && x[l] > problem.lower_a[l] + t && x[l] < problem.upper_a[l] - t
+        })
+        .count();
+    assert!(interior <= 3, "{interior} interior non-zero currents");
+}
