@@ -64,9 +64,9 @@ fn check_case_against_clarabel(case: &Case, ill: bool) {
     assert!(problem.within_bounds(x), "currents leave the box");
     assert_eq!(report.allocation.achieved.len(), robots);
     // Tight tolerances sometimes stall clarabel on nearly dependent rows; then its defaults judge.
+    // On a few such rows both stall: an exact answer is then judged by its own KKT certificate.
     let oracle = min_power_clarabel(&problem, OracleAccuracy::Tight)
-        .or_else(|_| min_power_clarabel(&problem, OracleAccuracy::Default))
-        .unwrap();
+        .or_else(|_| min_power_clarabel(&problem, OracleAccuracy::Default));
     match report.allocation.outcome {
         AllocationOutcome::Exact => {
             let d_scale = norm(&problem.d)
@@ -86,6 +86,9 @@ fn check_case_against_clarabel(case: &Case, ill: bool) {
                 problem.residual_norm(x)
             );
             assert_kkt(&problem, x, &alloc.multipliers());
+            let Ok(oracle) = oracle else {
+                return;
+            };
             assert_ne!(
                 oracle.status,
                 OracleStatus::Infeasible,
@@ -124,7 +127,9 @@ fn check_case_against_clarabel(case: &Case, ill: bool) {
         AllocationOutcome::LeastSquares { residual } => {
             assert!(residual > 0.0);
             assert_eq!(
-                oracle.status,
+                oracle
+                    .expect("clarabel judges a case the fast solver gives up on")
+                    .status,
                 OracleStatus::Infeasible,
                 "fast solver gave up on a feasible case"
             );
@@ -296,4 +301,21 @@ proptest! {
             }
         }
     }
+}
+
+/// A 1000-case run of `matches_clarabel_on_ill_conditioned_rows` drew nearly dependent rows on
+/// which clarabel stops at its iteration limit with both settings, while the fast solver's answer
+/// is exact: the test unwrapped clarabel's error. An exact answer is now judged by its residual
+/// and its KKT conditions, which certify the optimum of a convex QP by themselves.
+#[test]
+fn regression_an_exact_answer_is_judged_by_its_kkt_when_clarabel_gives_up() {
+    check_against_clarabel(
+        8_661_746_248_615_693_486,
+        4,
+        3,
+        1,
+        true,
+        true,
+        Demand::Reachable,
+    );
 }
