@@ -240,7 +240,9 @@ impl DualNewton {
             // of the box meets the rows, whatever the residual looks like (with huge multipliers
             // the rounding floor below would otherwise excuse a large one). The margin covers
             // rounding of g, whose terms cancel when the multipliers are large.
-            if p.sigma == 0.0 && g > p_max + p_max_margin + 1e-10 * self.g_magnitude {
+            if p.sigma == 0.0
+                && (g > p_max + p_max_margin + 1e-10 * self.g_magnitude || self.separates(p))
+            {
                 return KernelStatus::Infeasible;
             }
             // The floor never excuses more than the stagnation tolerance, so far above it (even
@@ -369,6 +371,30 @@ impl DualNewton {
             std::mem::swap(&mut self.z, &mut self.trial_z);
             std::mem::swap(&mut self.r, &mut self.trial_r);
         }
+    }
+
+    /// Whether the current multipliers separate `d` from the box's image (Farkas): every `x` in
+    /// the box has `lambda . A x = (A^T lambda) . x <= sum_i max(lo_i w_i, hi_i w_i)` with
+    /// `w = A^T lambda`, so a `lambda . d` above that support proves `A x = d` has no solution
+    /// in the box.
+    ///
+    /// This fires as soon as the multipliers point along a separating direction, while the
+    /// weak-duality test above waits for their size to push `g` past every primal value: on a
+    /// swarm asked far too much that took the kernel's 100 steps of an m^3 factorisation each.
+    /// The margin covers the rounding of both sums (`w` is recovered from `z = (c + w) / h`).
+    fn separates(&self, p: &KernelProblem<'_>) -> bool {
+        let (mut support, mut magnitude) = (0.0, 0.0);
+        for i in 0..p.n {
+            let w = self.z[i] * p.h[i] - p.c[i];
+            support += (w * p.lo[i]).max(w * p.hi[i]);
+            magnitude += (w.abs() + p.c[i].abs()) * p.lo[i].abs().max(p.hi[i].abs());
+        }
+        let (mut along, mut along_magnitude) = (0.0, 0.0);
+        for (l, d) in self.lambda.iter().zip(p.d) {
+            along += l * d;
+            along_magnitude += (l * d).abs();
+        }
+        along - support > 1e-10 * (magnitude + along_magnitude) + 1e-300
     }
 
     /// Whether the full exact step in `trial_*` stayed on the current iterate's piece of the
@@ -894,6 +920,60 @@ mod tests {
                     proptest::prop_assert_eq!(sigma, 0.0);
                     proptest::prop_assert!(along(1e6) > 0.0);
                 }
+            }
+        }
+    }
+
+    proptest::proptest! {
+        /// The infeasibility verdict is sound: a demand inside the box's image `A [lo, hi]` is
+        /// never called infeasible, and one outside it is, with multipliers that separate it
+        /// (Farkas: `lambda . d` above the support of `A^T lambda` over the box), checked here
+        /// from the problem data alone.
+        #[test]
+        fn infeasible_only_with_a_separating_certificate(
+            a in proptest::collection::vec(-1.0f64..1.0, 24),
+            x0 in proptest::collection::vec(-1.0f64..1.0, 8),
+            push in proptest::collection::vec(-1.0f64..1.0, 3),
+            outside in proptest::bool::ANY,
+        ) {
+            let (m, n) = (3, 8);
+            let (h, c, lo, hi) = (vec![1.0; n], vec![0.0; n], vec![-1.0; n], vec![1.0; n]);
+            let row_l1: f64 = a.iter().map(|v| v.abs()).sum();
+            let mut d: Vec<f64> = (0..m).map(|r| dot(&a[r * n..(r + 1) * n], &x0)).collect();
+            if outside {
+                // Beyond the l1 norm of every row in some direction: outside the image.
+                let len = dot(&push, &push).sqrt();
+                proptest::prop_assume!(len > 1e-3);
+                for (v, p) in d.iter_mut().zip(&push) {
+                    *v += 2.0 * row_l1 * p / len;
+                }
+            }
+            let p = KernelProblem { m, n, a: &a, d: &d, h: &h, c: &c, lo: &lo, hi: &hi, sigma: 0.0 };
+            let mut k = DualNewton::default();
+            let status = k.solve(&p);
+            if outside {
+                proptest::prop_assert_eq!(status, KernelStatus::Infeasible);
+            } else {
+                proptest::prop_assert_ne!(status, KernelStatus::Infeasible);
+            }
+            if status == KernelStatus::Infeasible {
+                let mut w = vec![0.0; n];
+                for (r, l) in k.lambda.iter().enumerate() {
+                    axpy(&mut w, *l, &a[r * n..(r + 1) * n]);
+                }
+                let support: f64 = w.iter().map(|v| v.abs()).sum();
+                let separates = dot(&k.lambda, &d) > support;
+                // Or weak duality: the dual value above every primal value (n / 2 on the box).
+                let g = w
+                    .iter()
+                    .map(|w| {
+                        let x = w.clamp(-1.0, 1.0);
+                        0.5 * x * x - w * x
+                    })
+                    .sum::<f64>()
+                    + dot(&k.lambda, &d);
+                let p_max = 0.5 * n as f64;
+                proptest::prop_assert!(separates || g > p_max, "no certificate");
             }
         }
     }
