@@ -403,8 +403,8 @@ impl DualNewton {
     /// There the dual is one concave quadratic and the exact step goes to its maximum, so it
     /// gains in exact arithmetic. Near the optimum that gain falls below the rounding of `g`
     /// and the Armijo test rejects the very step that lands on the optimum; the tiny steps it
-    /// accepts instead never converge (CI drew such a swarm probe, which stalled 3 % below the
-    /// largest scale).
+    /// accepts instead never converge (a 1000-case proptest run drew such a swarm probe, which
+    /// stalled 3 % below the largest scale).
     fn lands_on_the_piece(&self, p: &KernelProblem<'_>, r_max: f64) -> bool {
         let side = |z: f64, i: usize| (z > p.lo[i]) as u8 + (z >= p.hi[i]) as u8;
         let r_new = self.trial_r.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
