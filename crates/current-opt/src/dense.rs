@@ -32,6 +32,22 @@ pub(crate) fn axpy(y: &mut [f64], alpha: f64, x: &[f64]) {
     }
 }
 
+/// `max_i |v_i|` (0 for an empty slice).
+#[inline]
+pub(crate) fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |acc, x| acc.max(x.abs()))
+}
+
+/// `max (w . x)` over the box `lo <= x <= hi`: `sum_i max(lo_i w_i, hi_i w_i)`. With
+/// `w = A^T lambda` it bounds `lambda . A x` for every `x` in the box (Farkas).
+#[inline]
+pub(crate) fn box_support(w: &[f64], lo: &[f64], hi: &[f64]) -> f64 {
+    w.iter()
+        .zip(lo.iter().zip(hi))
+        .map(|(w, (lo, hi))| (w * lo).max(w * hi))
+        .sum()
+}
+
 /// `sum_i a_i^2 w_i` with four accumulators (see [`dot`]).
 #[inline]
 pub(crate) fn weighted_sq_norm(a: &[f64], w: &[f64]) -> f64 {

@@ -16,7 +16,9 @@
 //! method globally convergent, and once the set of saturated coils is right a full step lands on
 //! the optimum exactly (the dual is quadratic on that piece). See docs/allocation.md.
 
-use crate::dense::{axpy, cholesky_in_place, cholesky_solve, dot, weighted_sq_norm};
+use crate::dense::{
+    axpy, box_support, cholesky_in_place, cholesky_solve, dot, max_abs, weighted_sq_norm,
+};
 
 /// Iteration cap; healthy problems take 1 to 10 steps.
 const MAX_ITERATIONS: usize = 100;
@@ -207,7 +209,7 @@ impl DualNewton {
         // Residual at which `A x` itself is only known to rounding: nothing to polish below it.
         let row_norm_max = row_norm_max.sqrt();
         let eps = (1e-14 * diag_max).max(1e-300);
-        let d_norm = p.d.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        let d_norm = max_abs(p.d);
         // Weak duality: g(lambda) <= primal value <= the largest objective on the box.
         let p_max: f64 = (0..n)
             .map(|i| {
@@ -231,7 +233,7 @@ impl DualNewton {
         loop {
             let x_norm = self.x.iter().map(|v| v * v).sum::<f64>().sqrt();
             let base_tol = REL_TOL * (d_norm + x_norm) + 1e-300;
-            let r_max = self.r.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+            let r_max = max_abs(&self.r);
             // The rounding floor costs an m x n pass: only needed when the plain test fails. It
             // is what Newton steps cannot get under, so it counts only once one was tried: a
             // warm start with large multipliers would otherwise accept the previous tick's
@@ -313,7 +315,7 @@ impl DualNewton {
                         (p.lo[i] < self.trial_z[i] && self.trial_z[i] < p.hi[i])
                             == self.gram_free[i]
                     });
-                    r_new = self.trial_r.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+                    r_new = max_abs(&self.trial_r);
                     same_free_set && r_new <= SPARSE_NEWTON_MIN_GAIN * r_max
                 };
                 if contraction
@@ -382,13 +384,14 @@ impl DualNewton {
     /// weak-duality test above waits for their size to push `g` past every primal value: on a
     /// swarm asked far too much that took the kernel's 100 steps of an m^3 factorisation each.
     /// The margin covers the rounding of both sums (`w` is recovered from `z = (c + w) / h`).
-    fn separates(&self, p: &KernelProblem<'_>) -> bool {
-        let (mut support, mut magnitude) = (0.0, 0.0);
-        for i in 0..p.n {
-            let w = self.z[i] * p.h[i] - p.c[i];
-            support += (w * p.lo[i]).max(w * p.hi[i]);
-            magnitude += (w.abs() + p.c[i].abs()) * p.lo[i].abs().max(p.hi[i].abs());
-        }
+    fn separates(&mut self, p: &KernelProblem<'_>) -> bool {
+        self.scratch.clear();
+        self.scratch
+            .extend((0..p.n).map(|i| self.z[i] * p.h[i] - p.c[i]));
+        let support = box_support(&self.scratch, p.lo, p.hi);
+        let magnitude: f64 = (0..p.n)
+            .map(|i| (self.scratch[i].abs() + p.c[i].abs()) * p.lo[i].abs().max(p.hi[i].abs()))
+            .sum();
         let (mut along, mut along_magnitude) = (0.0, 0.0);
         for (l, d) in self.lambda.iter().zip(p.d) {
             along += l * d;
@@ -407,7 +410,7 @@ impl DualNewton {
     /// stalled 3 % below the largest scale).
     fn lands_on_the_piece(&self, p: &KernelProblem<'_>, r_max: f64) -> bool {
         let side = |z: f64, i: usize| (z > p.lo[i]) as u8 + (z >= p.hi[i]) as u8;
-        let r_new = self.trial_r.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        let r_new = max_abs(&self.trial_r);
         r_new <= SPARSE_NEWTON_MIN_GAIN * r_max
             && (0..p.n).all(|i| side(self.z[i], i) == side(self.trial_z[i], i))
     }
@@ -484,12 +487,7 @@ impl DualNewton {
     fn build_significant(&mut self, p: &KernelProblem<'_>) {
         let (m, n) = (p.m, p.n);
         let floors: Vec<f64> = (0..m)
-            .map(|r| {
-                SPARSE_NEWTON_DROP
-                    * p.a[r * n..(r + 1) * n]
-                        .iter()
-                        .fold(0.0f64, |acc, v| acc.max(v.abs()))
-            })
+            .map(|r| SPARSE_NEWTON_DROP * max_abs(&p.a[r * n..(r + 1) * n]))
             .collect();
         // Two row-major passes (count per coil, then fill): the matrix is read along its rows.
         self.sig_ptr.clear();
@@ -625,8 +623,7 @@ impl DualNewton {
             return;
         }
         self.factor_gram(p, eps);
-        let r_max = |r: &[f64]| r.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
-        let mut current = r_max(&self.r);
+        let mut current = max_abs(&self.r);
         if current == 0.0 {
             return;
         }
@@ -662,7 +659,7 @@ impl DualNewton {
                     - dot(&p.a[r * n..(r + 1) * n], &self.trial_x)
                     - p.sigma * self.trial_lambda[r];
             }
-            let trial = r_max(&self.trial_r);
+            let trial = max_abs(&self.trial_r);
             if trial >= current {
                 return;
             }

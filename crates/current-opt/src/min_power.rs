@@ -3,7 +3,7 @@
 use magnav_core::{AllocError, Allocation, AllocationOutcome, AllocationRequest, CurrentAllocator};
 use serde::{Deserialize, Serialize};
 
-use crate::dense::{axpy, dot};
+use crate::dense::{axpy, box_support, dot};
 use crate::dual_newton::{DualNewton, KernelProblem, KernelStatus};
 use crate::problem::StackedProblem;
 use crate::report::{AllocationReport, allocation_of, report_of};
@@ -93,11 +93,7 @@ impl MinPowerCore {
         for (r, yr) in y.iter().enumerate() {
             axpy(&mut z, *yr, &self.a_n[r * n..(r + 1) * n]);
         }
-        let support: f64 = z
-            .iter()
-            .zip(problem.lower_a.iter().zip(&problem.upper_a))
-            .map(|(z, (lo, hi))| (z * lo).max(z * hi))
-            .sum();
+        let support = box_support(&z, &problem.lower_a, &problem.upper_a);
         let along = dot(&self.d_n, y);
         let bound = support / along;
         (along > 0.0 && bound.is_finite() && bound >= 0.0).then_some(bound)
