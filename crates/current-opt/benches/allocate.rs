@@ -5,7 +5,7 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use current_opt::{
-    DirectionPreserving, MinPower, OracleAccuracy, StackedProblem, max_scale_clarabel,
+    DirectionPreserving, MinPower, OracleAccuracy, RobotScales, StackedProblem, max_scale_clarabel,
     min_power_clarabel,
 };
 use magnav_core::{
@@ -309,6 +309,21 @@ fn crowded_swarm(c: &mut Criterion) {
             b.iter(|| black_box(dp.allocate(black_box(&request)).unwrap()));
         });
     }
+    let mut per_robot = RobotScales::new();
+    let out = per_robot.allocate(&request).unwrap();
+    let scales = per_robot.scales();
+    eprintln!(
+        "crowded_swarm_100robots_32x32: robot scales: smallest {:?}, median {:.4}",
+        out.outcome,
+        {
+            let mut s = scales.to_vec();
+            s.sort_by(f64::total_cmp);
+            s[s.len() / 2]
+        }
+    );
+    group.bench_function("robot_scales", |b| {
+        b.iter(|| black_box(per_robot.allocate(black_box(&request)).unwrap()));
+    });
     group.bench_function("clarabel_max_scale", |b| {
         b.iter(|| {
             black_box(max_scale_clarabel(black_box(&problem), OracleAccuracy::Tight).unwrap())

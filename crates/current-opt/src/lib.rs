@@ -13,6 +13,8 @@
 //!   answers, reports the residual.
 //! * [`DirectionPreserving`]: the largest `alpha <= 1` with `A I = alpha d` reachable, then min
 //!   power at that alpha: a saturated robot slows down instead of drifting sideways.
+//! * [`RobotScales`]: one such scale per robot, `A_k I = s_k d_k`, at min power plus a cost
+//!   per unit of shortfall: in a swarm one crowded robot slows only itself and its neighbours.
 //! * [`SparseL1`]: `min sum |I|` (the seed's Eq. 11 posed properly), an LP with clarabel.
 //! * [`ConstrainedAllocator`]: min power with the optional constraints of
 //!   [`ConstraintOptions`] (total power, supply current, field direction for soft-magnetic
@@ -61,6 +63,7 @@ mod oracle;
 mod problem;
 mod regularised;
 mod report;
+mod robot_scales;
 mod sparse_l1;
 
 pub use config::{ConfigError, RowWeights};
@@ -72,6 +75,7 @@ pub use direction::DirectionPreserving;
 pub use feed_forward::subtract_feed_forward;
 pub use four_adjacent::FourAdjacent;
 pub use regularised::Regularised;
+pub use robot_scales::{DEFAULT_SHORTFALL_COST_W, FALLBACK_SCALE_TOLERANCE, RobotScales};
 pub use sparse_l1::SparseL1;
 
 pub use min_power::{InfeasiblePolicy, MinPower};

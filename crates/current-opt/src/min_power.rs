@@ -33,6 +33,9 @@ pub(crate) struct MinPowerCore {
     warm_lambda: Vec<f64>,
     /// Start every solve from zero instead (reproducible, history-free answers).
     pub(crate) cold_start: bool,
+    /// The linear term `c` of the objective `1/2 sum R x^2 - c.x` of [`Self::solve_scaled`]
+    /// (empty: zero, plain min power).
+    pub(crate) linear: Vec<f64>,
     pub(crate) kernel: DualNewton,
 }
 
@@ -62,7 +65,11 @@ impl MinPowerCore {
                 a: &self.a_n,
                 d: &self.d_scaled,
                 h: &problem.resistance_ohm,
-                c: &self.zeros,
+                c: if self.linear.is_empty() {
+                    &self.zeros
+                } else {
+                    &self.linear
+                },
                 lo: &problem.lower_a,
                 hi: &problem.upper_a,
                 sigma: 0.0,
@@ -100,11 +107,17 @@ impl MinPowerCore {
     }
 
     pub(crate) fn solve_least_squares(&mut self, problem: &StackedProblem) -> KernelStatus {
+        // The power weight sits eight orders below the residual's: it only breaks ties.
+        self.solve_penalised(problem, 1e-8)
+    }
+
+    /// The currents in the box that minimise the row-normalised squared residual plus `rel`
+    /// times a power term scaled to it (rows are unit-norm, so an average column has squared
+    /// norm m / n: `rel` = 1 weighs the power like the residual).
+    pub(crate) fn solve_penalised(&mut self, problem: &StackedProblem, rel: f64) -> KernelStatus {
         let n = problem.n_coils.max(1);
         let mean_r = problem.resistance_ohm.iter().sum::<f64>() / n as f64;
-        // Rows are unit-norm, so an average column has squared norm m / n; the power weight sits
-        // eight orders below it.
-        let weight = 1e-8 * (problem.n_rows().max(1) as f64 / n as f64) / mean_r;
+        let weight = rel * (problem.n_rows().max(1) as f64 / n as f64) / mean_r;
         self.h_ls.clear();
         self.h_ls
             .extend(problem.resistance_ohm.iter().map(|r| weight * r));

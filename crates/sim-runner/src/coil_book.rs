@@ -14,7 +14,7 @@ use crate::sim::{Event, SimError, allocate_joint, make_allocator};
 pub struct CoilBook {
     allocator: Box<dyn CurrentAllocator>,
     /// The joint allocator of a swarm ([`crate::sim::allocate_swarm`]).
-    swarm: current_opt::DirectionPreserving,
+    swarm: current_opt::RobotScales,
     hardware: HardwareLoop,
     rig_limits: Vec<magnav_core::CoilLimits>,
     /// The currents commanded this tick, A.
@@ -40,6 +40,8 @@ pub struct CoilBook {
     power_budget_w: f64,
     /// Ticks whose demand was scaled down to the power budget.
     pub power_limited: usize,
+    /// Each robot's own scale when the last allocation was a crowded swarm's (else empty).
+    robot_scales: Vec<f64>,
 }
 
 impl CoilBook {
@@ -75,6 +77,7 @@ impl CoilBook {
             backed_off: 0,
             power_budget_w: f64::INFINITY,
             power_limited: 0,
+            robot_scales: Vec::new(),
         })
     }
 
@@ -152,6 +155,12 @@ impl CoilBook {
             t_s: t,
             what: e.to_string(),
         })?;
+        self.robot_scales.clear();
+        if rows >= crate::sim::SWARM_ROWS
+            && matches!(allocation.outcome, AllocationOutcome::Scaled { .. })
+        {
+            self.robot_scales.extend_from_slice(self.swarm.scales());
+        }
         for k in dropped {
             events.push(Event {
                 t_s: t,
@@ -171,6 +180,7 @@ impl CoilBook {
                 match backed {
                     Some(a) => {
                         self.backed_off += 1;
+                        self.robot_scales.clear();
                         a
                     }
                     None => allocation,
@@ -208,6 +218,7 @@ impl CoilBook {
             }
             if let Some(a) = found {
                 self.power_limited += 1;
+                self.robot_scales.clear();
                 allocation = a;
             }
         }
@@ -244,6 +255,17 @@ impl CoilBook {
             .map(|a| (a.len() >= 2).then(|| Vec2::new(a[0], a[1])))
             .collect();
         Ok((allocation, achieved))
+    }
+
+    /// What the last allocation did for robot `k` whose joint outcome was `joint`: a crowded
+    /// swarm's robots each have their own scale ([`current_opt::RobotScales`]).
+    #[must_use]
+    pub fn robot_outcome(&self, k: usize, joint: AllocationOutcome) -> AllocationOutcome {
+        match self.robot_scales.get(k) {
+            Some(s) if *s >= 1.0 => AllocationOutcome::Exact,
+            Some(s) => AllocationOutcome::Scaled { alpha: *s },
+            None => joint,
+        }
     }
 
     /// The minimum-power allocation of every demand scaled by `scale` around `keep` (see

@@ -253,9 +253,6 @@ struct Agent {
 /// ([`allocate_swarm`]).
 pub const SWARM_ROWS: usize = 32;
 
-/// Relative tolerance of a swarm's common scale (see [`allocate_swarm`]).
-pub const SWARM_SCALE_TOLERANCE: f64 = 0.1;
-
 /// One allocation for every robot, in which a robot the coils cannot serve (off the array, say)
 /// does not spoil the others: when the joint problem is not exact, the robots that cannot be
 /// served alone are dropped (their targets freed) and the rest are allocated again. Returns the
@@ -286,38 +283,35 @@ pub fn allocate_joint(
 }
 
 /// The joint allocation of a swarm ([`SWARM_ROWS`] rows or more): `swarm` (kept from tick to
-/// tick, so its exact solve starts warm like the scenario's allocator) first, then `allocator`'s
-/// fallback only when no common scale is reachable.
+/// tick, so its exact solve starts warm like the scenario's allocator) first, then
+/// `allocator`'s fallback only when not even zero force is reachable (slew bounds).
 ///
 /// A reachable demand gets the same min-power optimum as [`allocate_joint`]. An unreachable one
-/// gets one common scale within [`SWARM_SCALE_TOLERANCE`] below the largest, every robot keeping
-/// its direction, and a robot the coils cannot serve alone is scaled or dropped as there. What
-/// differs is the cost of a crowded tick (100 robots on 1024 coils): `allocate_joint` pays for
-/// the allocator's least-squares fallback (100 stalled steps of the kernel, 0.5 s) before it
-/// looks for the scale, and then the scale to 1e-9 (seconds); here the scale comes first and
-/// is found to 10 %, a few warm probes away from the failed solve's weak-duality bound.
+/// gets one scale per robot ([`current_opt::RobotScales`]): every robot keeps its direction, and
+/// the robots whose coils are saturated by their neighbours slow down while the rest of the
+/// swarm goes on. [`allocate_joint`]'s common scale made the robot with the least reach set
+/// the pace of all 100 (scales of 0.05 to 0.5 for whole seconds of the 100-robot scenario), at
+/// a search of many exact solves; here one exact solve of the shortfall problem answers, and a
+/// robot its coils cannot serve alone needs no special case (it simply gets a small scale).
 ///
 /// # Errors
 /// As [`CurrentAllocator::allocate`].
 pub fn allocate_swarm(
-    swarm: &mut current_opt::DirectionPreserving,
+    swarm: &mut current_opt::RobotScales,
     allocator: &mut dyn CurrentAllocator,
     request: &AllocationRequest<'_>,
 ) -> Result<(magnav_core::Allocation, Vec<usize>), magnav_core::AllocError> {
-    let (allocation, dropped) = allocate_dropping(swarm, request)?;
+    let allocation = swarm.allocate(request)?;
     match allocation.outcome {
-        AllocationOutcome::Exact => Ok((allocation, dropped)),
-        AllocationOutcome::Scaled { alpha } if alpha > 0.0 => Ok((allocation, dropped)),
+        AllocationOutcome::Exact | AllocationOutcome::Scaled { .. } => Ok((allocation, Vec::new())),
         _ => allocate_dropping(allocator, request),
     }
 }
 
-/// A direction-preserving allocator for [`allocate_swarm`].
+/// The allocator of [`allocate_swarm`].
 #[must_use]
-pub fn swarm_allocator() -> current_opt::DirectionPreserving {
-    current_opt::DirectionPreserving::new()
-        .with_tolerance(SWARM_SCALE_TOLERANCE)
-        .unwrap_or_default()
+pub fn swarm_allocator() -> current_opt::RobotScales {
+    current_opt::RobotScales::new()
 }
 
 fn allocate_dropping(
@@ -1302,7 +1296,6 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             }
         }
 
-        let outcome_label = outcome_label(allocation.outcome);
         // Goals, metrics, trace.
         for (k, a) in agents.iter_mut().enumerate() {
             let p = a.truth.pose.p_world;
@@ -1366,7 +1359,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                 fy_demand_n: forces[k].y,
                 fx_true_n: true_force[k].x,
                 fy_true_n: true_force[k].y,
-                outcome: outcome_label.clone(),
+                outcome: outcome_label(coils.robot_outcome(k, allocation.outcome)),
             });
         }
         clock.tick_done();
@@ -1577,10 +1570,11 @@ mod tests {
         (robots, limits)
     }
 
-    /// A crowded swarm keeps every robot's direction at one scale within the tolerance below
-    /// the largest (clarabel's LP), without the least-squares detour.
+    /// A crowded swarm keeps every robot's direction at its own scale, in the box, and moves
+    /// faster on average than at the largest common scale (clarabel's LP), which slows every
+    /// robot to the pace of the most crowded one.
     #[test]
-    fn a_crowded_swarm_gets_one_scale_within_the_tolerance_of_the_largest() {
+    fn a_crowded_swarm_gets_one_scale_per_robot() {
         for seed in 0..4 {
             let (robots, limits) = swarm_request(seed, 3.0);
             let n = limits.len();
@@ -1597,31 +1591,27 @@ mod tests {
                     .unwrap()
                     .extra[0];
             assert!(largest < 1.0, "seed {seed}: the swarm must be crowded");
-            let (a, dropped) = allocate_swarm(
-                &mut swarm_allocator(),
-                &mut current_opt::MinPower::new(),
-                &request,
-            )
-            .unwrap();
+            let mut swarm = swarm_allocator();
+            let (a, dropped) =
+                allocate_swarm(&mut swarm, &mut current_opt::MinPower::new(), &request).unwrap();
             assert!(dropped.is_empty());
             let AllocationOutcome::Scaled { alpha } = a.outcome else {
                 panic!("seed {seed}: {:?}", a.outcome)
             };
+            let scales = swarm.scales().to_vec();
+            assert_eq!(alpha, scales.iter().copied().fold(1.0, f64::min));
+            let mean = scales.iter().sum::<f64>() / scales.len() as f64;
             assert!(
-                alpha <= largest * (1.0 + 1e-6),
-                "seed {seed}: {alpha} vs {largest}"
-            );
-            assert!(
-                alpha >= (1.0 - SWARM_SCALE_TOLERANCE) * largest,
-                "seed {seed}: {alpha} vs {largest}"
+                mean > largest,
+                "seed {seed}: mean scale {mean} vs {largest}"
             );
             assert!(problem.within_bounds(&a.currents_a));
-            for d in &robots {
+            for (d, s) in robots.iter().zip(&scales) {
                 let f = d.actuation.apply(&a.currents_a);
                 for (fr, (_, t)) in f.iter().zip(&d.targets) {
                     assert!(
-                        (fr - alpha * t).abs() <= 1e-9 * t.abs().max(1e-9),
-                        "seed {seed}"
+                        (fr - s * t).abs() <= 1e-9 * t.abs().max(1e-9),
+                        "seed {seed}: {fr} vs {s} x {t}"
                     );
                 }
             }

@@ -1,0 +1,282 @@
+//! `RobotScales`: every robot's demand scaled by its own factor, so that one robot's shortage
+//! does not slow the others.
+
+use magnav_core::{AllocError, Allocation, AllocationOutcome, AllocationRequest, CurrentAllocator};
+
+use crate::config::ConfigError;
+use crate::direction::DirectionPreserving;
+use crate::dual_newton::KernelStatus;
+use crate::min_power::MinPowerCore;
+use crate::problem::StackedProblem;
+use crate::report::{AllocationReport, allocation_of, report_of};
+
+/// `A I = diag(s) d` with one scale `0 <= s_k <= 1` per robot (every robot keeps its direction),
+/// at the least power plus a cost for every robot's shortfall.
+///
+/// [`DirectionPreserving`](crate::DirectionPreserving) gives all robots one common scale, so in
+/// a swarm the robot with the least reach (over a coil line, or beside a hot coil) slows every
+/// other robot down to its pace. Here each robot gets its own scale. With the shortfall `t_k =
+/// 1 - s_k` of robot k,
+///
+/// ```text
+/// min  sum_l R_l I_l^2 + w sum_k t_k^2   s.t.  A I + D t = d,  lo <= I <= hi,  0 <= t <= 1
+/// ```
+///
+/// where column k of `D` is robot k's demand on its own rows. That is the min-power problem of
+/// [`MinPower`](crate::MinPower) with one virtual coil per robot whose "current" is its
+/// shortfall and whose "resistance" is `w`, so the same exact kernel solves it in one go, and it
+/// is always feasible (`t = 1`, `I = 0`) when zero current is admissible. `w` (W) is what
+/// dropping a robot's demand entirely is worth in coil power: a robot whose demand costs the
+/// marginal power `p` (W per unit of scale) gives up about `p / (2 w)` of it, so with the default
+/// [`DEFAULT_SHORTFALL_COST_W`] a robot whose coils are not shared loses a few percent at most,
+/// and robots that compete for saturated coils share the shortfall, the most expensive losing
+/// the most.
+///
+/// The kernel solves it in the scales themselves (`A I - D s = 0`, with a linear term for
+/// `w (1 - s_k)^2`): a robot asked a million times its reach has a scale near 1e-6, which as
+/// `1 - t_k` would lose its digits. [`RobotScales::shortfall_problem`] is the shortfall form,
+/// the oracle's.
+///
+/// The demand as asked is tried first (outcome `Exact`, the min-power currents). Otherwise the
+/// outcome is `Scaled { alpha }` with the smallest robot scale, and [`RobotScales::scales`] gives
+/// all of them. Should the shortfall solve stall (warm, then cold), one certified common scale
+/// for all as [`DirectionPreserving`] finds it; when not even zero force is reachable (slew
+/// bounds), its least-squares fallback.
+#[derive(Debug, Clone)]
+pub struct RobotScales {
+    problem: StackedProblem,
+    augmented: StackedProblem,
+    core: MinPowerCore,
+    shortfall: MinPowerCore,
+    shortfall_cost_w: f64,
+    common: DirectionPreserving,
+    scales: Vec<f64>,
+    fell_back: bool,
+    iterations: usize,
+}
+
+/// Relative tolerance of the common scale of the fallback ([`DirectionPreserving::with_tolerance`]).
+pub const FALLBACK_SCALE_TOLERANCE: f64 = 0.1;
+
+/// What a robot's full shortfall costs by default, W: a hundred times the coil power a robot
+/// needs between two coils of a microcoil array.
+pub const DEFAULT_SHORTFALL_COST_W: f64 = 100.0;
+
+impl Default for RobotScales {
+    fn default() -> Self {
+        Self {
+            problem: StackedProblem::default(),
+            augmented: StackedProblem::default(),
+            core: MinPowerCore::default(),
+            shortfall: MinPowerCore::default(),
+            shortfall_cost_w: DEFAULT_SHORTFALL_COST_W,
+            common: DirectionPreserving::new()
+                .with_tolerance(FALLBACK_SCALE_TOLERANCE)
+                .unwrap_or_default(),
+            scales: Vec::new(),
+            fell_back: false,
+            iterations: 0,
+        }
+    }
+}
+
+impl RobotScales {
+    /// A new allocator with [`DEFAULT_SHORTFALL_COST_W`].
+    #[must_use]
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// With the cost `w` (W) of a robot's full shortfall.
+    ///
+    /// # Errors
+    /// [`ConfigError::Invalid`] unless `w` is finite and positive.
+    pub fn with_shortfall_cost(mut self, w: f64) -> Result<Self, ConfigError> {
+        if !(w.is_finite() && w > 0.0) {
+            return Err(ConfigError::Invalid {
+                name: "shortfall_cost_w",
+                value: w,
+            });
+        }
+        self.shortfall_cost_w = w;
+        Ok(self)
+    }
+
+    /// The scale each robot's demand got in the last allocation (all 1 when it was exact), in
+    /// request order; empty after a least-squares answer.
+    #[must_use]
+    pub fn scales(&self) -> &[f64] {
+        &self.scales
+    }
+
+    /// Whether the last allocation fell back to one common scale for every robot (the shortfall
+    /// solve stalled or was infeasible).
+    #[must_use]
+    pub fn last_fell_back(&self) -> bool {
+        self.fell_back
+    }
+
+    /// Allocates and returns the diagnostics as well.
+    ///
+    /// # Errors
+    /// [`AllocError`] for non-finite or inconsistent input.
+    pub fn allocate_report(
+        &mut self,
+        request: &AllocationRequest<'_>,
+    ) -> Result<AllocationReport, AllocError> {
+        let allocation = self.allocate(request)?;
+        Ok(report_of(&self.problem, allocation, self.iterations))
+    }
+
+    /// The min-power problem with one shortfall column per robot (see the type's docs): its
+    /// first `n_coils` variables are the coils, then robot k's shortfall `t_k` times `c_k`
+    /// amperes, its upper bound (see `augment_into`).
+    #[must_use]
+    pub fn shortfall_problem(&self, problem: &StackedProblem) -> StackedProblem {
+        let mut out = StackedProblem::default();
+        augment_into(problem, self.shortfall_cost_w, &mut out);
+        out
+    }
+
+    /// Allocates for an already stacked problem.
+    #[must_use]
+    pub fn allocate_problem(&mut self, problem: &StackedProblem) -> Allocation {
+        self.scales.clear();
+        self.scales.resize(problem.n_robots, 1.0);
+        self.fell_back = false;
+        self.core.prepare(problem);
+        if self.core.solve_scaled(problem, 1.0, true) == KernelStatus::Converged {
+            self.iterations = self.core.kernel.iterations;
+            return allocation_of(
+                problem,
+                self.core.kernel.x.clone(),
+                AllocationOutcome::Exact,
+            );
+        }
+        let mut augmented = std::mem::take(&mut self.augmented);
+        scale_form_into(problem, self.shortfall_cost_w, &mut augmented);
+        self.shortfall.prepare(&augmented);
+        let n = problem.n_coils;
+        self.shortfall.linear.clear();
+        self.shortfall.linear.resize(n, 0.0);
+        self.shortfall.linear.extend(
+            augmented.upper_a[n..]
+                .iter()
+                .map(|c| self.shortfall_cost_w / c),
+        );
+        let mut status = self.shortfall.solve_scaled(&augmented, 1.0, true);
+        self.iterations = self.core.kernel.iterations + self.shortfall.kernel.iterations;
+        if status != KernelStatus::Converged {
+            // A warm start from a distant tick's multipliers can stall where a cold one does not.
+            status = self.shortfall.solve_scaled(&augmented, 1.0, false);
+            self.iterations += self.shortfall.kernel.iterations;
+        }
+        self.augmented = augmented;
+        if status != KernelStatus::Converged {
+            return self.common_scale(problem);
+        }
+        let x = &self.shortfall.kernel.x;
+        let amperes = &self.augmented.upper_a[n..];
+        for ((s, u), c) in self.scales.iter_mut().zip(&x[n..]).zip(amperes) {
+            *s = (u / c).clamp(0.0, 1.0);
+        }
+        let smallest = self.scales.iter().copied().fold(1.0, f64::min);
+        allocation_of(
+            problem,
+            x[..n].to_vec(),
+            AllocationOutcome::Scaled { alpha: smallest },
+        )
+    }
+}
+
+impl RobotScales {
+    /// The fallback when the shortfall problem stalls or is infeasible: one certified common
+    /// scale for every robot ([`DirectionPreserving`], to [`FALLBACK_SCALE_TOLERANCE`]), and its
+    /// least-squares answer only when not even zero force is reachable.
+    fn common_scale(&mut self, problem: &StackedProblem) -> Allocation {
+        self.fell_back = true;
+        let out = self.common.allocate_problem(problem);
+        let alpha = match out.outcome {
+            AllocationOutcome::Exact => 1.0,
+            AllocationOutcome::Scaled { alpha } => alpha,
+            AllocationOutcome::LeastSquares { .. } | AllocationOutcome::Infeasible => {
+                self.scales.clear();
+                return out;
+            }
+        };
+        self.scales.iter_mut().for_each(|s| *s = alpha);
+        out
+    }
+}
+
+/// Writes into `out` the problem of `problem` with one shortfall column per robot (its demand on
+/// its own rows, see [`RobotScales`]), in amperes: column k is `d_k / c_k` with bounds `[0, c_k]`
+/// and resistance `w / c_k^2`, where `c_k` is the current robot k's strongest coil would need
+/// for its largest row. The problem is the same (`t_k = u_k / c_k`), but its columns are all of
+/// one size, so a demand a million times beyond the coils does not swamp the coils' entries of
+/// the row-normalised rows the kernel works on.
+fn augment_into(problem: &StackedProblem, w: f64, out: &mut StackedProblem) {
+    let (n, robots) = (problem.n_coils, problem.n_robots);
+    let amperes = shortfall_units(problem);
+    out.clone_from(problem);
+    out.n_coils = n + robots;
+    out.a.clear();
+    for r in 0..problem.n_rows() {
+        out.a.extend_from_slice(problem.row(r));
+        let at = out.a.len();
+        out.a.resize(at + robots, 0.0);
+        let k = problem.robot_of_row[r];
+        out.a[at + k] = problem.d[r] / amperes[k];
+    }
+    out.lower_a.resize(n + robots, 0.0);
+    out.upper_a.extend_from_slice(&amperes);
+    out.resistance_ohm
+        .extend(amperes.iter().map(|c| w / (c * c)));
+    out.previous_a.resize(n + robots, 0.0);
+}
+
+/// Writes into `out` the form the kernel solves: the same problem in the scales `s_k = 1 - t_k`
+/// instead of the shortfalls, `A I - D s = 0` with `u_k = c_k s_k` in `[0, c_k]` and the
+/// objective `sum R I^2 + w sum (1 - u_k / c_k)^2`, whose linear part the caller sets. A robot
+/// asked a million times its reach gets a scale near 1e-6: as `1 - t_k` it would be the
+/// difference of two numbers near 1 and lose its digits, as `u_k / c_k` it keeps them.
+fn scale_form_into(problem: &StackedProblem, w: f64, out: &mut StackedProblem) {
+    augment_into(problem, w, out);
+    let (n, robots) = (problem.n_coils, problem.n_robots);
+    let width = n + robots;
+    for r in 0..problem.n_rows() {
+        let k = problem.robot_of_row[r];
+        out.a[r * width + n + k] *= -1.0;
+    }
+    out.d.iter_mut().for_each(|v| *v = 0.0);
+}
+
+/// Per robot, `c_k` of [`augment_into`]: its largest demand over its largest actuation entry
+/// (1 for a robot asked nothing or with no actuation).
+fn shortfall_units(problem: &StackedProblem) -> Vec<f64> {
+    let mut demand = vec![0.0f64; problem.n_robots];
+    let mut reach = vec![0.0f64; problem.n_robots];
+    for r in 0..problem.n_rows() {
+        let k = problem.robot_of_row[r];
+        demand[k] = demand[k].max(problem.d[r].abs());
+        reach[k] = reach[k].max(crate::dense::max_abs(problem.row(r)));
+    }
+    demand
+        .iter()
+        .zip(&reach)
+        .map(|(d, a)| {
+            let c = d / a;
+            if c.is_finite() && c > 0.0 { c } else { 1.0 }
+        })
+        .collect()
+}
+
+impl CurrentAllocator for RobotScales {
+    fn allocate(&mut self, request: &AllocationRequest<'_>) -> Result<Allocation, AllocError> {
+        self.problem.fill_from_request(request)?;
+        let problem = std::mem::take(&mut self.problem);
+        let out = self.allocate_problem(&problem);
+        self.problem = problem;
+        Ok(out)
+    }
+}

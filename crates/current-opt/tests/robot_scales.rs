@@ -1,0 +1,214 @@
+//! `RobotScales`: one scale per robot, each robot's force parallel to its demand, and the
+//! optimum of the shortfall problem (clarabel as the oracle).
+#![allow(clippy::unwrap_used, clippy::needless_range_loop)]
+
+mod common;
+
+use common::{Demand, random_case, swarm_case};
+use current_opt::{
+    DirectionPreserving, MinPower, OracleAccuracy, OracleStatus, RobotScales, StackedProblem,
+    max_scale_clarabel, min_power_clarabel,
+};
+use magnav_core::{AllocationOutcome, CurrentAllocator};
+use proptest::prelude::*;
+
+/// `sum R I^2` over the coils plus `w sum t^2` over the shortfalls of `x` on the shortfall
+/// problem (its shortfall columns' resistances are `w / c_k^2` on `t_k c_k`).
+fn objective(shortfall: &StackedProblem, x: &[f64]) -> f64 {
+    shortfall.power_w(x)
+}
+
+/// Checks one allocation of `case`: box, robot scales in [0, 1], every robot's rows at its scale
+/// times its demand, and (when scaled) the shortfall problem's optimum per clarabel.
+fn check(
+    case: &common::Case,
+    allocator: &mut RobotScales,
+) -> Result<AllocationOutcome, TestCaseError> {
+    let problem = StackedProblem::from_request(&case.request()).unwrap();
+    let out = allocator.allocate(&case.request()).unwrap();
+    let x = &out.currents_a;
+    prop_assert!(problem.within_bounds(x));
+    let scales = allocator.scales().to_vec();
+    prop_assert_eq!(scales.len(), problem.n_robots);
+    prop_assert!(
+        scales.iter().all(|s| (0.0..=1.0).contains(s)),
+        "{:?}",
+        scales
+    );
+    let achieved = problem.apply(x);
+    // Round-off is relative to the demand and to the terms A_rl I_l that make up each row.
+    let scale: f64 = problem.d.iter().map(|v| v.abs()).sum::<f64>()
+        + (0..problem.n_rows())
+            .map(|r| {
+                problem
+                    .row(r)
+                    .iter()
+                    .zip(x)
+                    .map(|(a, i)| (a * i).abs())
+                    .sum::<f64>()
+            })
+            .sum::<f64>()
+        + 1e-300;
+    for r in 0..problem.n_rows() {
+        let want = scales[problem.robot_of_row[r]] * problem.d[r];
+        prop_assert!(
+            (achieved[r] - want).abs() <= 1e-8 * scale,
+            "row {}: {} for {} (robot scale {})",
+            r,
+            achieved[r],
+            want,
+            scales[problem.robot_of_row[r]]
+        );
+    }
+    match out.outcome {
+        AllocationOutcome::Exact => prop_assert!(scales.iter().all(|s| *s == 1.0)),
+        AllocationOutcome::Scaled { alpha } if allocator.last_fell_back() => {
+            // The shortfall solve stalled: one certified common scale for all.
+            prop_assert!(scales.iter().all(|s| *s == alpha));
+        }
+        AllocationOutcome::Scaled { alpha } => {
+            let smallest = scales.iter().copied().fold(1.0, f64::min);
+            prop_assert_eq!(alpha, smallest);
+            let shortfall = allocator.shortfall_problem(&problem);
+            // The shortfall variables are in amperes: t_k times their upper bound.
+            let mut ours = x.clone();
+            let n = problem.n_coils;
+            ours.extend(
+                scales
+                    .iter()
+                    .enumerate()
+                    .map(|(k, s)| (1.0 - s) * shortfall.upper_a[n + k]),
+            );
+            prop_assert!(shortfall.within_bounds(&ours));
+            let oracle = min_power_clarabel(&shortfall, OracleAccuracy::Tight)
+                .or_else(|_| min_power_clarabel(&shortfall, OracleAccuracy::Default))
+                .unwrap();
+            prop_assert!(matches!(
+                oracle.status,
+                OracleStatus::Solved | OracleStatus::AlmostSolved
+            ));
+            let (a, b) = (
+                objective(&shortfall, &ours),
+                objective(&shortfall, &oracle.currents_a),
+            );
+            prop_assert!(
+                a <= b * (1.0 + 1e-5) + 1e-9,
+                "objective {} above clarabel's {}",
+                a,
+                b
+            );
+        }
+        other => prop_assert!(false, "{:?}", other),
+    }
+    Ok(out.outcome)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+
+    /// 12 to 20 robots on a 16 x 16 array asked up to three times what the coils can make
+    /// together: every robot's force is its own scale times its demand, and the scales are
+    /// the optimum of the shortfall problem.
+    #[test]
+    fn every_robot_keeps_its_direction_at_the_optimal_scales(seed in any::<u64>(), robots in 12usize..=20, k in 0.5f64..3.0) {
+        let mut case = swarm_case(seed, 16, robots);
+        for demand in &mut case.robots {
+            for target in &mut demand.targets {
+                target.1 *= k;
+            }
+        }
+        let outcome = check(&case, &mut RobotScales::new())?;
+        if k <= 1.0 {
+            // A k <= 1 multiple of a demand made by currents inside the box is reachable.
+            prop_assert_eq!(outcome, AllocationOutcome::Exact);
+        }
+    }
+
+    /// With zero current admissible the shortfall problem is feasible, so the answer is never
+    /// the least-squares fallback (which bends every robot's force), however much is asked.
+    #[test]
+    fn a_swarm_asked_too_much_is_never_bent(seed in any::<u64>(), robots in 12usize..=24, k in 1.0f64..30.0) {
+        let mut case = swarm_case(seed, 16, robots);
+        for demand in &mut case.robots {
+            for target in &mut demand.targets {
+                target.1 *= k;
+            }
+        }
+        let outcome = check(&case, &mut RobotScales::new())?;
+        prop_assert!(matches!(outcome, AllocationOutcome::Scaled { .. } | AllocationOutcome::Exact), "{:?}", outcome);
+    }
+
+    /// With slew bounds (zero current may be outside the box) and a random demand: the box is
+    /// kept, and a scaled answer has every robot's rows at its scale times its demand; only an
+    /// answer that cannot reach zero force falls back to least squares.
+    #[test]
+    fn slew_bounds_keep_the_box_and_the_directions(seed in any::<u64>(), n in prop::sample::select(vec![16usize, 64]), robots in 1usize..=4, d in 0u8..4) {
+        let demand = [Demand::Reachable, Demand::Unreachable, Demand::Zero, Demand::Huge][d as usize];
+        let case = random_case(seed, n, 3, robots, false, true, demand);
+        let problem = StackedProblem::from_request(&case.request()).unwrap();
+        let mut ours = RobotScales::new();
+        let out = ours.allocate(&case.request()).unwrap();
+        prop_assert!(problem.within_bounds(&out.currents_a));
+        match out.outcome {
+            AllocationOutcome::LeastSquares { .. } => {
+                prop_assert!(ours.scales().is_empty());
+                let lp = max_scale_clarabel(&problem, OracleAccuracy::Default);
+                prop_assert!(lp.map(|s| s.status == OracleStatus::Infeasible).unwrap_or(true), "zero force was reachable");
+            }
+            _ => {
+                check(&case, &mut ours)?;
+            }
+        }
+    }
+
+    /// A reachable demand gets exactly the min-power currents.
+    #[test]
+    fn a_reachable_swarm_gets_the_min_power_currents(seed in any::<u64>(), robots in 4usize..=20) {
+        let case = swarm_case(seed, 16, robots);
+        let mut ours = RobotScales::new();
+        let out = ours.allocate(&case.request()).unwrap();
+        let reference = MinPower::new().allocate(&case.request()).unwrap();
+        prop_assert_eq!(out.outcome, AllocationOutcome::Exact);
+        prop_assert_eq!(reference.outcome, AllocationOutcome::Exact);
+        for (a, b) in out.currents_a.iter().zip(&reference.currents_a) {
+            prop_assert!((a - b).abs() <= 1e-9, "{} vs {}", a, b);
+        }
+    }
+}
+
+/// One robot asked ten times what its coils can make, the others what they can: a common scale
+/// slows every robot to the greedy one's pace; one scale per robot leaves the others (almost)
+/// nearly whole (each trades a few percent of its demand for power: `p / (2 w)`).
+#[test]
+fn one_robot_beyond_its_coils_does_not_slow_the_swarm() {
+    let mut case = swarm_case(7, 16, 16);
+    for target in &mut case.robots[0].targets {
+        target.1 *= 10.0;
+    }
+    let common_scale = match DirectionPreserving::new()
+        .allocate(&case.request())
+        .unwrap()
+        .outcome
+    {
+        AllocationOutcome::Scaled { alpha } => alpha,
+        other => panic!("the greedy robot makes the swarm unreachable: {other:?}"),
+    };
+    let mut ours = RobotScales::new();
+    let out = ours.allocate(&case.request()).unwrap();
+    assert!(matches!(out.outcome, AllocationOutcome::Scaled { .. }));
+    let scales = ours.scales();
+    assert!(scales[0] < 0.5, "the greedy robot keeps {}", scales[0]);
+    assert!(common_scale < 0.2, "the common scale is {common_scale}");
+    assert!(
+        scales[1..].iter().all(|s| *s >= 0.95),
+        "{scales:?} (common scale {common_scale})"
+    );
+}
+
+#[test]
+fn a_shortfall_cost_must_be_finite_and_positive() {
+    for w in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(RobotScales::new().with_shortfall_cost(w).is_err(), "{w}");
+    }
+    assert!(RobotScales::new().with_shortfall_cost(1.0).is_ok());
+}
