@@ -212,3 +212,20 @@ fn a_shortfall_cost_must_be_finite_and_positive() {
     }
     assert!(RobotScales::new().with_shortfall_cost(1.0).is_ok());
 }
+
+/// Two bugs of the first version, on demands a million times beyond the coils (with slew
+/// bounds): the shortfall columns in units of the demand swamped the coils' entries of the
+/// row-normalised rows (seed 38522: the objective 1.6e-4 above clarabel's), and a scale of
+/// 2e-7 computed as `1 - t` lost its digits (seed 11477610850706916979: a row at 2.5 times its
+/// scaled demand).
+#[test]
+fn regression_a_robot_asked_a_million_times_its_reach_keeps_its_direction() {
+    for (seed, n) in [(38522, 64), (11477610850706916979, 16)] {
+        let case = random_case(seed, n, 3, 4, false, true, Demand::Huge);
+        let outcome = check(&case, &mut RobotScales::new()).unwrap();
+        assert!(
+            matches!(outcome, AllocationOutcome::Scaled { .. }),
+            "{outcome:?}"
+        );
+    }
+}
