@@ -49,6 +49,10 @@ pub struct RobotScales {
     core: MinPowerCore,
     shortfall: MinPowerCore,
     shortfall_cost_w: f64,
+    /// Per-robot factors on `shortfall_cost_w` (empty: all 1).
+    priorities: Vec<f64>,
+    /// `w_k` of the last problem.
+    costs: Vec<f64>,
     common: DirectionPreserving,
     scales: Vec<f64>,
     fell_back: bool,
@@ -70,6 +74,8 @@ impl Default for RobotScales {
             core: MinPowerCore::default(),
             shortfall: MinPowerCore::default(),
             shortfall_cost_w: DEFAULT_SHORTFALL_COST_W,
+            priorities: Vec::new(),
+            costs: Vec::new(),
             common: DirectionPreserving::new()
                 .with_tolerance(FALLBACK_SCALE_TOLERANCE)
                 .unwrap_or_default(),
@@ -100,6 +106,27 @@ impl RobotScales {
         }
         self.shortfall_cost_w = w;
         Ok(self)
+    }
+
+    /// Per-robot factors on the shortfall cost for the following allocations: robot k's
+    /// shortfall costs `priorities[k] w`. A robot that has been starved for a while (a
+    /// controller's call) can be given a larger share of contested coils this way. Applied
+    /// only to requests with exactly `priorities.len()` robots; an empty slice restores equal
+    /// costs.
+    ///
+    /// # Errors
+    /// [`ConfigError::Invalid`] for a factor that is not finite and positive (the previous
+    /// factors stay).
+    pub fn set_priorities(&mut self, priorities: &[f64]) -> Result<(), ConfigError> {
+        if let Some(bad) = priorities.iter().find(|p| !(p.is_finite() && **p > 0.0)) {
+            return Err(ConfigError::Invalid {
+                name: "priority",
+                value: *bad,
+            });
+        }
+        self.priorities.clear();
+        self.priorities.extend_from_slice(priorities);
+        Ok(())
     }
 
     /// The scale each robot's demand got in the last allocation (all 1 when it was exact), in
@@ -134,7 +161,7 @@ impl RobotScales {
     #[must_use]
     pub fn shortfall_problem(&self, problem: &StackedProblem) -> StackedProblem {
         let mut out = StackedProblem::default();
-        augment_into(problem, self.shortfall_cost_w, &mut out);
+        augment_into(problem, &self.robot_costs(problem.n_robots), &mut out);
         out
     }
 
@@ -154,7 +181,8 @@ impl RobotScales {
             );
         }
         let mut augmented = std::mem::take(&mut self.augmented);
-        scale_form_into(problem, self.shortfall_cost_w, &mut augmented);
+        self.costs = self.robot_costs(problem.n_robots);
+        scale_form_into(problem, &self.costs, &mut augmented);
         self.shortfall.prepare(&augmented);
         let n = problem.n_coils;
         self.shortfall.linear.clear();
@@ -162,7 +190,8 @@ impl RobotScales {
         self.shortfall.linear.extend(
             augmented.upper_a[n..]
                 .iter()
-                .map(|c| self.shortfall_cost_w / c),
+                .zip(&self.costs)
+                .map(|(c, w)| w / c),
         );
         let mut status = self.shortfall.solve_scaled(&augmented, 1.0, true);
         self.iterations = self.core.kernel.iterations + self.shortfall.kernel.iterations;
@@ -190,6 +219,18 @@ impl RobotScales {
 }
 
 impl RobotScales {
+    /// `w_k` of every robot: the shortfall cost times its priority.
+    fn robot_costs(&self, robots: usize) -> Vec<f64> {
+        if self.priorities.len() == robots {
+            self.priorities
+                .iter()
+                .map(|p| p * self.shortfall_cost_w)
+                .collect()
+        } else {
+            vec![self.shortfall_cost_w; robots]
+        }
+    }
+
     /// The fallback when the shortfall problem stalls or is infeasible: one certified common
     /// scale for every robot ([`DirectionPreserving`], to [`FALLBACK_SCALE_TOLERANCE`]), and its
     /// least-squares answer only when not even zero force is reachable.
@@ -211,11 +252,11 @@ impl RobotScales {
 
 /// Writes into `out` the problem of `problem` with one shortfall column per robot (its demand on
 /// its own rows, see [`RobotScales`]), in amperes: column k is `d_k / c_k` with bounds `[0, c_k]`
-/// and resistance `w / c_k^2`, where `c_k` is the current robot k's strongest coil would need
+/// and resistance `w_k / c_k^2`, where `c_k` is the current robot k's strongest coil would need
 /// for its largest row. The problem is the same (`t_k = u_k / c_k`), but its columns are all of
 /// one size, so a demand a million times beyond the coils does not swamp the coils' entries of
 /// the row-normalised rows the kernel works on.
-fn augment_into(problem: &StackedProblem, w: f64, out: &mut StackedProblem) {
+fn augment_into(problem: &StackedProblem, w: &[f64], out: &mut StackedProblem) {
     let (n, robots) = (problem.n_coils, problem.n_robots);
     let amperes = shortfall_units(problem);
     out.clone_from(problem);
@@ -231,7 +272,7 @@ fn augment_into(problem: &StackedProblem, w: f64, out: &mut StackedProblem) {
     out.lower_a.resize(n + robots, 0.0);
     out.upper_a.extend_from_slice(&amperes);
     out.resistance_ohm
-        .extend(amperes.iter().map(|c| w / (c * c)));
+        .extend(amperes.iter().zip(w).map(|(c, w)| w / (c * c)));
     out.previous_a.resize(n + robots, 0.0);
 }
 
@@ -240,7 +281,7 @@ fn augment_into(problem: &StackedProblem, w: f64, out: &mut StackedProblem) {
 /// objective `sum R I^2 + w sum (1 - u_k / c_k)^2`, whose linear part the caller sets. A robot
 /// asked a million times its reach gets a scale near 1e-6: as `1 - t_k` it would be the
 /// difference of two numbers near 1 and lose its digits, as `u_k / c_k` it keeps them.
-fn scale_form_into(problem: &StackedProblem, w: f64, out: &mut StackedProblem) {
+fn scale_form_into(problem: &StackedProblem, w: &[f64], out: &mut StackedProblem) {
     augment_into(problem, w, out);
     let (n, robots) = (problem.n_coils, problem.n_robots);
     let width = n + robots;

@@ -234,11 +234,7 @@ proptest! {
     #[test]
     fn direction_preserving_on_a_swarm_finds_a_certified_scale_near_the_largest(seed in any::<u64>(), robots in 12usize..=20, k in 1.2f64..3.0) {
         let mut case = swarm_case(seed, 16, robots);
-        for demand in &mut case.robots {
-            for target in &mut demand.targets {
-                target.1 *= k;
-            }
-        }
+        case.scale_demands(k);
         let problem = StackedProblem::from_request(&case.request()).unwrap();
         prop_assert!(problem.n_rows() >= 32, "the case exercises the kernel-only search");
         let (largest, accuracy) = largest_scale(&problem);

@@ -37,18 +37,7 @@ fn check(
     );
     let achieved = problem.apply(x);
     // Round-off is relative to the demand and to the terms A_rl I_l that make up each row.
-    let scale: f64 = problem.d.iter().map(|v| v.abs()).sum::<f64>()
-        + (0..problem.n_rows())
-            .map(|r| {
-                problem
-                    .row(r)
-                    .iter()
-                    .zip(x)
-                    .map(|(a, i)| (a * i).abs())
-                    .sum::<f64>()
-            })
-            .sum::<f64>()
-        + 1e-300;
+    let scale = problem.residual_scale(x) + 1e-300;
     for r in 0..problem.n_rows() {
         let want = scales[problem.robot_of_row[r]] * problem.d[r];
         prop_assert!(
@@ -112,11 +101,7 @@ proptest! {
     #[test]
     fn every_robot_keeps_its_direction_at_the_optimal_scales(seed in any::<u64>(), robots in 12usize..=20, k in 0.5f64..3.0) {
         let mut case = swarm_case(seed, 16, robots);
-        for demand in &mut case.robots {
-            for target in &mut demand.targets {
-                target.1 *= k;
-            }
-        }
+        case.scale_demands(k);
         let outcome = check(&case, &mut RobotScales::new())?;
         if k <= 1.0 {
             // A k <= 1 multiple of a demand made by currents inside the box is reachable.
@@ -129,11 +114,7 @@ proptest! {
     #[test]
     fn a_swarm_asked_too_much_is_never_bent(seed in any::<u64>(), robots in 12usize..=24, k in 1.0f64..30.0) {
         let mut case = swarm_case(seed, 16, robots);
-        for demand in &mut case.robots {
-            for target in &mut demand.targets {
-                target.1 *= k;
-            }
-        }
+        case.scale_demands(k);
         let outcome = check(&case, &mut RobotScales::new())?;
         prop_assert!(matches!(outcome, AllocationOutcome::Scaled { .. } | AllocationOutcome::Exact), "{:?}", outcome);
     }
@@ -228,4 +209,37 @@ fn regression_a_robot_asked_a_million_times_its_reach_keeps_its_direction() {
             "{outcome:?}"
         );
     }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+
+    /// Raising one robot's shortfall cost never lowers its scale (from the optimality of both
+    /// answers: `(w' - w)(t'^2 - t^2) <= 0`), and both answers are the optima of their
+    /// shortfall problems.
+    #[test]
+    fn a_priority_never_lowers_the_robots_scale(seed in any::<u64>(), robots in 12usize..=20, k in 1.5f64..3.0, pick in any::<prop::sample::Index>(), factor in 2.0f64..1000.0) {
+        let mut case = swarm_case(seed, 16, robots);
+        case.scale_demands(k);
+        let mut equal = RobotScales::new();
+        check(&case, &mut equal)?;
+        prop_assume!(!equal.last_fell_back() && !equal.scales().is_empty());
+        let j = pick.index(case.robots.len());
+        let mut priorities = vec![1.0; case.robots.len()];
+        priorities[j] = factor;
+        let mut favoured = RobotScales::new();
+        favoured.set_priorities(&priorities).unwrap();
+        check(&case, &mut favoured)?;
+        prop_assume!(!favoured.last_fell_back() && !favoured.scales().is_empty());
+        prop_assert!(favoured.scales()[j] >= equal.scales()[j] - 1e-6, "robot {}: {} with priority {} against {}", j, favoured.scales()[j], factor, equal.scales()[j]);
+    }
+}
+
+#[test]
+fn a_priority_must_be_finite_and_positive() {
+    let mut ours = RobotScales::new();
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(ours.set_priorities(&[1.0, bad]).is_err(), "{bad}");
+    }
+    assert!(ours.set_priorities(&[1.0, 3.0]).is_ok());
 }

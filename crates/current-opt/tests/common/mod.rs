@@ -15,6 +15,15 @@ pub struct Case {
 }
 
 impl Case {
+    /// Every robot's targets times `k`.
+    pub fn scale_demands(&mut self, k: f64) {
+        for demand in &mut self.robots {
+            for target in &mut demand.targets {
+                target.1 *= k;
+            }
+        }
+    }
+
     pub fn request(&self) -> AllocationRequest<'_> {
         AllocationRequest {
             robots: &self.robots,
