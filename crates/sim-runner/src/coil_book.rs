@@ -42,6 +42,32 @@ pub struct CoilBook {
     pub power_limited: usize,
     /// Each robot's own scale when the last allocation was a crowded swarm's (else empty).
     robot_scales: Vec<f64>,
+    /// Per swarm robot: ticks scaled below [`STARVED_SCALE`], less the ticks it was not (see
+    /// [`starvation_priority`]).
+    starved_ticks: Vec<u32>,
+}
+
+/// A swarm robot scaled below this is starved for that tick.
+pub const STARVED_SCALE: f64 = 0.9;
+/// Ticks of starvation that double a robot's shortfall cost.
+pub const STARVATION_DOUBLING_TICKS: u32 = 20;
+/// The largest factor starvation puts on a robot's shortfall cost.
+pub const MAX_STARVATION_PRIORITY: f64 = 1000.0;
+
+/// The factor on a swarm robot's shortfall cost ([`current_opt::RobotScales::set_priorities`])
+/// after `starved_ticks` net ticks of starvation: it doubles every
+/// [`STARVATION_DOUBLING_TICKS`], up to [`MAX_STARVATION_PRIORITY`].
+///
+/// Why: the shortfall cost trades a robot's force for coil power. A robot on a dead spot (over
+/// a coil centre, where the coil beneath pushes nothing in the plane) needs dear currents: at
+/// the plain cost one got 36-45 % of its demand, 0.28 uN at its true pose against the 0.43 uN
+/// of static friction, for 84 s, while the whole 100-robot plan waited for it. The count rises while the robot is starved and
+/// falls while it is not, so its priority settles where it gets what it needs, and decays once
+/// it has moved on.
+#[must_use]
+pub fn starvation_priority(starved_ticks: u32) -> f64 {
+    2f64.powf(f64::from(starved_ticks) / f64::from(STARVATION_DOUBLING_TICKS))
+        .min(MAX_STARVATION_PRIORITY)
 }
 
 impl CoilBook {
@@ -78,6 +104,7 @@ impl CoilBook {
             power_budget_w: f64::INFINITY,
             power_limited: 0,
             robot_scales: Vec::new(),
+            starved_ticks: Vec::new(),
         })
     }
 
@@ -147,6 +174,14 @@ impl CoilBook {
         };
         let rows: usize = demands.iter().map(|d| d.targets.len()).sum();
         let joint = if rows >= crate::sim::SWARM_ROWS {
+            self.starved_ticks.resize(demands.len(), 0);
+            let priorities: Vec<f64> = self
+                .starved_ticks
+                .iter()
+                .map(|t| starvation_priority(*t))
+                .collect();
+            // Finite and positive by construction.
+            let _ = self.swarm.set_priorities(&priorities);
             crate::sim::allocate_swarm(&mut self.swarm, self.allocator.as_mut(), &request)
         } else {
             allocate_joint(self.allocator.as_mut(), &request)
@@ -156,10 +191,20 @@ impl CoilBook {
             what: e.to_string(),
         })?;
         self.robot_scales.clear();
-        if rows >= crate::sim::SWARM_ROWS
-            && matches!(allocation.outcome, AllocationOutcome::Scaled { .. })
-        {
-            self.robot_scales.extend_from_slice(self.swarm.scales());
+        if rows >= crate::sim::SWARM_ROWS {
+            if matches!(allocation.outcome, AllocationOutcome::Scaled { .. }) {
+                self.robot_scales.extend_from_slice(self.swarm.scales());
+            }
+            // A cap keeps the count from growing without bound (the priority is capped anyway).
+            let cap = 40 * STARVATION_DOUBLING_TICKS;
+            for (k, t) in self.starved_ticks.iter_mut().enumerate() {
+                let s = self.robot_scales.get(k).copied().unwrap_or(1.0);
+                *t = if s < STARVED_SCALE {
+                    (*t + 1).min(cap)
+                } else {
+                    t.saturating_sub(1)
+                };
+            }
         }
         for k in dropped {
             events.push(Event {
@@ -411,6 +456,20 @@ mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
     use crate::scenario::{CoilSystemSpec, RobotKind};
+
+    /// A robot never starved has the plain cost; the factor doubles every
+    /// `STARVATION_DOUBLING_TICKS` net ticks of starvation and stops at the cap.
+    #[test]
+    fn starvation_doubles_the_priority_up_to_its_cap() {
+        assert_eq!(starvation_priority(0), 1.0);
+        let d = STARVATION_DOUBLING_TICKS;
+        assert!((starvation_priority(d) - 2.0).abs() < 1e-12);
+        assert!((starvation_priority(3 * d) - 8.0).abs() < 1e-12);
+        for t in 0..40 * d {
+            assert!(starvation_priority(t + 1) >= starvation_priority(t));
+        }
+        assert_eq!(starvation_priority(40 * d), MAX_STARVATION_PRIORITY);
+    }
 
     /// Regression (fig9, ~50 W for three robots): three NdFeB pushers side by side on a coil
     /// column, where a push along x is weakest, asked for 0.6 uN each. At the largest common
