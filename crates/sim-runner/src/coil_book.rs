@@ -53,6 +53,8 @@ pub const STARVED_SCALE: f64 = 0.9;
 pub const STARVATION_DOUBLING_TICKS: u32 = 20;
 /// The largest factor starvation puts on a robot's shortfall cost.
 pub const MAX_STARVATION_PRIORITY: f64 = 1000.0;
+/// Where the starvation count stops (see [`starvation_priority`]).
+pub const STARVATION_COUNT_CAP: u32 = 40 * STARVATION_DOUBLING_TICKS;
 
 /// The factor on a swarm robot's shortfall cost ([`current_opt::RobotScales::set_priorities`])
 /// after `starved_ticks` net ticks of starvation: it doubles every
@@ -61,9 +63,11 @@ pub const MAX_STARVATION_PRIORITY: f64 = 1000.0;
 /// Why: the shortfall cost trades a robot's force for coil power. A robot on a dead spot (over
 /// a coil centre, where the coil beneath pushes nothing in the plane) needs dear currents: at
 /// the plain cost one got 36-45 % of its demand, 0.28 uN at its true pose against the 0.43 uN
-/// of static friction, for 84 s, while the whole 100-robot plan waited for it. The count rises while the robot is starved and
-/// falls while it is not, so its priority settles where it gets what it needs, and decays once
-/// it has moved on.
+/// of static friction, for 84 s, while the whole 100-robot plan waited for it. The count rises
+/// while the robot is starved and falls while it is not, so its priority settles where it gets
+/// what it needs, and decays once it has moved on. The count stops at
+/// [`STARVATION_COUNT_CAP`]: the priority is at its cap from 200 ticks on, so a robot starved
+/// that long keeps the full priority for up to 6 s after it is served.
 #[must_use]
 pub fn starvation_priority(starved_ticks: u32) -> f64 {
     2f64.powf(f64::from(starved_ticks) / f64::from(STARVATION_DOUBLING_TICKS))
@@ -195,12 +199,10 @@ impl CoilBook {
             if matches!(allocation.outcome, AllocationOutcome::Scaled { .. }) {
                 self.robot_scales.extend_from_slice(self.swarm.scales());
             }
-            // A cap keeps the count from growing without bound (the priority is capped anyway).
-            let cap = 40 * STARVATION_DOUBLING_TICKS;
             for (k, t) in self.starved_ticks.iter_mut().enumerate() {
                 let s = self.robot_scales.get(k).copied().unwrap_or(1.0);
                 *t = if s < STARVED_SCALE {
-                    (*t + 1).min(cap)
+                    (*t + 1).min(STARVATION_COUNT_CAP)
                 } else {
                     t.saturating_sub(1)
                 };
@@ -468,7 +470,10 @@ mod tests {
         for t in 0..40 * d {
             assert!(starvation_priority(t + 1) >= starvation_priority(t));
         }
-        assert_eq!(starvation_priority(40 * d), MAX_STARVATION_PRIORITY);
+        assert_eq!(
+            starvation_priority(STARVATION_COUNT_CAP),
+            MAX_STARVATION_PRIORITY
+        );
     }
 
     /// Regression (fig9, ~50 W for three robots): three NdFeB pushers side by side on a coil
