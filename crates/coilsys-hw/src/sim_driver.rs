@@ -66,6 +66,23 @@ pub fn first_order_step(current_a: f64, target_a: f64, tau_s: f64, dt_s: f64) ->
     (target_a + d0 * decay, mean_sq.max(0.0))
 }
 
+/// The mean current over `dt_s` of a first-order lag from `current_a` towards `target_a`, A:
+/// what a substep of that length must be driven with, since forces are linear in the current.
+/// Exact for a constant target; `target_a` at `tau_s <= 0`, `current_a` at `dt_s <= 0`.
+#[must_use]
+pub fn first_order_mean(current_a: f64, target_a: f64, tau_s: f64, dt_s: f64) -> f64 {
+    if dt_s <= 0.0 {
+        return current_a;
+    }
+    if tau_s <= 0.0 {
+        return target_a;
+    }
+    let x = dt_s / tau_s;
+    // (1 - e^{-x}) / x, with no cancellation for small x.
+    let m1 = -(-x).exp_m1() / x;
+    target_a + (current_a - target_a) * m1
+}
+
 /// A simulated driver. `apply(t, I)` first advances the coils from the previous call to `t`
 /// under the previous command (zero-order hold), reports the state at `t`, then holds `I`:
 /// what flows lags what is commanded by the L/R dynamics.
@@ -312,6 +329,33 @@ mod tests {
             .sum::<f64>()
             / dt;
         assert!((ms - num).abs() < 1e-9, "{ms} vs {num}");
+    }
+
+    #[test]
+    fn mean_current_matches_fine_quadrature() {
+        for (i0, ic, tau, dt) in [
+            (0.3, -1.2, 2e-3, 5e-3),
+            (0.0, 1.0, 1e-4, 5e-3),
+            (0.8, 0.2, 1.0, 1e-3),
+        ] {
+            let mean = first_order_mean(i0, ic, tau, dt);
+            let n = 100_000;
+            let h = dt / n as f64;
+            let num: f64 = (0..n)
+                .map(|k| {
+                    let t = (k as f64 + 0.5) * h;
+                    (ic + (i0 - ic) * (-t / tau).exp()) * h
+                })
+                .sum::<f64>()
+                / dt;
+            assert!((mean - num).abs() < 1e-9, "{mean} vs {num}");
+        }
+        // A microcoil (tau ~ 10 ns): the mean misses the command by tau / dt of the step.
+        let (tau, dt) = (1e-8, 5e-3);
+        let mean = first_order_mean(0.0, 1.0, tau, dt);
+        assert!((mean - (1.0 - tau / dt)).abs() < 1e-12, "{mean}");
+        assert_eq!(first_order_mean(0.3, 0.7, 0.0, 1e-3), 0.7);
+        assert_eq!(first_order_mean(0.3, 0.7, 1e-3, 0.0), 0.3);
     }
 
     #[test]

@@ -413,25 +413,28 @@ impl CoilBook {
                 None => *i,
             })
             .collect();
-        self.flowing_a = self
+        let start_a = self
             .hardware
             .apply(t + f64::from(s) * h, &ramp)
             .map_err(|what| SimError::Runtime { t_s: t, what })?;
-        self.energy_j += self
-            .flowing_a
+        let (mean_a, mean_sq_a2) = self.hardware.over_substep(&start_a, h);
+        self.energy_j += mean_sq_a2
             .iter()
             .zip(&self.rig_limits)
-            .map(|(i, l)| l.resistance_ohm * i * i)
+            .map(|(i2, l)| l.resistance_ohm * i2)
             .sum::<f64>()
             * h;
-        self.max_current_a = self
-            .flowing_a
+        // The mean lies between the start and the command, so the start and the mean bound
+        // what flows.
+        self.max_current_a = start_a
             .iter()
+            .chain(&mean_a)
             .fold(self.max_current_a, |m, i| m.max(i.abs()));
-        if self
-            .flowing_a
+        self.flowing_a = mean_a;
+        if start_a
             .iter()
             .zip(&self.rig_limits)
+            .chain(self.flowing_a.iter().zip(&self.rig_limits))
             .any(|(i, l)| i.abs() > l.max_current_a * (1.0 + 1e-9))
         {
             self.clamps += 1;
@@ -473,6 +476,63 @@ mod tests {
         assert_eq!(
             starvation_priority(STARVATION_COUNT_CAP),
             MAX_STARVATION_PRIORITY
+        );
+    }
+
+    /// Regression (fig9 throws): the driver reports the current at the start of a substep,
+    /// which at the first substep of a tick is still the last tick's command. The world ran
+    /// that substep on it: half of every tick (two substeps) pushed each robot with the last
+    /// tick's currents at its new pose, a transient of 1.3 uN at the median and up to 6.7 uN on
+    /// fig9 seed 6 against 0.4 uN pushes. A substep now flows the mean current of the coils'
+    /// L/R response to the command (tens of nanoseconds on the microcoils).
+    #[test]
+    fn regression_the_first_substep_flows_the_new_command() {
+        let rig = crate::build::coil_rig(&CoilSystemSpec::MicrocoilArray {
+            rows: 8,
+            cols: 8,
+            pitch_um: Some(500.0),
+            max_current_a: Some(0.75),
+        })
+        .unwrap();
+        let p = Vec2::new(0.25e-3, 0.0);
+        let model = crate::build::robot_model(RobotKind::NdFeB, &rig.coils, p).unwrap();
+        let demand = |f: Vec2| RobotDemand {
+            actuation: magfield::actuation(&rig.coils, &model.magnet, &model.magnet_pose(p, 0.0))
+                .unwrap(),
+            targets: model.targets(f, 0.0),
+        };
+        let (dt, h) = (0.01, 0.005);
+        let mut events = Vec::new();
+        let mut book = CoilBook::new(AllocatorSpec::MinPower, &rig, dt, 2).unwrap();
+        let mut energy = 0.0;
+        for (tick, f) in [Vec2::new(0.5e-6, 0.0), Vec2::new(-0.5e-6, 0.3e-6)]
+            .into_iter()
+            .enumerate()
+        {
+            let t = tick as f64 * dt;
+            let (a, _) = book.allocate(&[demand(f)], t, dt, h, &mut events).unwrap();
+            assert_eq!(a.outcome, AllocationOutcome::Exact);
+            let largest = a.currents_a.iter().fold(0.0f64, |m, i| m.max(i.abs()));
+            assert!(largest > 0.05, "a real command: {largest} A");
+            for s in 0..2 {
+                let flowing = book.substep(t, s, h).unwrap().to_vec();
+                for (i, c) in flowing.iter().zip(&a.currents_a) {
+                    assert!((i - c).abs() <= 1e-5 * largest, "substep {s}: {i} vs {c}");
+                }
+                energy += a
+                    .currents_a
+                    .iter()
+                    .zip(&rig.limits)
+                    .map(|(i, l)| l.resistance_ohm * i * i)
+                    .sum::<f64>()
+                    * h;
+            }
+            book.end_tick(t, &mut events);
+        }
+        assert!(
+            (book.energy_j - energy).abs() <= 1e-4 * energy,
+            "{} vs {energy}",
+            book.energy_j
         );
     }
 

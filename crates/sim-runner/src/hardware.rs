@@ -9,7 +9,10 @@
 //! ([`HardwareLoop::limits_for_next_tick`]): the guard then never has to intervene, and if it does
 //! (a bug, a model mismatch) that is an event in the log.
 
-use coilsys_hw::{SafetyConfig, SafetyEvent, SafetyGuard, SimDriver, SimDriverConfig};
+use coilsys_hw::{
+    SafetyConfig, SafetyEvent, SafetyGuard, SimDriver, SimDriverConfig, first_order_mean,
+    first_order_step,
+};
 use magnav_core::{CoilDriver, CoilLimits};
 
 use crate::build::CoilRig;
@@ -18,6 +21,8 @@ use crate::build::CoilRig;
 #[derive(Debug)]
 pub struct HardwareLoop {
     guard: SafetyGuard<SimDriver>,
+    /// Every coil's L/R time constant, s (the driver's).
+    tau_s: Vec<f64>,
 }
 
 impl HardwareLoop {
@@ -28,12 +33,13 @@ impl HardwareLoop {
     /// A message if the guard or the driver rejects the configuration.
     pub fn new(rig: &CoilRig, heartbeat_timeout_s: f64) -> Result<Self, String> {
         let system = &rig.system;
+        let tau_s: Vec<f64> = system
+            .channels
+            .iter()
+            .map(coilsys_hw::CoilChannel::time_constant_s)
+            .collect();
         let driver = SimDriver::new(SimDriverConfig {
-            tau_s: system
-                .channels
-                .iter()
-                .map(coilsys_hw::CoilChannel::time_constant_s)
-                .collect(),
+            tau_s: tau_s.clone(),
             resistance_ohm: rig.limits.iter().map(|l| l.resistance_ohm).collect(),
             thermal: system.thermal_models(),
             noise_sigma_a: 0.0,
@@ -43,7 +49,30 @@ impl HardwareLoop {
         let mut config = SafetyConfig::from_system(system, heartbeat_timeout_s);
         config.limits.clone_from(&rig.limits);
         let guard = SafetyGuard::new(driver, config).map_err(|e| e.to_string())?;
-        Ok(Self { guard })
+        Ok(Self { guard, tau_s })
+    }
+
+    /// Every coil's mean current and mean squared current over the `h_s` that follow a command,
+    /// from `start_a` (what the driver reported when it took the command) towards what the guard
+    /// sent, through the coil's L/R lag.
+    ///
+    /// The world's forces over a substep are linear in the mean currents, and its heat in the
+    /// mean squares. The driver's report is the current at the start of the substep, which is
+    /// still the previous command's: a world driven by it would run the first substep of every
+    /// tick on the last tick's currents (`regression_the_first_substep_flows_the_new_command`).
+    #[must_use]
+    pub fn over_substep(&self, start_a: &[f64], h_s: f64) -> (Vec<f64>, Vec<f64>) {
+        start_a
+            .iter()
+            .zip(self.guard.sent_a())
+            .zip(&self.tau_s)
+            .map(|((&i0, &target), &tau)| {
+                (
+                    first_order_mean(i0, target, tau, h_s),
+                    first_order_step(i0, target, tau, h_s).1,
+                )
+            })
+            .unzip()
     }
 
     /// Per-coil limits for the allocation of the next tick of length `dt_s`, commanded at

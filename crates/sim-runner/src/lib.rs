@@ -26,3 +26,4 @@ pub mod scenario;
 pub mod sim;
 pub mod sweep;
 pub mod table2;
+pub mod world_step;

@@ -40,6 +40,7 @@ use crate::joint::{JointPlan, PlanReport};
 use crate::scenario::{
     AllocatorSpec, ControllerSpec, Coordination, Scenario, obstacle_polygons, um2,
 };
+use crate::world_step::{SteppedWorld, checked_step};
 
 /// Why a run could not start or continue.
 #[derive(Debug, Error)]
@@ -199,6 +200,10 @@ pub struct Summary {
     pub sim_time_s: f64,
     /// Wall-clock time of the run, s.
     pub wall_time_s: f64,
+    /// World substeps split because a frozen load would have moved a robot too far from its
+    /// true trajectory (`world_step::checked_step`; each split is one halving).
+    #[serde(default)]
+    pub world_refinements: u64,
     /// The pushed object's metrics (formation-push scenarios only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub object: Option<crate::push::ObjectSummary>,
@@ -223,6 +228,64 @@ pub struct RunOutput {
     pub obstacles: Vec<Polygon>,
     /// The pushed object's trace and plan (formation-push scenarios only).
     pub push: Option<crate::push::PushTrace>,
+}
+
+/// The robots' true states during one substep, with what their magnetic loads need, for the
+/// error-controlled step ([`checked_step`]).
+#[derive(Clone)]
+struct RobotsWorld<'a> {
+    truths: Vec<RobotState>,
+    models: Vec<&'a RobotModel>,
+    rig: &'a CoilRig,
+    flowing: &'a [f64],
+    t_s: f64,
+}
+
+impl SteppedWorld for RobotsWorld<'_> {
+    fn loads(&self) -> Result<Vec<Wrench>, SimError> {
+        let bodies: Vec<(&RobotModel, Pose2)> = self
+            .models
+            .iter()
+            .zip(&self.truths)
+            .map(|(m, s)| (*m, s.pose))
+            .collect();
+        (0..bodies.len())
+            .into_par_iter()
+            .map(|k| magnetic_wrench(self.rig, self.flowing, &bodies, k))
+            .collect::<Result<_, _>>()
+            .map_err(|e| SimError::Runtime {
+                t_s: self.t_s,
+                what: e.to_string(),
+            })
+    }
+
+    fn advance(&mut self, loads: &[Wrench], h_s: f64) -> Result<(), SimError> {
+        for ((truth, model), w) in self.truths.iter_mut().zip(&self.models).zip(loads) {
+            let l = AppliedLoads {
+                force_world: w.force_world_n,
+                torque_z: w.torque_world_nm.z,
+            };
+            *truth = model
+                .dynamics
+                .step(truth, &l, h_s, 1)
+                .map_err(|e| SimError::Runtime {
+                    t_s: self.t_s,
+                    what: e.to_string(),
+                })?;
+        }
+        Ok(())
+    }
+
+    fn robot_positions(&self) -> Vec<Vec2> {
+        self.truths.iter().map(|s| s.pose.p_world).collect()
+    }
+
+    fn robot_drag(&self) -> Vec<f64> {
+        self.models
+            .iter()
+            .map(|m| m.dynamics.drag().stokes_n_s_per_m())
+            .collect()
+    }
 }
 
 struct Agent {
@@ -959,6 +1022,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
     let mut planner_ms = Vec::new();
     let mut clock = TickClock::default();
     let mut collisions = 0usize;
+    let mut refinements = 0u64;
     let ticks = (scenario.duration_s / dt).round() as u64;
     let n = agents.len();
     let cruise = scenario.reference.speed_um_s * 1e-6;
@@ -1217,37 +1281,24 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         let mut true_force = vec![Vec2::ZERO; n];
         for s in 0..substeps {
             let flowing = coils.substep(t, s, h)?;
-            let mut loads = Vec::with_capacity(n);
-            let bodies: Vec<(&RobotModel, Pose2)> =
-                agents.iter().map(|a| (&a.model, a.truth.pose)).collect();
-            let wrenches: Vec<Wrench> = (0..n)
-                .into_par_iter()
-                .map(|k| magnetic_wrench(&rig, flowing, &bodies, k))
-                .collect::<Result<_, _>>()
-                .map_err(|e| SimError::Runtime {
-                    t_s: t,
-                    what: e.to_string(),
-                })?;
-            for (w, first) in wrenches.iter().zip(true_force.iter_mut()) {
-                if s == 0 {
+            let mut stepped = RobotsWorld {
+                truths: agents.iter().map(|a| a.truth).collect(),
+                models: agents.iter().map(|a| &a.model).collect(),
+                rig: &rig,
+                flowing,
+                t_s: t,
+            };
+            let loads = stepped.loads()?;
+            if s == 0 {
+                for (first, w) in true_force.iter_mut().zip(&loads) {
                     *first = w.force_world_n.truncate();
                 }
-                loads.push(AppliedLoads {
-                    force_world: w.force_world_n,
-                    torque_z: w.torque_world_nm.z,
-                });
             }
-            for (a, l) in agents.iter_mut().zip(&loads) {
-                let before = a.truth.pose.p_world;
-                a.truth =
-                    a.model
-                        .dynamics
-                        .step(&a.truth, l, h, 1)
-                        .map_err(|e| SimError::Runtime {
-                            t_s: t,
-                            what: e.to_string(),
-                        })?;
-                a.travelled_m += (a.truth.pose.p_world - before).length();
+            refinements += u64::from(checked_step(&mut stepped, &loads, h)?);
+            let truths = stepped.truths;
+            for (a, truth) in agents.iter_mut().zip(truths) {
+                a.travelled_m += (truth.pose.p_world - a.truth.pose.p_world).length();
+                a.truth = truth;
             }
         }
 
@@ -1393,6 +1444,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         control_us_p99,
         sim_time_s: ticks as f64 * dt,
         wall_time_s: wall_start.elapsed().as_secs_f64(),
+        world_refinements: refinements,
         object: None,
     };
     Ok(RunOutput {

@@ -43,7 +43,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-use crate::build::{RobotModel, coil_rig, robot_model};
+use crate::build::{CoilRig, RobotModel, coil_rig, robot_model};
 use crate::coil_book::CoilBook;
 use crate::scenario::{Scenario, obstacle_polygons, um2};
 use crate::sim::{
@@ -51,6 +51,9 @@ use crate::sim::{
     attach_field_tables, estimator_gains, feed_forward_robot_robot, magnetic_wrench, outcome_label,
     pid_config,
 };
+use crate::world_step::{SteppedWorld, checked_step};
+use magfield::Wrench;
+use manipulation::StepReport;
 
 /// Time the loop keeps running after the formation is done (robots back off), s.
 const SETTLE_S: f64 = 0.5;
@@ -82,6 +85,65 @@ struct Robot {
     last_achieved: Option<Vec2>,
     travelled_m: f64,
     tracking: TrackingError,
+}
+
+/// The contact world of one substep with what its magnetic loads need, for the error-controlled
+/// step ([`checked_step`]); the solver's reports of the steps it keeps.
+#[derive(Clone)]
+struct PushWorld<'a> {
+    world: ContactWorld,
+    rig: &'a CoilRig,
+    flowing: &'a [f64],
+    models: Vec<&'a RobotModel>,
+    solver: &'a QuasiStaticSolver,
+    t_s: f64,
+    reports: Vec<StepReport>,
+}
+
+impl SteppedWorld for PushWorld<'_> {
+    fn loads(&self) -> Result<Vec<Wrench>, SimError> {
+        let poses: Vec<(&RobotModel, Pose2)> = self
+            .models
+            .iter()
+            .enumerate()
+            .map(|(k, m)| (*m, self.world.bodies[1 + k].state.pose))
+            .collect();
+        (0..poses.len())
+            .map(|k| {
+                magnetic_wrench(self.rig, self.flowing, &poses, k)
+                    .map_err(|e| runtime(self.t_s)(e.to_string()))
+            })
+            .collect()
+    }
+
+    fn advance(&mut self, loads: &[Wrench], h_s: f64) -> Result<(), SimError> {
+        for (k, w) in loads.iter().enumerate() {
+            let b = &mut self.world.bodies[1 + k];
+            b.applied_force_n = w.force_world_n.truncate();
+            b.applied_torque_n_m = w.torque_world_nm.z;
+            b.normal_load_n = self.models[k].dynamics.normal_load_n(w.force_world_n.z);
+        }
+        let report = self
+            .solver
+            .step(&mut self.world, h_s)
+            .map_err(|e| runtime(self.t_s)(e.to_string()))?;
+        self.reports.push(report);
+        Ok(())
+    }
+
+    fn robot_positions(&self) -> Vec<Vec2> {
+        self.world.bodies[1..]
+            .iter()
+            .map(|b| b.state.pose.p_world)
+            .collect()
+    }
+
+    fn robot_drag(&self) -> Vec<f64> {
+        self.world.bodies[1..]
+            .iter()
+            .map(|b| b.drag_n_s_per_m)
+            .collect()
+    }
 }
 
 fn runtime(t_s: f64) -> impl Fn(String) -> SimError {
@@ -229,6 +291,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
     let cruise = scenario.reference.speed_um_s * 1e-6;
     let ticks = (scenario.duration_s / dt).round() as u64;
     let mut ticks_run = 0u64;
+    let mut refinements = 0u64;
 
     for tick in 0..ticks {
         clock.begin();
@@ -425,42 +488,42 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
             .collect();
         for s in 0..substeps {
             let flowing = coils.substep(t, s, h)?;
-            let poses: Vec<(&RobotModel, Pose2)> = robots
-                .iter()
-                .enumerate()
-                .map(|(k, r)| (&r.model, world.bodies[1 + k].state.pose))
-                .collect();
-            for k in 0..n {
-                let w = magnetic_wrench(&rig, flowing, &poses, k)
-                    .map_err(|e| runtime(t)(e.to_string()))?;
-                if s == 0 {
-                    true_force[k] = w.force_world_n.truncate();
+            let mut stepped = PushWorld {
+                world: world.clone(),
+                rig: &rig,
+                flowing,
+                models: robots.iter().map(|r| &r.model).collect(),
+                solver: &solver,
+                t_s: t,
+                reports: Vec::new(),
+            };
+            let loads = stepped.loads()?;
+            if s == 0 {
+                for (f, w) in true_force.iter_mut().zip(&loads) {
+                    *f = w.force_world_n.truncate();
                 }
-                let b = &mut world.bodies[1 + k];
-                b.applied_force_n = w.force_world_n.truncate();
-                b.applied_torque_n_m = w.torque_world_nm.z;
-                b.normal_load_n = robots[k].model.dynamics.normal_load_n(w.force_world_n.z);
             }
-            let report = solver
-                .step(&mut world, h)
-                .map_err(|e| runtime(t)(e.to_string()))?;
-            max_penetration = max_penetration.max(report.max_penetration_m);
-            for (k, c) in touching_object.iter_mut().enumerate() {
-                *c |= in_contact(&report, 1 + k, 0);
-            }
-            for f in report
-                .pair_forces
-                .iter()
-                .filter(|f| f.force_on_body_n.length() > 0.0)
-            {
-                match (f.body, f.other) {
-                    (0, Other::Obstacle(o)) => oo_now[o] = true,
-                    (b, Other::Obstacle(o)) if b >= 1 => ro_now[(b - 1) * n_obs + o] = true,
-                    (a, Other::Body(b)) if a >= 1 && b >= 1 => {
-                        let (i, j) = (a.min(b) - 1, a.max(b) - 1);
-                        rr_now[i * n + j] = true;
+            refinements += u64::from(checked_step(&mut stepped, &loads, h)?);
+            world = stepped.world;
+            for report in &stepped.reports {
+                max_penetration = max_penetration.max(report.max_penetration_m);
+                for (k, c) in touching_object.iter_mut().enumerate() {
+                    *c |= in_contact(report, 1 + k, 0);
+                }
+                for f in report
+                    .pair_forces
+                    .iter()
+                    .filter(|f| f.force_on_body_n.length() > 0.0)
+                {
+                    match (f.body, f.other) {
+                        (0, Other::Obstacle(o)) => oo_now[o] = true,
+                        (b, Other::Obstacle(o)) if b >= 1 => ro_now[(b - 1) * n_obs + o] = true,
+                        (a, Other::Body(b)) if a >= 1 && b >= 1 => {
+                            let (i, j) = (a.min(b) - 1, a.max(b) - 1);
+                            rr_now[i * n + j] = true;
+                        }
+                        _ => {}
                     }
-                    _ => {}
                 }
             }
         }
@@ -609,6 +672,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
         control_us_p99,
         sim_time_s: ticks_run as f64 * dt,
         wall_time_s: wall_start.elapsed().as_secs_f64(),
+        world_refinements: refinements,
         object: Some(object_summary),
     };
     Ok(RunOutput {

@@ -1,0 +1,228 @@
+//! Error-controlled steps of the simulated world.
+//!
+//! A robot in liquid is overdamped: its velocity is its load over its drag, `v = F(p) / c`, and
+//! the world integrates that with forward Euler, the loads frozen at the start of a step. The
+//! coils' force on a robot changes with its position, at a stiffness `k = dF/dp` of up to
+//! 0.03 N/m on fig9 (1 % of robot-ticks; 9 % above 0.02 N/m), against a film drag of
+//! 9.3e-5 N s/m: the force's time scale `c / k` is then 3 ms, shorter than a 5 ms substep. A frozen
+//! load then throws a robot past where the true trajectory would have stopped, or into a region
+//! of larger force where the next step throws it further (fig9 seed 1 at 10.9 s: a pusher moved
+//! 526 um in one tick and came within 443 um of its neighbour).
+//!
+//! [`checked_step`] takes the step and, if any robot moved more than
+//! [`CHECK_DISPLACEMENT_M`], evaluates the loads at the end. The local error of an Euler step is
+//! `h |F(end) - F(start)| / (2 c)`. A step whose error exceeds [`STEP_TOLERANCE_M`] is undone
+//! and retried shorter, and the rest of the substep is taken in steps sized by the same
+//! estimate, down to `h / 2^MAX_HALVINGS`. A robot that moves less than the check distance
+//! cannot make a large error (`k h / c` is at most about 2 here), so the world pays an extra
+//! load evaluation only for the steps in which something moved noticeably.
+
+use magfield::Wrench;
+use magnav_core::Vec2;
+
+use crate::sim::SimError;
+
+/// Steps in which no robot moved more than this are not checked, m.
+pub const CHECK_DISPLACEMENT_M: f64 = 2e-6;
+/// Largest accepted local position error of a step, m.
+pub const STEP_TOLERANCE_M: f64 = 1e-6;
+/// The shortest step is the substep over 2 to this power (a 5 ms substep: 78 us).
+pub const MAX_HALVINGS: u32 = 6;
+
+/// What the world integrator needs of a world state `S`.
+pub trait SteppedWorld: Clone {
+    /// The magnetic loads on every robot at this state.
+    ///
+    /// # Errors
+    /// As the field evaluation.
+    fn loads(&self) -> Result<Vec<Wrench>, SimError>;
+    /// Advances the state by `h_s` under the frozen `loads`; returns whatever the step reports.
+    ///
+    /// # Errors
+    /// As the dynamics.
+    fn advance(&mut self, loads: &[Wrench], h_s: f64) -> Result<(), SimError>;
+    /// Every robot's position, world, m.
+    fn robot_positions(&self) -> Vec<Vec2>;
+    /// Every robot's translational drag, N s/m.
+    fn robot_drag(&self) -> Vec<f64>;
+}
+
+/// Advances `world` by `h_s` from the `loads` at its present state, in as many forward Euler
+/// steps as keep each step's local error within [`STEP_TOLERANCE_M`]. Returns the number of
+/// extra steps: accepted steps beyond the first plus rejected tries.
+///
+/// Step control is the usual one for a first-order method: the error grows as the square of
+/// the step, so a step with error `e` is followed (or, if rejected, retried) at
+/// `0.9 sqrt(tol / e)` times its length, between a fifth and twice. The currents are frozen
+/// over the substep, so the loads at the end of an accepted step are those at the start of the
+/// next (one evaluation per step). Steps are not shortened below `h_s / 2^MAX_HALVINGS`.
+///
+/// # Errors
+/// As [`SteppedWorld::loads`] and [`SteppedWorld::advance`].
+pub fn checked_step<W: SteppedWorld>(
+    world: &mut W,
+    loads: &[Wrench],
+    h_s: f64,
+) -> Result<u32, SimError> {
+    let shortest = h_s / f64::from(1u32 << MAX_HALVINGS);
+    let drag = world.robot_drag();
+    let mut start_loads = loads.to_vec();
+    let (mut left, mut step, mut extra) = (h_s, h_s, 0u32);
+    loop {
+        let trial = step.min(left);
+        let last = left - trial <= 1e-9 * h_s;
+        let before = world.clone();
+        let start = world.robot_positions();
+        world.advance(&start_loads, trial)?;
+        let moved = world
+            .robot_positions()
+            .iter()
+            .zip(&start)
+            .map(|(a, b)| (*a - *b).length())
+            .fold(0.0, f64::max);
+        if moved <= CHECK_DISPLACEMENT_M && last {
+            return Ok(extra);
+        }
+        let end_loads = world.loads()?;
+        if moved > CHECK_DISPLACEMENT_M {
+            let error = end_loads
+                .iter()
+                .zip(&start_loads)
+                .zip(&drag)
+                .map(|((a, b), c)| {
+                    (a.force_world_n - b.force_world_n).truncate().length() * trial / (2.0 * c)
+                })
+                .fold(0.0, f64::max);
+            let factor = if error > 0.0 {
+                (0.9 * (STEP_TOLERANCE_M / error).sqrt()).clamp(0.2, 2.0)
+            } else {
+                2.0
+            };
+            if error > STEP_TOLERANCE_M && trial > shortest * (1.0 + 1e-9) {
+                *world = before;
+                step = (trial * factor).max(shortest);
+                extra += 1;
+                continue;
+            }
+            step = (trial * factor).max(shortest);
+        }
+        if last {
+            return Ok(extra);
+        }
+        left -= trial;
+        start_loads = end_loads;
+        extra += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use magnav_core::Vec3;
+
+    /// One robot on a line in a linear force field `F = k (x - x0)`, drag `c`.
+    #[derive(Clone)]
+    struct Line {
+        x: f64,
+        k: f64,
+        c: f64,
+        evaluations: std::rc::Rc<std::cell::Cell<u32>>,
+    }
+
+    impl SteppedWorld for Line {
+        fn loads(&self) -> Result<Vec<Wrench>, SimError> {
+            self.evaluations.set(self.evaluations.get() + 1);
+            Ok(vec![Wrench {
+                force_world_n: Vec3::new(self.k * (self.x - 1e-4), 0.0, 0.0),
+                ..Wrench::default()
+            }])
+        }
+        fn advance(&mut self, loads: &[Wrench], h_s: f64) -> Result<(), SimError> {
+            self.x += loads[0].force_world_n.x / self.c * h_s;
+            Ok(())
+        }
+        fn robot_positions(&self) -> Vec<Vec2> {
+            vec![Vec2::new(self.x, 0.0)]
+        }
+        fn robot_drag(&self) -> Vec<f64> {
+            vec![self.c]
+        }
+    }
+
+    fn run(k: f64, checked: bool) -> (f64, u32) {
+        let mut w = Line {
+            x: 0.0,
+            k,
+            c: 9.3e-5,
+            evaluations: std::rc::Rc::default(),
+        };
+        let h = 5e-3;
+        for _ in 0..20 {
+            let loads = w.loads().unwrap();
+            if checked {
+                checked_step(&mut w, &loads, h).unwrap();
+            } else {
+                w.advance(&loads, h).unwrap();
+            }
+        }
+        (w.x, w.evaluations.get())
+    }
+
+    /// A restoring field four times stiffer than forward Euler's stability limit at this step
+    /// (`k h / c` = 8): the frozen load overshoots and diverges, the checked step settles on
+    /// the equilibrium at 100 um, as the exact solution does.
+    #[test]
+    fn a_stiff_restoring_field_settles_instead_of_throwing() {
+        let (x_plain, _) = run(-0.15, false);
+        assert!(
+            (x_plain - 1e-4).abs() > 1e-2,
+            "plain Euler diverges: {x_plain}"
+        );
+        let (x, evaluations) = run(-0.15, true);
+        assert!((x - 1e-4).abs() < 1e-6, "{x}");
+        // Only the first steps, which move, are refined.
+        assert!(evaluations < 20 * 40, "{evaluations}");
+    }
+
+    /// An anti-restoring field: the robot leaves the unstable point as the exact solution
+    /// `x(t) = x0 + (x(0) - x0) e^{k t / c}` says. The tolerance is local (1 um a step), and
+    /// this flow amplifies every local error (2.15 e-folds here), so the checked run keeps
+    /// within a quarter of the exact travel, where forward Euler at the substep falls short by
+    /// twice as much.
+    #[test]
+    fn an_unstable_field_is_left_near_the_exact_rate() {
+        let (k, c) = (0.01, 9.3e-5);
+        let (h, steps) = (5e-3, 4);
+        let x_start = 0.9e-4;
+        let mut errors = [0.0; 2];
+        let exact = 1e-4 + (x_start - 1e-4) * (k * h * f64::from(steps) / c).exp();
+        for (checked, error) in [false, true].into_iter().zip(&mut errors) {
+            let mut w = Line {
+                x: x_start,
+                k,
+                c,
+                evaluations: std::rc::Rc::default(),
+            };
+            for _ in 0..steps {
+                let loads = w.loads().unwrap();
+                if checked {
+                    checked_step(&mut w, &loads, h).unwrap();
+                } else {
+                    w.advance(&loads, h).unwrap();
+                }
+            }
+            *error = (w.x - exact).abs();
+        }
+        let travelled = (exact - x_start).abs();
+        assert!(errors[1] < 0.25 * travelled, "{errors:?} of {travelled}");
+        assert!(errors[1] < 0.6 * errors[0], "{errors:?}");
+    }
+
+    /// A robot that barely moves costs no extra evaluation.
+    #[test]
+    fn a_still_robot_is_not_checked() {
+        let (_, evaluations) = run(-1e-6, true);
+        assert_eq!(evaluations, 20);
+    }
+}
