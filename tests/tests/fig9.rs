@@ -12,10 +12,11 @@ fn fig9_formation_pushes_the_object_to_its_goal_for_two_seeds() {
     let base = common::shipped("fig9_formation_push.ron");
     let spec = base.object.clone().unwrap();
     // Two seeds, one per core (each is a push of ~6800 ticks, ~5 min on this machine).
-    // Seeds 2 and 6 succeed (docs/runner.md, "The world's substeps"); seed 6 lost a robot off
-    // the array's edge before the world's substeps were fixed. Seed 1 now fails: the object
-    // turned 10 deg at 46 s while the bottom pusher kept losing the face (docs/runner.md,
-    // known weaknesses).
+    // Seeds 2, 3 and 6 succeed (docs/runner.md, "Session 7"); seed 6 lost a robot off the
+    // array's edge before the world's substeps were fixed. Seeds 1, 4, 5 and 7 now fail the same
+    // way: the three pushers cross a coil column on coil centres at once, the power budget
+    // scales them to a third, and the object turns by 7-11 deg (docs/runner.md, known
+    // weaknesses).
     let runs: Vec<_> = std::thread::scope(|scope| {
         let handles: Vec<_> = [2u64, 6]
             .into_iter()

@@ -479,6 +479,17 @@ mod tests {
         );
     }
 
+    /// The 8 x 8 microcoil array at 0.75 A.
+    fn array_8x8() -> CoilRig {
+        crate::build::coil_rig(&CoilSystemSpec::MicrocoilArray {
+            rows: 8,
+            cols: 8,
+            pitch_um: Some(500.0),
+            max_current_a: Some(0.75),
+        })
+        .unwrap()
+    }
+
     /// Regression (fig9 throws): the driver reports the current at the start of a substep,
     /// which at the first substep of a tick is still the last tick's command. The world ran
     /// that substep on it: half of every tick (two substeps) pushed each robot with the last
@@ -487,13 +498,7 @@ mod tests {
     /// L/R response to the command (tens of nanoseconds on the microcoils).
     #[test]
     fn regression_the_first_substep_flows_the_new_command() {
-        let rig = crate::build::coil_rig(&CoilSystemSpec::MicrocoilArray {
-            rows: 8,
-            cols: 8,
-            pitch_um: Some(500.0),
-            max_current_a: Some(0.75),
-        })
-        .unwrap();
+        let rig = array_8x8();
         let p = Vec2::new(0.25e-3, 0.0);
         let model = crate::build::robot_model(RobotKind::NdFeB, &rig.coils, p).unwrap();
         let demand = |f: Vec2| RobotDemand {
@@ -543,13 +548,7 @@ mod tests {
     /// caps it.
     #[test]
     fn regression_a_saturated_push_does_not_drive_every_coil_to_its_limit() {
-        let rig = crate::build::coil_rig(&CoilSystemSpec::MicrocoilArray {
-            rows: 8,
-            cols: 8,
-            pitch_um: Some(500.0),
-            max_current_a: Some(0.75),
-        })
-        .unwrap();
+        let rig = array_8x8();
         // Coil centres at -1.75 + 0.5 k mm: x on a column, y between rows, 1 mm apart.
         let at: Vec<Vec2> = [-1.0e-3, 0.0, 1.0e-3]
             .iter()
