@@ -219,6 +219,43 @@ mod tests {
         assert!(errors[1] < 0.6 * errors[0], "{errors:?}");
     }
 
+    proptest::proptest! {
+        /// On any restoring field, however stiff against the substep, the checked world never
+        /// throws: the robot never ends a substep further from the equilibrium than it started
+        /// (plus the check distance, the largest move taken unchecked), and it ends where the
+        /// exact decay says, to within the same margin.
+        #[test]
+        fn a_restoring_field_never_throws(
+            k in -0.3f64..-1e-4,
+            d0_um in -300.0f64..300.0,
+        ) {
+            let c = 9.3e-5;
+            let x0 = 1e-4;
+            let mut w = Line {
+                x: x0 + d0_um * 1e-6,
+                k,
+                c,
+                evaluations: std::rc::Rc::default(),
+            };
+            let (h, steps) = (5e-3, 20);
+            let margin = CHECK_DISPLACEMENT_M + 1e-9;
+            let mut farthest = (w.x - x0).abs();
+            for _ in 0..steps {
+                let loads = w.loads().unwrap();
+                checked_step(&mut w, &loads, h).unwrap();
+                let d = (w.x - x0).abs();
+                proptest::prop_assert!(d <= farthest + margin, "{d} after {farthest}");
+                farthest = farthest.max(d);
+            }
+            let exact = (d0_um * 1e-6).abs() * (k * h * f64::from(steps) / c).exp();
+            proptest::prop_assert!(
+                (w.x - x0).abs() <= exact + margin,
+                "{} vs {exact}",
+                (w.x - x0).abs()
+            );
+        }
+    }
+
     /// A robot that barely moves costs no extra evaluation.
     #[test]
     fn a_still_robot_is_not_checked() {
