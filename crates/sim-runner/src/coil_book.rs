@@ -3,12 +3,16 @@
 //! substep through [`HardwareLoop`], and the books (energy, peak current, clamps, saturation,
 //! the current log, the guard's events). `sim::run` and `push::run_push` share it.
 
-use magnav_core::{AllocationOutcome, AllocationRequest, CurrentAllocator, RobotDemand, Vec2};
+use magnav_core::{
+    Actuation, AllocationOutcome, AllocationRequest, CoilLimits, CurrentAllocator, RobotDemand,
+    RowKind, Vec2,
+};
 
-use crate::build::CoilRig;
+use crate::build::{CoilRig, RobotModel};
 use crate::hardware::HardwareLoop;
 use crate::scenario::AllocatorSpec;
 use crate::sim::{Event, SimError, allocate_joint, make_allocator};
+use magfield::actuation;
 
 /// The allocator, the guarded driver and their books for one run.
 pub struct CoilBook {
@@ -45,6 +49,52 @@ pub struct CoilBook {
     /// Per swarm robot: ticks scaled below [`STARVED_SCALE`], less the ticks it was not (see
     /// [`starvation_priority`]).
     starved_ticks: Vec<u32>,
+    /// Weight of the stiffness penalty, W / (N/m)^2 (0: off; [`CoilBook::with_stiffness_cost`]).
+    stiffness_cost: f64,
+}
+
+/// One robot's force gradient per ampere of every coil, N/(m A): the rows dFx/dx, dFy/dy and
+/// dFx/dy at its estimated pose (what [`CoilBook::with_stiffness_cost`] penalises).
+pub type StiffnessRows = [Vec<f64>; 3];
+
+/// Step of the central differences of [`force_gradient`], m.
+pub const GRADIENT_STEP_M: f64 = 5e-6;
+
+/// The force gradient rows (dFx/dx, dFy/dy, dFx/dy, per ampere of every coil) of a robot at
+/// `p_world`, by central differences of its actuation ([`GRADIENT_STEP_M`] either side).
+///
+/// # Errors
+/// A message when the actuation fails or lacks a force row.
+pub fn force_gradient(
+    rig: &CoilRig,
+    model: &RobotModel,
+    p_world: Vec2,
+    heading: f64,
+) -> Result<StiffnessRows, String> {
+    let d = GRADIENT_STEP_M;
+    let at = |shift: Vec2| {
+        actuation(
+            &rig.coils,
+            &model.magnet,
+            &model.magnet_pose(p_world + shift, heading),
+        )
+        .map_err(|e| e.to_string())
+    };
+    let (ex, ey) = (Vec2::new(d, 0.0), Vec2::new(0.0, d));
+    let [xp, xm, yp, ym] = [at(ex)?, at(-ex)?, at(ey)?, at(-ey)?];
+    let diff = |plus: &magnav_core::Actuation, minus: &magnav_core::Actuation, kind| match (
+        plus.row_of(kind),
+        minus.row_of(kind),
+    ) {
+        (Some(a), Some(b)) => Ok(a.iter().zip(b).map(|(a, b)| (a - b) / (2.0 * d)).collect()),
+        _ => Err(format!("no {kind:?} row")),
+    };
+    use magnav_core::RowKind::{ForceX, ForceY};
+    Ok([
+        diff(&xp, &xm, ForceX)?,
+        diff(&yp, &ym, ForceY)?,
+        diff(&yp, &ym, ForceX)?,
+    ])
 }
 
 /// A swarm robot scaled below this is starved for that tick.
@@ -109,7 +159,26 @@ impl CoilBook {
             power_limited: 0,
             robot_scales: Vec::new(),
             starved_ticks: Vec::new(),
+            stiffness_cost: 0.0,
         })
+    }
+
+    /// Penalise the in-plane stiffness of the allocated currents at each robot: the allocation
+    /// minimises `sum R I^2 + cost |G I|^2` instead of the power alone, `G I` the force gradient
+    /// rows (dFx/dx, dFy/dy, dFx/dy) given to [`CoilBook::allocate_stiff`], `cost` in
+    /// W / (N/m)^2. A non-finite or non-positive cost leaves it off.
+    ///
+    /// Why: a minimum-power allocation can put a robot on a saddle of its magnet's potential,
+    /// where a few micrometres of pose error turn the force against the demand and grow it
+    /// (fig9 seed 1 at 43.91 s: a pusher asked for 0.72 uN ran 328 um backwards in one tick).
+    /// The penalty is the power problem with one virtual coil per gradient row, as
+    /// `RobotScales` adds its shortfalls: the virtual coil's "current" is the row's value.
+    #[must_use]
+    pub fn with_stiffness_cost(mut self, cost: f64) -> Self {
+        if cost.is_finite() && cost > 0.0 {
+            self.stiffness_cost = cost;
+        }
+        self
     }
 
     /// When the joint demand is beyond what the coils can make, ask for `margin` (in (0, 1]) of
@@ -168,15 +237,47 @@ impl CoilBook {
         h: f64,
         events: &mut Vec<Event>,
     ) -> Result<(magnav_core::Allocation, Vec<Option<Vec2>>), SimError> {
-        let previous = self.commanded_a.clone();
-        let tick_limits = self.hardware.limits_for_next_tick(dt, h);
+        self.allocate_stiff(demands, keep, &[], t, dt, h, events)
+    }
+
+    /// As [`CoilBook::allocate_keeping`], with every robot's force gradient rows for the
+    /// stiffness penalty ([`CoilBook::with_stiffness_cost`]; ignored when it is off, when
+    /// `stiffness` does not give one entry per robot, and for swarms).
+    ///
+    /// # Errors
+    /// [`SimError::Runtime`] when the allocator fails.
+    #[allow(clippy::too_many_arguments)]
+    pub fn allocate_stiff(
+        &mut self,
+        demands: &[RobotDemand],
+        keep: &[Vec<f64>],
+        stiffness: &[StiffnessRows],
+        t: f64,
+        dt: f64,
+        h: f64,
+        events: &mut Vec<Event>,
+    ) -> Result<(magnav_core::Allocation, Vec<Option<Vec2>>), SimError> {
+        let n_coils = self.rig_limits.len();
+        let n_robots = demands.len();
+        let mut previous = self.commanded_a.clone();
+        let mut tick_limits = self.hardware.limits_for_next_tick(dt, h);
+        let rows: usize = demands.iter().map(|d| d.targets.len()).sum();
+        let augmented = if self.stiffness_cost > 0.0
+            && rows < crate::sim::SWARM_ROWS
+            && !stiffness.is_empty()
+            && stiffness.len() == n_robots
+        {
+            self.with_virtual_stiffness(demands, stiffness, &mut tick_limits, &mut previous)
+        } else {
+            None
+        };
+        let demands = augmented.as_deref().unwrap_or(demands);
         let request = AllocationRequest {
             robots: demands,
             limits: &tick_limits,
             previous_a: &previous,
             dt_s: dt,
         };
-        let rows: usize = demands.iter().map(|d| d.targets.len()).sum();
         let joint = if rows >= crate::sim::SWARM_ROWS {
             self.starved_ticks.resize(demands.len(), 0);
             let priorities: Vec<f64> = self
@@ -272,6 +373,9 @@ impl CoilBook {
         if allocation.outcome != AllocationOutcome::Exact {
             self.not_exact += 1;
         }
+        // The virtual stiffness coils and rows end here.
+        allocation.currents_a.truncate(n_coils);
+        allocation.achieved.truncate(n_robots);
         let mut clamped = false;
         for ((i, lim), out) in allocation
             .currents_a
@@ -302,6 +406,74 @@ impl CoilBook {
             .map(|a| (a.len() >= 2).then(|| Vec2::new(a[0], a[1])))
             .collect();
         Ok((allocation, achieved))
+    }
+
+    /// The demands with one virtual coil per stiffness row appended (zero columns in the real
+    /// robots' rows) and one pseudo-robot per robot whose three rows ask `G I - g0 z = 0`: the
+    /// virtual coil's current `z` is the row's value over `g0` (the largest gradient entry, so
+    /// the rows stay well scaled), and its resistance `cost g0^2` makes its power
+    /// `cost (G I)^2`. `None` when the gradients are all zero or not finite.
+    fn with_virtual_stiffness(
+        &self,
+        demands: &[RobotDemand],
+        stiffness: &[StiffnessRows],
+        limits: &mut Vec<CoilLimits>,
+        previous: &mut Vec<f64>,
+    ) -> Option<Vec<RobotDemand>> {
+        let n_coils = self.rig_limits.len();
+        let g0 = stiffness
+            .iter()
+            .flat_map(|rows| rows.iter().flatten())
+            .fold(0.0f64, |m, g| m.max(g.abs()));
+        let sizes_agree = demands.iter().all(|d| d.actuation.n_coils() == n_coils)
+            && stiffness.iter().flatten().all(|row| row.len() == n_coils);
+        if !(g0 > 0.0 && g0.is_finite() && sizes_agree) {
+            return None;
+        }
+        let width = n_coils + 3 * stiffness.len();
+        let mut out: Vec<RobotDemand> = demands
+            .iter()
+            .map(|d| {
+                let mut a = Actuation::zeros(d.actuation.kinds().to_vec(), width);
+                for r in 0..d.actuation.rows() {
+                    a.row_mut(r)[..n_coils].copy_from_slice(d.actuation.row(r));
+                }
+                RobotDemand {
+                    actuation: a,
+                    targets: d.targets.clone(),
+                }
+            })
+            .collect();
+        let kinds = [RowKind::ForceX, RowKind::ForceY, RowKind::ForceZ];
+        for (k, rows) in stiffness.iter().enumerate() {
+            let mut a = Actuation::zeros(kinds.to_vec(), width);
+            for (r, row) in rows.iter().enumerate() {
+                let dst = a.row_mut(r);
+                dst[..n_coils].copy_from_slice(row);
+                dst[n_coils + 3 * k + r] = -g0;
+            }
+            out.push(RobotDemand {
+                actuation: a,
+                targets: kinds.iter().map(|kind| (*kind, 0.0)).collect(),
+            });
+        }
+        // |G I| / g0 is at most the sum of |I|: a bound the virtual coils never reach.
+        let bound = self
+            .rig_limits
+            .iter()
+            .map(|l| l.max_current_a)
+            .sum::<f64>()
+            .max(1.0);
+        limits.extend(std::iter::repeat_n(
+            CoilLimits {
+                max_current_a: bound,
+                resistance_ohm: self.stiffness_cost * g0 * g0,
+                max_slew_a_per_s: None,
+            },
+            3 * stiffness.len(),
+        ));
+        previous.extend(std::iter::repeat_n(0.0, 3 * stiffness.len()));
+        Some(out)
     }
 
     /// What the last allocation did for robot `k` whose joint outcome was `joint`: a crowded
@@ -488,6 +660,92 @@ mod tests {
             max_current_a: Some(0.75),
         })
         .unwrap()
+    }
+
+    /// The stiffness penalty: the demand is still met exactly, the penalised stiffness is
+    /// smaller than the plain allocation's, and the penalised objective is no larger than the
+    /// plain allocation's value of it (the plain currents are feasible for the penalised
+    /// problem, so anything else would not be its minimum).
+    #[test]
+    fn the_stiffness_penalty_keeps_the_demand_and_lowers_the_stiffness() {
+        let rig = array_8x8();
+        // 38 um before a coil centre and 59 um off its row, as fig9 seed 1's thrown pusher.
+        let p = Vec2::new(-0.788e-3, -0.809e-3);
+        let model = crate::build::robot_model(RobotKind::NdFeB, &rig.coils, p).unwrap();
+        let demand = RobotDemand {
+            actuation: magfield::actuation(&rig.coils, &model.magnet, &model.magnet_pose(p, 0.0))
+                .unwrap(),
+            targets: model.targets(Vec2::new(0.72e-6, 0.01e-6), 0.0),
+        };
+        let gradient = force_gradient(&rig, &model, p, 0.0).unwrap();
+        let stiffness = |i: &[f64]| -> f64 {
+            gradient
+                .iter()
+                .map(|row| row.iter().zip(i).map(|(g, c)| g * c).sum::<f64>().powi(2))
+                .sum()
+        };
+        let power = |i: &[f64]| -> f64 {
+            i.iter()
+                .zip(&rig.limits)
+                .map(|(c, l)| l.resistance_ohm * c * c)
+                .sum()
+        };
+        let (dt, h, cost) = (0.01, 0.005, 1e4);
+        let mut events = Vec::new();
+        let mut plain = CoilBook::new(AllocatorSpec::MinPower, &rig, dt, 2).unwrap();
+        let (a0, _) = plain
+            .allocate_stiff(
+                std::slice::from_ref(&demand),
+                &[],
+                std::slice::from_ref(&gradient),
+                0.0,
+                dt,
+                h,
+                &mut events,
+            )
+            .unwrap();
+        let mut stiff = CoilBook::new(AllocatorSpec::MinPower, &rig, dt, 2)
+            .unwrap()
+            .with_stiffness_cost(cost);
+        let (a1, achieved) = stiff
+            .allocate_stiff(
+                std::slice::from_ref(&demand),
+                &[],
+                std::slice::from_ref(&gradient),
+                0.0,
+                dt,
+                h,
+                &mut events,
+            )
+            .unwrap();
+        assert_eq!(a1.outcome, AllocationOutcome::Exact);
+        assert_eq!(a1.currents_a.len(), rig.coils.len());
+        assert_eq!(achieved.len(), 1);
+        let made = demand.actuation.apply(&a1.currents_a);
+        for (kind, want) in &demand.targets {
+            let r = demand.actuation.row_index(*kind).unwrap();
+            assert!(
+                (made[r] - want).abs() < 1e-3 * 0.72e-6,
+                "{kind:?}: {} vs {want}",
+                made[r]
+            );
+        }
+        let (k0, k1) = (stiffness(&a0.currents_a), stiffness(&a1.currents_a));
+        assert!(k1 < k0, "stiffness^2 {k1} vs plain {k0}");
+        let objective = |i: &[f64]| power(i) + cost * stiffness(i);
+        assert!(
+            objective(&a1.currents_a) <= objective(&a0.currents_a) * (1.0 + 1e-6),
+            "{} vs {}",
+            objective(&a1.currents_a),
+            objective(&a0.currents_a)
+        );
+        println!(
+            "plain: {:.3} W, |G I| {:.4} N/m; penalised: {:.3} W, |G I| {:.4} N/m",
+            power(&a0.currents_a),
+            k0.sqrt(),
+            power(&a1.currents_a),
+            k1.sqrt()
+        );
     }
 
     /// Regression (fig9 throws): the driver reports the current at the start of a substep,

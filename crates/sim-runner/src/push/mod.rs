@@ -44,7 +44,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 use crate::build::{CoilRig, RobotModel, coil_rig, robot_model};
-use crate::coil_book::CoilBook;
+use crate::coil_book::{CoilBook, force_gradient};
 use crate::scenario::{Scenario, obstacle_polygons, um2};
 use crate::sim::{
     Event, RobotSummary, RunOutput, SimError, Summary, TickClock, TraceRow, TrackingError,
@@ -68,6 +68,10 @@ const SATURATION_MARGIN: f64 = 0.8;
 /// pushers at their nominal force crossing a coil line cost ~20 W; above the budget a tick's
 /// demands are scaled down together.
 const POWER_BUDGET_W: f64 = 30.0;
+/// Weight of the allocation's in-plane stiffness penalty, W / (N/m)^2
+/// (`CoilBook::with_stiffness_cost`): 0.03 N/m, the 99th percentile of fig9's plain
+/// allocations, costs 9 W; at the estimate's ~10 um pose error it makes a 0.3 uN force error.
+const STIFFNESS_COST: f64 = 1e4;
 /// A pusher has lost contact when it has not touched the object for this long, s: the
 /// object's heading loop rocks it by ~10 um at the outer pushers, which parts a pusher from
 /// the face for a tick or two without the formation letting go.
@@ -276,7 +280,8 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
     let mut clock = TickClock::default();
     let mut coils = CoilBook::new(scenario.allocator, &rig, dt, scenario.rates.substeps)?
         .with_saturation_margin(SATURATION_MARGIN)
-        .with_power_budget(POWER_BUDGET_W);
+        .with_power_budget(POWER_BUDGET_W)
+        .with_stiffness_cost(STIFFNESS_COST);
     let mut was_regaining = vec![false; n];
     let mut robot_obstacle = vec![false; n * n_obs];
     let mut robot_robot = vec![false; n * n];
@@ -398,6 +403,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
         let pushing = update.phase == Phase::Push;
         let mut demands = Vec::with_capacity(n);
         let mut forces = Vec::with_capacity(n);
+        let mut gradients = Vec::with_capacity(n);
         for (k, r) in robots.iter_mut().enumerate() {
             if pushing != r.pushing {
                 // A fresh law per mode: the transit integral must not press on the face.
@@ -433,6 +439,8 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
             let pose = r.model.magnet_pose(estimated[k], heading);
             let act = actuation(&rig.coils, &r.model.magnet, &pose)
                 .map_err(|e| runtime(t)(e.to_string()))?;
+            gradients
+                .push(force_gradient(&rig, &r.model, estimated[k], heading).map_err(runtime(t))?);
             demands.push(RobotDemand {
                 actuation: act,
                 targets: r.model.targets(f, heading),
@@ -470,7 +478,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
         // 5. One allocation for every robot, clamped to the limits.
         let h = dt / f64::from(scenario.rates.substeps);
         let (allocation, achieved) =
-            coils.allocate_keeping(&demands, &keep, t, dt, h, &mut events)?;
+            coils.allocate_stiff(&demands, &keep, &gradients, t, dt, h, &mut events)?;
         clock.control_done();
         for (r, f) in robots.iter_mut().zip(achieved) {
             r.last_achieved = f.or(r.last_achieved);
