@@ -691,33 +691,24 @@ mod tests {
                 .sum()
         };
         let (dt, h, cost) = (0.01, 0.005, 1e4);
-        let mut events = Vec::new();
-        let mut plain = CoilBook::new(AllocatorSpec::MinPower, &rig, dt, 2).unwrap();
-        let (a0, _) = plain
-            .allocate_stiff(
+        let allocate = |cost: f64| {
+            let mut book = CoilBook::new(AllocatorSpec::MinPower, &rig, dt, 2)
+                .unwrap()
+                .with_stiffness_cost(cost);
+            book.allocate_stiff(
                 std::slice::from_ref(&demand),
                 &[],
                 std::slice::from_ref(&gradient),
                 0.0,
                 dt,
                 h,
-                &mut events,
+                &mut Vec::new(),
             )
-            .unwrap();
-        let mut stiff = CoilBook::new(AllocatorSpec::MinPower, &rig, dt, 2)
             .unwrap()
-            .with_stiffness_cost(cost);
-        let (a1, achieved) = stiff
-            .allocate_stiff(
-                std::slice::from_ref(&demand),
-                &[],
-                std::slice::from_ref(&gradient),
-                0.0,
-                dt,
-                h,
-                &mut events,
-            )
-            .unwrap();
+        };
+        // A zero cost leaves the penalty off: the plain minimum-power allocation.
+        let (a0, _) = allocate(0.0);
+        let (a1, achieved) = allocate(cost);
         assert_eq!(a1.outcome, AllocationOutcome::Exact);
         assert_eq!(a1.currents_a.len(), rig.coils.len());
         assert_eq!(achieved.len(), 1);
