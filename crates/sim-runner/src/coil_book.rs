@@ -82,18 +82,15 @@ pub fn force_gradient(
     };
     let (ex, ey) = (Vec2::new(d, 0.0), Vec2::new(0.0, d));
     let [xp, xm, yp, ym] = [at(ex)?, at(-ex)?, at(ey)?, at(-ey)?];
-    let diff = |plus: &magnav_core::Actuation, minus: &magnav_core::Actuation, kind| match (
-        plus.row_of(kind),
-        minus.row_of(kind),
-    ) {
-        (Some(a), Some(b)) => Ok(a.iter().zip(b).map(|(a, b)| (a - b) / (2.0 * d)).collect()),
-        _ => Err(format!("no {kind:?} row")),
-    };
-    use magnav_core::RowKind::{ForceX, ForceY};
+    let diff =
+        |plus: &Actuation, minus: &Actuation, kind| match (plus.row_of(kind), minus.row_of(kind)) {
+            (Some(a), Some(b)) => Ok(a.iter().zip(b).map(|(a, b)| (a - b) / (2.0 * d)).collect()),
+            _ => Err(format!("no {kind:?} row")),
+        };
     Ok([
-        diff(&xp, &xm, ForceX)?,
-        diff(&yp, &ym, ForceY)?,
-        diff(&yp, &ym, ForceX)?,
+        diff(&xp, &xm, RowKind::ForceX)?,
+        diff(&yp, &ym, RowKind::ForceY)?,
+        diff(&yp, &ym, RowKind::ForceX)?,
     ])
 }
 

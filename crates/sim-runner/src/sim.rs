@@ -200,8 +200,9 @@ pub struct Summary {
     pub sim_time_s: f64,
     /// Wall-clock time of the run, s.
     pub wall_time_s: f64,
-    /// World substeps split because a frozen load would have moved a robot too far from its
-    /// true trajectory (`world_step::checked_step`; each split is one halving).
+    /// Extra world steps taken because a frozen load would have moved a robot too far from its
+    /// true trajectory: accepted steps beyond one per substep plus rejected tries
+    /// (`world_step::checked_step`).
     #[serde(default)]
     pub world_refinements: u64,
     /// The pushed object's metrics (formation-push scenarios only).

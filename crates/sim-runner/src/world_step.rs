@@ -36,7 +36,8 @@ pub trait SteppedWorld: Clone {
     /// # Errors
     /// As the field evaluation.
     fn loads(&self) -> Result<Vec<Wrench>, SimError>;
-    /// Advances the state by `h_s` under the frozen `loads`; returns whatever the step reports.
+    /// Advances the state by `h_s` under the frozen `loads` (anything the step reports is kept
+    /// in the state, so an undone step's report goes with it).
     ///
     /// # Errors
     /// As the dynamics.
