@@ -294,6 +294,16 @@ impl CoilBook {
         })?;
         self.robot_scales.clear();
         if rows >= crate::sim::SWARM_ROWS {
+            if self.swarm.last_fell_back() {
+                // The dear ticks of a swarm: the shortfall solve stalled warm and cold.
+                events.push(Event {
+                    t_s: t,
+                    kind: "swarm_fallback".into(),
+                    robot: -1,
+                    detail: "the per-robot scales stalled: one common scale for every robot"
+                        .into(),
+                });
+            }
             if matches!(allocation.outcome, AllocationOutcome::Scaled { .. }) {
                 self.robot_scales.extend_from_slice(self.swarm.scales());
             }
