@@ -300,8 +300,7 @@ impl CoilBook {
                     t_s: t,
                     kind: "swarm_fallback".into(),
                     robot: -1,
-                    detail: "the per-robot scales stalled: one common scale for every robot"
-                        .into(),
+                    detail: "the per-robot scales stalled: one common scale for every robot".into(),
                 });
             }
             if matches!(allocation.outcome, AllocationOutcome::Scaled { .. }) {
