@@ -250,14 +250,7 @@ impl SteppedWorld for RobotsWorld<'_> {
             .zip(&self.truths)
             .map(|(m, s)| (*m, s.pose))
             .collect();
-        (0..bodies.len())
-            .into_par_iter()
-            .map(|k| magnetic_wrench(self.rig, self.flowing, &bodies, k))
-            .collect::<Result<_, _>>()
-            .map_err(|e| SimError::Runtime {
-                t_s: self.t_s,
-                what: e.to_string(),
-            })
+        robot_loads(self.rig, self.flowing, &bodies, self.t_s)
     }
 
     fn advance(&mut self, loads: &[Wrench], h_s: f64) -> Result<(), SimError> {
@@ -866,6 +859,24 @@ pub(crate) fn magnetic_wrench(
         w.torque_world_nm += iw.torque_world_nm;
     }
     Ok(w)
+}
+
+/// The magnetic wrench on every robot of `bodies` ([`magnetic_wrench`]), one robot per core:
+/// each robot's wrench is computed alone, so the result does not depend on the threads.
+pub(crate) fn robot_loads(
+    rig: &CoilRig,
+    currents: &[f64],
+    bodies: &[(&RobotModel, Pose2)],
+    t_s: f64,
+) -> Result<Vec<Wrench>, SimError> {
+    (0..bodies.len())
+        .into_par_iter()
+        .map(|k| magnetic_wrench(rig, currents, bodies, k))
+        .collect::<Result<_, _>>()
+        .map_err(|e| SimError::Runtime {
+            t_s,
+            what: e.to_string(),
+        })
 }
 
 /// Runs a scenario to its end. `progress` is called with the fraction done now and then.

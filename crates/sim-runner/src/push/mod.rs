@@ -48,8 +48,8 @@ use crate::coil_book::{CoilBook, force_gradient};
 use crate::scenario::{Scenario, obstacle_polygons, um2};
 use crate::sim::{
     Event, RobotSummary, RunOutput, SimError, Summary, TickClock, TraceRow, TrackingError,
-    attach_field_tables, estimator_gains, feed_forward_robot_robot, magnetic_wrench, outcome_label,
-    pid_config,
+    attach_field_tables, estimator_gains, feed_forward_robot_robot, outcome_label, pid_config,
+    robot_loads,
 };
 use crate::world_step::{SteppedWorld, checked_step};
 use magfield::Wrench;
@@ -112,12 +112,7 @@ impl SteppedWorld for PushWorld<'_> {
             .enumerate()
             .map(|(k, m)| (*m, self.world.bodies[1 + k].state.pose))
             .collect();
-        (0..poses.len())
-            .map(|k| {
-                magnetic_wrench(self.rig, self.flowing, &poses, k)
-                    .map_err(|e| runtime(self.t_s)(e.to_string()))
-            })
-            .collect()
+        robot_loads(self.rig, self.flowing, &poses, self.t_s)
     }
 
     fn advance(&mut self, loads: &[Wrench], h_s: f64) -> Result<(), SimError> {
