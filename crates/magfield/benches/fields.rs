@@ -160,12 +160,30 @@ fn cutoff(c: &mut Criterion) {
                 b.iter(|| actuation(set, &robot, black_box(&pose)).unwrap())
             });
         }
+        // Column tables on top of the field tables: the whole face integral per coil from one
+        // (rho, psi) lookup.
+        let t0 = std::time::Instant::now();
+        let columns = tabled
+            .clone()
+            .with_column_tables(&robot, 275e-6, 1.5 * n as f64 * 500e-6)
+            .unwrap();
+        println!(
+            "column table build {:.1} ms: {:?}",
+            t0.elapsed().as_secs_f64() * 1e3,
+            columns.column_table_reports()
+        );
+        c.bench_function(&format!("cutoff_{n}x{n}_columns_cutoff"), |b| {
+            b.iter(|| actuation(&columns, &robot, black_box(&pose)).unwrap())
+        });
         let currents: Vec<f64> = (0..n * n).map(|i| 0.1 * ((i as f64) * 0.7).sin()).collect();
         c.bench_function(&format!("cutoff_{n}x{n}_table_wrench_every_coil"), |b| {
             b.iter(|| wrench_every_coil(&tabled, &currents, &robot, black_box(&pose)).unwrap())
         });
         c.bench_function(&format!("cutoff_{n}x{n}_table_wrench_cutoff"), |b| {
             b.iter(|| wrench(&tabled, &currents, &robot, black_box(&pose)).unwrap())
+        });
+        c.bench_function(&format!("cutoff_{n}x{n}_columns_wrench_cutoff"), |b| {
+            b.iter(|| wrench(&columns, &currents, &robot, black_box(&pose)).unwrap())
         });
     }
 }

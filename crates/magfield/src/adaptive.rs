@@ -212,6 +212,13 @@ struct Allowance {
 }
 
 impl Allowance {
+    /// No error bound at all.
+    const ANY: Self = Self {
+        force: f64::INFINITY,
+        torque: f64::INFINITY,
+        field: f64::INFINITY,
+    };
+
     fn from_scales(scales: Scales, tol: f64) -> Self {
         Self {
             force: allowance(scales.force, tol),
@@ -240,8 +247,18 @@ pub(crate) enum Reach {
     Cutoff,
 }
 
+/// What a column table needs to know of the magnet (`crate::column_table`).
+#[derive(Debug, Clone, Copy)]
+struct TableQuery {
+    body: Body,
+    m_body: Vec3,
+    heading_rad: f64,
+}
+
 /// What every coil's full column shares: the pose, the charged faces, the allowances.
 struct Setup<'a> {
+    /// Set when the coils have column tables.
+    tabled: Option<TableQuery>,
     coils: &'a CoilSet,
     p: Vec3,
     moment: Vec3,
@@ -297,7 +314,13 @@ pub(crate) fn columns(
     };
     let total_charge: f64 = faces.iter().map(|f| f.charge.abs()).sum();
     let tol = magnet.tolerance();
+    let tabled = coils.has_column_tables().then(|| TableQuery {
+        body: *magnet.body(),
+        m_body: pose.world_from_body().transpose() * m_world,
+        heading_rad: pose.heading_rad,
+    });
     let mut setup = Setup {
+        tabled,
         coils,
         p,
         moment,
@@ -365,6 +388,17 @@ fn cutoff_columns<'a>(
     let mut known = Vec::with_capacity(scale_set.len());
     let mut scales = Scales::default();
     for &(i, _) in &scale_set {
+        // A tabled column is the column itself (to its bound), a better scale than the
+        // centroid estimate and a fraction of its cost.
+        if let Some(col) = setup
+            .tabled
+            .and_then(|q| tabled_column(coils, i, p, &q, Allowance::ANY))
+        {
+            scales.force = scales.force.max(col.force.length());
+            scales.torque = scales.torque.max(col.torque.length());
+            scales.field = scales.field.max(col.field.length());
+            continue;
+        }
         let s = coils.coils()[i].field_indexed(p, i)?;
         scales.add(&s, moment);
         known.push((i, s));
@@ -477,6 +511,12 @@ impl<'a> Setup<'a> {
         let (coils, p, moment, faces) = (self.coils, self.p, self.moment, &self.faces);
         let (rho_mag, allow, total_charge) = (self.rho_mag, self.allow, self.total_charge);
         let coil = &coils.coils()[i];
+        if let Some(col) = self
+            .tabled
+            .and_then(|q| tabled_column(coils, i, p, &q, allow))
+        {
+            return Ok(col);
+        }
         // The table's error enters every node with weight |charge| dA (and lever arm <= rho_mag):
         // it takes the model's half of the allowance.
         let table_fits = |t: &FieldTable, loose: bool| {
@@ -594,6 +634,33 @@ impl<'a> Setup<'a> {
         }
         Ok(out)
     }
+}
+
+/// Coil `i`'s column from a column table that serves the magnet and whose error bound fits
+/// `allow`, if it has one and the magnet is within its reach.
+#[inline]
+fn tabled_column(
+    coils: &CoilSet,
+    i: usize,
+    p: Vec3,
+    q: &TableQuery,
+    allow: Allowance,
+) -> Option<Column> {
+    let center = coils.coils()[i].center_world();
+    coils.column_tables(i).find_map(|t| {
+        let s = t.serves(&q.body, q.m_body, p.z - center.z)?;
+        let e = t.error();
+        let fits = s.abs() * e.force <= allow.force
+            && s.abs() * e.torque <= allow.torque
+            && e.field <= allow.field;
+        fits.then_some(())?;
+        let col = t.lookup(p.x - center.x, p.y - center.y, q.heading_rad)?;
+        Some(Column {
+            force: s * col.force,
+            torque: s * col.torque,
+            field: col.field,
+        })
+    })
 }
 
 /// Force and torque (about `p_world`) per ampere of one face, its field from `table` (exact at

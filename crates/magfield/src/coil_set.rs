@@ -9,8 +9,10 @@ use crate::actuation::ZERO_SAMPLE;
 use crate::axisymmetric::Filament;
 use crate::circular_loop::{CircularLoop, on_wire};
 use crate::coil_index::CoilIndex;
+use crate::column_table::{ColumnTable, ColumnTableReport};
 use crate::field_table::{FieldTable, TableDomain, TableReport};
 use crate::frame::CoilFrame;
+use crate::magnet::Magnet;
 use crate::multipole::Multipole;
 use crate::spiral::PlanarSpiral;
 
@@ -98,6 +100,8 @@ pub struct CoilSet {
     #[serde(skip)]
     tables: FieldTables,
     #[serde(skip)]
+    column_tables: ColumnTables,
+    #[serde(skip)]
     index: IndexCache,
 }
 
@@ -126,6 +130,20 @@ impl PartialEq for FieldTables {
     }
 }
 
+/// Column tables ([`CoilSet::build_column_tables`]) and, per coil, the ones it may use.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct ColumnTables {
+    tables: Vec<Arc<ColumnTable>>,
+    per_coil: Vec<Vec<usize>>,
+}
+
+impl PartialEq for ColumnTables {
+    /// Column tables are a cache of the coils' columns: two sets of equal coils are equal.
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
 impl CoilSet {
     /// A set of the given coils, in that order.
     #[must_use]
@@ -133,8 +151,146 @@ impl CoilSet {
         Self {
             coils,
             tables: FieldTables::default(),
+            column_tables: ColumnTables::default(),
             index: IndexCache::default(),
         }
+    }
+
+    /// A set of coil `i` alone, with its field table (no column tables).
+    pub(crate) fn single(&self, i: usize) -> Self {
+        let mut set = Self::new(vec![self.coils[i].clone()]);
+        if let Some(id) = self.tables.per_coil.get(i).copied().flatten() {
+            set.tables = FieldTables {
+                tables: vec![Arc::clone(&self.tables.tables[id])],
+                per_coil: vec![Some(0)],
+            };
+        }
+        set
+    }
+
+    /// This set with column tables ([`CoilSet::build_column_tables`]) for `magnet`.
+    ///
+    /// # Errors
+    /// As [`CoilSet::build_column_tables`].
+    pub fn with_column_tables(
+        mut self,
+        magnet: &Magnet,
+        z_centroid_world_m: f64,
+        rho_max_m: f64,
+    ) -> Result<Self, FieldError> {
+        self.build_column_tables(magnet, z_centroid_world_m, rho_max_m)?;
+        Ok(self)
+    }
+
+    /// Tabulates, for each distinct +z-facing coil geometry (identical turns at the same
+    /// height), the actuation column of `magnet` with its centroid at world height
+    /// `z_centroid_world_m`, heading free, out to `rho_max_m` from the coil's axis
+    /// (`crate::column_table`; docs/physics.md, "Column tables"). Tables for other magnets are
+    /// kept, so every robot type of a scenario can have its own.
+    ///
+    /// [`crate::actuation`] and [`crate::wrench`] then take a coil's column from its table
+    /// wherever the table serves the magnet (same body, magnetisation, height) and its measured
+    /// error bound fits the call's allowance, and integrate it as before elsewhere; their
+    /// guarantee is unchanged. Build field tables first ([`CoilSet::with_field_tables`]): the
+    /// tables are sampled from the face integrals, which they make cheap. Returns one report
+    /// per new table.
+    ///
+    /// # Errors
+    /// [`FieldError::InvalidGeometry`] for a non-positive reach or one that needs too many
+    /// cells; [`FieldError::NonFinite`] for a non-finite height; the face integrals' errors.
+    pub fn build_column_tables(
+        &mut self,
+        magnet: &Magnet,
+        z_centroid_world_m: f64,
+        rho_max_m: f64,
+    ) -> Result<Vec<ColumnTableReport>, FieldError> {
+        if !z_centroid_world_m.is_finite() {
+            return Err(FieldError::NonFinite {
+                what: "column table height".into(),
+            });
+        }
+        let m_body = magnet.actuation_magnetization_world(&crate::MagnetPose::default());
+        self.column_tables
+            .per_coil
+            .resize(self.coils.len(), Vec::new());
+        let mut built: Vec<(usize, usize)> = Vec::new();
+        let mut reports: Vec<ColumnTableReport> = Vec::new();
+        for i in 0..self.coils.len() {
+            let (frame, filaments, _) = self.coils[i].axial();
+            if frame.axis_world() != Vec3::Z {
+                continue;
+            }
+            let height = z_centroid_world_m - frame.center_world().z;
+            let serving = |t: &ColumnTable| {
+                t.serves(magnet.body(), m_body, height).is_some() && t.rho_max_m() >= rho_max_m
+            };
+            if self.column_tables.per_coil[i]
+                .iter()
+                .any(|&id| serving(&self.column_tables.tables[id]))
+            {
+                continue;
+            }
+            let twin = built.iter().find(|&&(k, id)| {
+                let (f, other, _) = self.coils[k].axial();
+                other == filaments
+                    && f.center_world().z == frame.center_world().z
+                    && serving(&self.column_tables.tables[id])
+            });
+            let id = match twin {
+                Some(&(_, id)) => id,
+                None => {
+                    let table = ColumnTable::build(self, i, magnet, height, rho_max_m)?;
+                    reports.push(table.report());
+                    self.column_tables.tables.push(Arc::new(table));
+                    let id = self.column_tables.tables.len() - 1;
+                    built.push((i, id));
+                    id
+                }
+            };
+            if let Some(k) = built.iter().position(|&(_, b)| b == id) {
+                reports[k].coils += 1;
+            }
+            self.column_tables.per_coil[i].push(id);
+        }
+        Ok(reports)
+    }
+
+    /// Reports of the column tables (empty without), with the number of coils using each.
+    #[must_use]
+    pub fn column_table_reports(&self) -> Vec<ColumnTableReport> {
+        let mut reports: Vec<ColumnTableReport> = self
+            .column_tables
+            .tables
+            .iter()
+            .map(|t| ColumnTableReport {
+                coils: 0,
+                ..t.report()
+            })
+            .collect();
+        for id in self.column_tables.per_coil.iter().flatten() {
+            reports[*id].coils += 1;
+        }
+        reports
+    }
+
+    /// Drops the column tables (every column integrated again).
+    pub fn clear_column_tables(&mut self) {
+        self.column_tables = ColumnTables::default();
+    }
+
+    /// The column tables coil `i` may use.
+    pub(crate) fn column_tables(&self, i: usize) -> impl Iterator<Item = &ColumnTable> {
+        self.column_tables
+            .per_coil
+            .get(i)
+            .into_iter()
+            .flatten()
+            .map(|&id| &*self.column_tables.tables[id])
+    }
+
+    /// Whether any coil has a column table.
+    pub(crate) fn has_column_tables(&self) -> bool {
+        !self.column_tables.tables.is_empty()
     }
 
     /// An `nx` x `ny` array of identical +z-facing spirals with filament radii `radii_m`, centred
@@ -242,6 +398,9 @@ impl CoilSet {
     /// Appends a coil (it becomes the last column).
     pub fn push(&mut self, coil: impl Into<Coil>) {
         self.coils.push(coil.into());
+        self.column_tables
+            .per_coil
+            .resize(self.coils.len(), Vec::new());
         self.index = IndexCache::default();
     }
 

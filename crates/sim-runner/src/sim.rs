@@ -773,7 +773,9 @@ pub(crate) fn estimator_gains(
 /// Identical spirals share one field table (exact to 2e-10, checked when built): each face
 /// node then costs a few multiply-adds instead of ten elliptic-integral loops. Built before
 /// the robots, whose models calibrate against the coils (100 robots on 1024 exact spirals
-/// took 40 s).
+/// took 40 s). On top of them, one column table per robot kind (`magfield` column tables,
+/// exact to about 5e-7 of the largest column, checked when built) gives each coil's whole face
+/// integral from one lookup.
 ///
 /// # Errors
 /// [`SimError::Build`] when the probe model or the table cannot be built.
@@ -792,6 +794,20 @@ pub(crate) fn attach_field_tables(scenario: &Scenario, rig: &mut CoilRig) -> Res
             .clone()
             .with_field_tables(&domain)
             .map_err(|e| SimError::Build(e.to_string()))?;
+        // Each robot kind's whole column per coil from one table lookup (built from the face
+        // integrals the field tables just made cheap; about 0.15 s per kind).
+        let mut kinds: Vec<crate::scenario::RobotKind> = Vec::new();
+        for spec in &scenario.robots {
+            if !kinds.contains(&spec.kind) {
+                kinds.push(spec.kind);
+            }
+        }
+        for kind in kinds {
+            let model = crate::build::robot_model_uncalibrated(kind).map_err(SimError::Build)?;
+            rig.coils
+                .build_column_tables(&model.magnet, model.magnet_z_m, domain.rho_max_m)
+                .map_err(|e| SimError::Build(e.to_string()))?;
+        }
     }
     Ok(())
 }
@@ -861,22 +877,38 @@ pub(crate) fn magnetic_wrench(
     Ok(w)
 }
 
-/// The magnetic wrench on every robot of `bodies` ([`magnetic_wrench`]), one robot per core:
-/// each robot's wrench is computed alone, so the result does not depend on the threads.
+/// Below this many robots, per-robot work runs on the calling thread: waking the thread pool
+/// and waiting for it (tens of microseconds, a third of fig8's run) costs more than three
+/// robots' columns from the column tables.
+pub(crate) const PARALLEL_ROBOTS: usize = 8;
+
+/// `f(k)` for every robot k < n, one robot per core from [`PARALLEL_ROBOTS`] on. Each result
+/// is computed alone, so it does not depend on the threads.
+pub(crate) fn per_robot<T: Send, E: Send>(
+    n: usize,
+    f: impl Fn(usize) -> Result<T, E> + Sync + Send,
+) -> Result<Vec<T>, E> {
+    if n < PARALLEL_ROBOTS {
+        (0..n).map(f).collect()
+    } else {
+        (0..n).into_par_iter().map(f).collect()
+    }
+}
+
+/// The magnetic wrench on every robot of `bodies` ([`magnetic_wrench`]), per robot
+/// ([`per_robot`]).
 pub(crate) fn robot_loads(
     rig: &CoilRig,
     currents: &[f64],
     bodies: &[(&RobotModel, Pose2)],
     t_s: f64,
 ) -> Result<Vec<Wrench>, SimError> {
-    (0..bodies.len())
-        .into_par_iter()
-        .map(|k| magnetic_wrench(rig, currents, bodies, k))
-        .collect::<Result<_, _>>()
-        .map_err(|e| SimError::Runtime {
+    per_robot(bodies.len(), |k| magnetic_wrench(rig, currents, bodies, k)).map_err(|e| {
+        SimError::Runtime {
             t_s,
             what: e.to_string(),
-        })
+        }
+    })
 }
 
 /// Runs a scenario to its end. `progress` is called with the fraction done now and then.
@@ -1253,17 +1285,14 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             targets.push(a.model.targets(f, heading));
             forces.push(f);
         }
-        // Each robot's actuation is independent of the others': one per core.
-        let magnets: Vec<&magfield::Magnet> = agents.iter().map(|a| &a.model.magnet).collect();
-        let actuations: Vec<Actuation> = magnets
-            .par_iter()
-            .zip(&poses)
-            .map(|(magnet, pose)| actuation(&rig.coils, magnet, pose))
-            .collect::<Result<_, _>>()
-            .map_err(|e| SimError::Runtime {
-                t_s: t,
-                what: e.to_string(),
-            })?;
+        // Each robot's actuation is independent of the others'.
+        let actuations: Vec<Actuation> = per_robot(agents.len(), |k| {
+            actuation(&rig.coils, &agents[k].model.magnet, &poses[k])
+        })
+        .map_err(|e| SimError::Runtime {
+            t_s: t,
+            what: e.to_string(),
+        })?;
         let mut demands: Vec<RobotDemand> = actuations
             .into_iter()
             .zip(targets)

@@ -1,0 +1,502 @@
+//! A tabulated actuation column: the force, torque and centroid field per ampere that one
+//! axisymmetric coil geometry exerts on one rigidly magnetised body at one height above it, over
+//! the body's offset from the coil axis and its heading. Built once per (coil geometry, magnet,
+//! height) and shared by every identical coil, it replaces a face integral of a few hundred
+//! field evaluations by a few dozen multiply-adds.
+//!
+//! Symmetry: turning the body and its offset together about the coil's axis turns the column
+//! with them. With the centroid at distance rho from the axis in direction phi and the heading
+//! theta, the column is `R(phi) c(rho, psi)` with `psi = theta - phi`, so the table holds c over
+//! (rho, psi) only. c is periodic in psi with the period of the body's own symmetry about z (pi/2
+//! for a square cuboid magnetised along z, pi for any cuboid magnetised along z, 2 pi else), and a
+//! few Fourier harmonics over that period represent it to spectral accuracy. Each harmonic's
+//! coefficient is a piecewise Chebyshev interpolant in rho on cells of uniform width near the
+//! axis and geometrically graded beyond (the column varies on the scale of the distance to the
+//! turns, which grows with rho); the cell is found from the bits of rho, as in the field tables.
+//!
+//! The samples are the error-controlled face integral ([`crate::actuation_every_coil`]'s) at a
+//! tolerance of [`REFERENCE_TOLERANCE`]. The table's error is measured at build time against the
+//! same integral at points between the samples (cell edges and centres, headings halfway between
+//! the sampled ones, offsets in every direction), and the largest error times
+//! [`COLUMN_TABLE_SAFETY`], plus the samples' own tolerance, is its bound; the actuation uses a
+//! table only where that bound fits the call's allowance.
+
+use std::f64::consts::TAU;
+use std::time::Instant;
+
+use magnav_core::{FieldError, Vec3};
+use serde::{Deserialize, Serialize};
+
+use crate::adaptive::{Column, Reach, columns};
+use crate::coil_set::CoilSet;
+use crate::magnet::{Body, Magnet, MagnetPose};
+
+/// Chebyshev coefficients per cell along rho.
+const NR: usize = 8;
+/// log2 of the number of rho cells per octave beyond the uniform cells (and of the number of
+/// uniform cells).
+const CELL_BITS: u32 = 4;
+/// Headings sampled over one symmetry period (harmonics up to half this are represented).
+const N_PSI: usize = 8;
+/// Components of the column in the rotated frame (centroid on the +x axis): force x y z, torque x
+/// y z, field x z (the field's y component is zero there: the coil is axisymmetric).
+const N_COMP: usize = 8;
+/// Largest number of rho cells (a memory and build-time cap).
+const MAX_CELLS: usize = 400;
+
+/// Tolerance of the face integrals the table is sampled from (relative to the column's own
+/// size at each sample).
+pub const REFERENCE_TOLERANCE: f64 = 1e-9;
+
+/// The table's error bound is its largest measured error times this (plus the samples' own
+/// tolerance).
+pub const COLUMN_TABLE_SAFETY: f64 = 4.0;
+
+/// A series whose coefficients are all below this times its group's largest sample is dropped
+/// (its share is part of the measured error).
+const DROP_RELATIVE: f64 = 1e-11;
+
+/// What building one column table cost and achieved.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ColumnTableReport {
+    /// Coils of the set that share this table.
+    pub coils: usize,
+    /// Cells along rho.
+    pub cells: usize,
+    /// Fourier-Chebyshev series kept (of 8 components times the harmonics).
+    pub series: usize,
+    /// Order of the body's rotational symmetry about z the table exploits (psi period 2 pi / n).
+    pub symmetry: u32,
+    /// Largest distance from the coil axis the table covers, m.
+    pub rho_max_m: f64,
+    /// Bound on |force_table - force| per ampere, N/A.
+    pub force_error_n_per_a: f64,
+    /// Bound on |torque_table - torque| per ampere, N m/A.
+    pub torque_error_nm_per_a: f64,
+    /// Bound on |field_table - field| at the centroid per ampere, T/A.
+    pub field_error_t_per_a: f64,
+    /// Largest force column seen, N/A (the bounds are small against it).
+    pub reference_force_n_per_a: f64,
+    /// Face integrals evaluated to build and check the table.
+    pub integrals: usize,
+    /// Wall-clock build time, s.
+    pub build_seconds: f64,
+}
+
+/// Bounds on a table's absolute error per ampere.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct ColumnError {
+    pub force: f64,
+    pub torque: f64,
+    pub field: f64,
+}
+
+/// One series: which component, which harmonic (in units of the symmetry order), cos or sin.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Series {
+    comp: usize,
+    harmonic: usize,
+    sine: bool,
+}
+
+/// One coil geometry's column on one magnet at one height (see the module docs).
+#[derive(Debug, Clone)]
+pub(crate) struct ColumnTable {
+    /// The body and its magnetisation in the body frame the table was built for.
+    body: Body,
+    m_body: Vec3,
+    /// Centroid height above the coil centre along its +z axis, m.
+    height_m: f64,
+    /// Below rho0: uniform cells of width rho0 / 2^CELL_BITS; beyond: 2^CELL_BITS per octave.
+    rho0_m: f64,
+    rho_max_m: f64,
+    symmetry: u32,
+    series: Vec<Series>,
+    /// cells x series x NR Chebyshev coefficients.
+    coefs: Vec<f64>,
+    cells: usize,
+    error: ColumnError,
+    report: ColumnTableReport,
+}
+
+/// The rho cell of `rho` (its index, left edge and width).
+#[inline]
+fn cell_of(rho: f64, rho0: f64) -> (usize, f64, f64) {
+    let per = 1usize << CELL_BITS;
+    let w0 = rho0 / per as f64;
+    if rho < rho0 {
+        let i = ((rho / w0) as usize).min(per - 1);
+        return (i, i as f64 * w0, w0);
+    }
+    let x = rho / rho0;
+    let bits = x.to_bits();
+    let e = ((bits >> 52) & 0x7ff) as i64 - 1023;
+    let m = ((bits >> (52 - CELL_BITS)) & (per as u64 - 1)) as usize;
+    let scale = rho0 * f64::from_bits(((e + 1023) as u64) << 52);
+    let width = scale / per as f64;
+    (per + e as usize * per + m, scale + m as f64 * width, width)
+}
+
+/// The left edge and width of cell `i` (the inverse of [`cell_of`]).
+fn cell_bounds(i: usize, rho0: f64) -> (f64, f64) {
+    let per = 1usize << CELL_BITS;
+    let w0 = rho0 / per as f64;
+    if i < per {
+        return (i as f64 * w0, w0);
+    }
+    let (e, m) = ((i - per) / per, (i - per) % per);
+    let scale = rho0 * (1u64 << e) as f64;
+    let width = scale / per as f64;
+    (scale + m as f64 * width, width)
+}
+
+/// Chebyshev nodes of the first kind on [-1, 1].
+fn cheb_nodes() -> [f64; NR] {
+    std::array::from_fn(|j| (std::f64::consts::PI * (j as f64 + 0.5) / NR as f64).cos())
+}
+
+/// T_0 .. T_{NR-1} at t.
+#[inline]
+fn cheb_basis(t: f64) -> [f64; NR] {
+    let mut b = [0.0; NR];
+    b[0] = 1.0;
+    b[1] = t;
+    for k in 2..NR {
+        b[k] = 2.0 * t * b[k - 1] - b[k - 2];
+    }
+    b
+}
+
+/// The body's rotational symmetry order about z that also keeps its magnetisation: 4 for a
+/// square cuboid magnetised along z, 2 for any cuboid magnetised along z, 1 otherwise (a point
+/// dipole magnetised along z has every order; 4 serves).
+fn symmetry_order(body: &Body, m_body: Vec3) -> u32 {
+    if m_body.x != 0.0 || m_body.y != 0.0 {
+        return 1;
+    }
+    match *body {
+        Body::PointDipole { .. } => 4,
+        Body::Cuboid { size_body_m } if size_body_m.x == size_body_m.y => 4,
+        Body::Cuboid { .. } => 2,
+    }
+}
+
+impl ColumnTable {
+    /// Builds the table of coil `coil` of `coils` (its axis must be +z) for `magnet` (its
+    /// actuation magnetisation fixed in the body) with the centroid `height_m` above the coil
+    /// centre, for offsets up to `rho_max_m` from the axis.
+    pub(crate) fn build(
+        coils: &CoilSet,
+        coil: usize,
+        magnet: &Magnet,
+        height_m: f64,
+        rho_max_m: f64,
+    ) -> Result<Self, FieldError> {
+        let start = Instant::now();
+        if !(height_m.is_finite() && rho_max_m.is_finite() && rho_max_m > 0.0) {
+            return Err(FieldError::InvalidGeometry {
+                what: format!("column table at height {height_m} m out to {rho_max_m} m"),
+            });
+        }
+        let single = coils.single(coil);
+        let (frame, _, mp) = single.coils()[0].axial();
+        if frame.axis_world() != Vec3::Z {
+            return Err(FieldError::InvalidGeometry {
+                what: format!("column table for coil {coil}, whose axis is not +z"),
+            });
+        }
+        let center = frame.center_world();
+        let body = *magnet.body();
+        // The body magnetisation the actuation map assumes, read at heading zero.
+        let m_body = magnet.actuation_magnetization_world(&MagnetPose::new(center, 0.0));
+        let reference = magnet.clone().with_tolerance(REFERENCE_TOLERANCE)?;
+        let symmetry = symmetry_order(&body, m_body);
+        let period = TAU / f64::from(symmetry);
+        let mut integrals = 0usize;
+        let mut exact = |rho: f64, phi: f64, psi: f64| -> Result<Column, FieldError> {
+            integrals += 1;
+            let heading = psi + phi;
+            let offset = Vec3::new(rho * phi.cos(), rho * phi.sin(), height_m);
+            let pose = MagnetPose::new(center + offset, heading);
+            let m = pose.world_from_body() * m_body;
+            let mut out = Column::default();
+            columns(
+                &single,
+                &reference,
+                &pose,
+                m,
+                |_| true,
+                Reach::Every,
+                &mut |_, c| {
+                    out = *c;
+                },
+            )?;
+            Ok(out)
+        };
+        // Near the axis the column varies on the scale of the gap between the body and the
+        // turns; the uniform cells are a quarter of that wide (at least a micron).
+        let half_z = match body {
+            Body::Cuboid { size_body_m } => 0.5 * size_body_m.z,
+            Body::PointDipole { .. } => 0.0,
+        };
+        let gap = (height_m.abs() - half_z).max(1e-6);
+        let rho0 = (0.25 * gap * f64::from(1u32 << CELL_BITS)).max(mp.r_max.min(rho_max_m));
+        let cells = cell_of(rho_max_m, rho0).0 + 1;
+        if cells > MAX_CELLS {
+            return Err(FieldError::InvalidGeometry {
+                what: format!("column table of {cells} cells (over {MAX_CELLS})"),
+            });
+        }
+        // Samples: per cell, NR Chebyshev nodes in rho times N_PSI headings over a period.
+        let nodes = cheb_nodes();
+        let mut samples = vec![[0.0; N_COMP]; cells * NR * N_PSI];
+        for cell in 0..cells {
+            let (lo, width) = cell_bounds(cell, rho0);
+            for (j, t) in nodes.iter().enumerate() {
+                let rho = lo + 0.5 * width * (t + 1.0);
+                for m in 0..N_PSI {
+                    let psi = period * m as f64 / N_PSI as f64;
+                    let c = exact(rho, 0.0, psi)?;
+                    samples[(cell * NR + j) * N_PSI + m] = [
+                        c.force.x, c.force.y, c.force.z, c.torque.x, c.torque.y, c.torque.z,
+                        c.field.x, c.field.z,
+                    ];
+                }
+            }
+        }
+        let group = |comp: usize| comp / 3;
+        let mut scale = [0.0_f64; 3];
+        for s in &samples {
+            for comp in 0..N_COMP {
+                scale[group(comp)] = scale[group(comp)].max(s[comp].abs());
+            }
+        }
+        // Fourier in psi (DFT over the period), then Chebyshev in rho (DCT over the nodes).
+        let harmonics = N_PSI / 2 + 1;
+        let mut all = Vec::new();
+        for comp in 0..N_COMP {
+            for k in 0..harmonics {
+                all.push(Series {
+                    comp,
+                    harmonic: k,
+                    sine: false,
+                });
+                if k != 0 && k != N_PSI / 2 {
+                    all.push(Series {
+                        comp,
+                        harmonic: k,
+                        sine: true,
+                    });
+                }
+            }
+        }
+        let fourier = |cell: usize, j: usize, s: &Series| -> f64 {
+            let mut acc = 0.0;
+            for m in 0..N_PSI {
+                let angle = TAU * (s.harmonic * m) as f64 / N_PSI as f64;
+                let w = if s.sine { angle.sin() } else { angle.cos() };
+                acc += w * samples[(cell * NR + j) * N_PSI + m][s.comp];
+            }
+            let norm = if s.harmonic == 0 || s.harmonic == N_PSI / 2 {
+                1.0
+            } else {
+                2.0
+            };
+            acc * norm / N_PSI as f64
+        };
+        let mut coefs_all = vec![0.0; cells * all.len() * NR];
+        for cell in 0..cells {
+            for (si, s) in all.iter().enumerate() {
+                let values: [f64; NR] = std::array::from_fn(|j| fourier(cell, j, s));
+                for k in 0..NR {
+                    let mut acc = 0.0;
+                    for (j, v) in values.iter().enumerate() {
+                        acc += v
+                            * (std::f64::consts::PI * (k as f64) * (j as f64 + 0.5) / NR as f64)
+                                .cos();
+                    }
+                    let norm = if k == 0 { 1.0 } else { 2.0 };
+                    coefs_all[(cell * all.len() + si) * NR + k] = acc * norm / NR as f64;
+                }
+            }
+        }
+        // Keep the series that matter anywhere.
+        let kept: Vec<usize> = (0..all.len())
+            .filter(|&si| {
+                let limit = DROP_RELATIVE * scale[group(all[si].comp)];
+                (0..cells).any(|cell| {
+                    coefs_all[(cell * all.len() + si) * NR..][..NR]
+                        .iter()
+                        .any(|c| c.abs() > limit)
+                })
+            })
+            .collect();
+        let series: Vec<Series> = kept.iter().map(|&si| all[si]).collect();
+        let mut coefs = Vec::with_capacity(cells * series.len() * NR);
+        for cell in 0..cells {
+            for &si in &kept {
+                coefs.extend_from_slice(&coefs_all[(cell * all.len() + si) * NR..][..NR]);
+            }
+        }
+        let mut table = Self {
+            body,
+            m_body,
+            height_m,
+            rho0_m: rho0,
+            rho_max_m,
+            symmetry,
+            series,
+            coefs,
+            cells,
+            error: ColumnError::default(),
+            report: ColumnTableReport {
+                coils: 0,
+                cells,
+                series: kept.len(),
+                symmetry,
+                rho_max_m,
+                force_error_n_per_a: 0.0,
+                torque_error_nm_per_a: 0.0,
+                field_error_t_per_a: 0.0,
+                reference_force_n_per_a: scale[0],
+                integrals: 0,
+                build_seconds: 0.0,
+            },
+        };
+        // Check between the samples: each cell's edges and centre, headings halfway between the
+        // sampled ones, the offset turned to a different direction each time.
+        let mut worst = [0.0_f64; 3];
+        let mut turn = 0.0;
+        for cell in 0..cells {
+            let (lo, width) = cell_bounds(cell, rho0);
+            for frac in [0.0, 0.5, 1.0] {
+                let rho = (lo + frac * width).min(rho_max_m);
+                for m in [0, N_PSI / 2 - 1] {
+                    turn += 2.399_963_229_728_653; // the golden angle: directions never repeat
+                    let phi = turn % TAU;
+                    let psi = period * (m as f64 + 0.5) / N_PSI as f64;
+                    let truth = exact(rho, phi, psi)?;
+                    let (dx, dy) = (rho * phi.cos(), rho * phi.sin());
+                    let got = table.lookup_unchecked(dx, dy, psi + phi);
+                    worst[0] = worst[0].max((got.force - truth.force).length());
+                    worst[1] = worst[1].max((got.torque - truth.torque).length());
+                    worst[2] = worst[2].max((got.field - truth.field).length());
+                }
+            }
+        }
+        table.error = ColumnError {
+            force: COLUMN_TABLE_SAFETY * worst[0] + REFERENCE_TOLERANCE * scale[0],
+            torque: COLUMN_TABLE_SAFETY * worst[1] + REFERENCE_TOLERANCE * scale[1],
+            field: COLUMN_TABLE_SAFETY * worst[2] + REFERENCE_TOLERANCE * scale[2],
+        };
+        table.report.force_error_n_per_a = table.error.force;
+        table.report.torque_error_nm_per_a = table.error.torque;
+        table.report.field_error_t_per_a = table.error.field;
+        table.report.integrals = integrals;
+        table.report.build_seconds = start.elapsed().as_secs_f64();
+        Ok(table)
+    }
+
+    /// Whether this table serves `magnet` (same body, magnetisation along the table's) with its
+    /// centroid `height_m` above the coil; the factor its columns scale by.
+    pub(crate) fn serves(&self, body: &Body, m_body: Vec3, height_m: f64) -> Option<f64> {
+        if *body != self.body || (height_m - self.height_m).abs() > 1e-12 {
+            return None;
+        }
+        let n2 = self.m_body.length_squared();
+        if n2 == 0.0 {
+            return None;
+        }
+        let s = m_body.dot(self.m_body) / n2;
+        ((m_body - s * self.m_body).length() <= 1e-12 * m_body.length()).then_some(s)
+    }
+
+    /// The table's error bounds per ampere (for a magnetisation `scale` times the table's).
+    pub(crate) fn error(&self) -> ColumnError {
+        self.error
+    }
+
+    /// Largest offset from the axis covered, m.
+    pub(crate) fn rho_max_m(&self) -> f64 {
+        self.rho_max_m
+    }
+
+    /// The build report.
+    pub(crate) fn report(&self) -> ColumnTableReport {
+        self.report
+    }
+
+    /// The column at offset (dx, dy) from the coil axis (coil frame = world axes), heading
+    /// `heading_rad`; `None` beyond the table's reach.
+    #[inline]
+    pub(crate) fn lookup(&self, dx: f64, dy: f64, heading_rad: f64) -> Option<Column> {
+        let rho = dx.hypot(dy);
+        (rho <= self.rho_max_m).then(|| self.lookup_unchecked(dx, dy, heading_rad))
+    }
+
+    fn lookup_unchecked(&self, dx: f64, dy: f64, heading_rad: f64) -> Column {
+        let rho = dx.hypot(dy);
+        let (cp, sp) = if rho > 0.0 {
+            (dx / rho, dy / rho)
+        } else {
+            (1.0, 0.0)
+        };
+        let (st, ct) = heading_rad.sin_cos();
+        // psi = theta - phi; its harmonics in units of the symmetry order by complex powers.
+        let (mut c1, mut s1) = (ct * cp + st * sp, st * cp - ct * sp);
+        let mut n = self.symmetry;
+        while n > 1 {
+            (c1, s1) = (c1 * c1 - s1 * s1, 2.0 * c1 * s1);
+            n /= 2;
+        }
+        let mut trig = [(1.0, 0.0); N_PSI / 2 + 1];
+        for k in 1..trig.len() {
+            let (c, s) = trig[k - 1];
+            trig[k] = (c * c1 - s * s1, s * c1 + c * s1);
+        }
+        let (cell, lo, width) = cell_of(rho, self.rho0_m);
+        let cell = cell.min(self.cells - 1);
+        let t = (2.0 * (rho - lo) / width - 1.0).clamp(-1.0, 1.0);
+        let basis = cheb_basis(t);
+        let block = &self.coefs[cell * self.series.len() * NR..][..self.series.len() * NR];
+        let mut comp = [0.0; N_COMP];
+        for (s, coefs) in self.series.iter().zip(block.chunks_exact(NR)) {
+            let v: f64 = coefs.iter().zip(&basis).map(|(c, b)| c * b).sum();
+            let (c, sn) = trig[s.harmonic];
+            comp[s.comp] += v * if s.sine { sn } else { c };
+        }
+        let turn = |x: f64, y: f64| (cp * x - sp * y, sp * x + cp * y);
+        let (fx, fy) = turn(comp[0], comp[1]);
+        let (tx, ty) = turn(comp[3], comp[4]);
+        Column {
+            force: Vec3::new(fx, fy, comp[2]),
+            torque: Vec3::new(tx, ty, comp[5]),
+            field: Vec3::new(cp * comp[6], sp * comp[6], comp[7]),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cells_tile_the_axis_without_gaps() {
+        let rho0 = 600e-6;
+        let mut edge = 0.0;
+        for i in 0..80 {
+            let (lo, width) = cell_bounds(i, rho0);
+            assert!(
+                (lo - edge).abs() <= 1e-15,
+                "cell {i} starts at {lo}, not {edge}"
+            );
+            for frac in [0.0, 0.3, 0.999] {
+                let rho = lo + frac * width;
+                let (j, lo2, w2) = cell_of(rho, rho0);
+                assert_eq!(j, i, "rho {rho}");
+                assert!((lo2 - lo).abs() <= 1e-15 && (w2 - width).abs() <= 1e-15);
+            }
+            edge = lo + width;
+        }
+    }
+}
