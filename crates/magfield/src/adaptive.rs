@@ -252,7 +252,8 @@ pub(crate) enum Reach {
 struct TableQuery {
     body: Body,
     m_body: Vec3,
-    heading_rad: f64,
+    /// (cos, sin) of the heading.
+    heading: (f64, f64),
 }
 
 /// What every coil's full column shares: the pose, the charged faces, the allowances.
@@ -317,7 +318,7 @@ pub(crate) fn columns(
     let tabled = coils.has_column_tables().then(|| TableQuery {
         body: *magnet.body(),
         m_body: pose.world_from_body().transpose() * m_world,
-        heading_rad: pose.heading_rad,
+        heading: (pose.heading_rad.cos(), pose.heading_rad.sin()),
     });
     let mut setup = Setup {
         tabled,
@@ -654,7 +655,7 @@ fn tabled_column(
             && s.abs() * e.torque <= allow.torque
             && e.field <= allow.field;
         fits.then_some(())?;
-        let col = t.lookup(p.x - center.x, p.y - center.y, q.heading_rad)?;
+        let col = t.lookup(p.x - center.x, p.y - center.y, q.heading)?;
         Some(Column {
             force: s * col.force,
             torque: s * col.torque,

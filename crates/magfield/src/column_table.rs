@@ -33,6 +33,10 @@ use crate::magnet::{Body, Magnet, MagnetPose};
 
 /// Chebyshev coefficients per cell along rho.
 const NR: usize = 8;
+const _: () = assert!(
+    NR == 8,
+    "lookup's pairwise sum is written out for eight coefficients"
+);
 /// log2 of the number of rho cells per octave beyond the uniform cells (and of the number of
 /// uniform cells).
 const CELL_BITS: u32 = 4;
@@ -377,7 +381,8 @@ impl ColumnTable {
                     let psi = period * (m as f64 + 0.5) / N_PSI as f64;
                     let truth = exact(rho, phi, psi)?;
                     let (dx, dy) = (rho * phi.cos(), rho * phi.sin());
-                    let got = table.lookup_unchecked(dx, dy, psi + phi);
+                    let (s, c) = (psi + phi).sin_cos();
+                    let got = table.lookup_unchecked(dx, dy, (c, s));
                     worst[0] = worst[0].max((got.force - truth.force).length());
                     worst[1] = worst[1].max((got.torque - truth.torque).length());
                     worst[2] = worst[2].max((got.field - truth.field).length());
@@ -427,21 +432,21 @@ impl ColumnTable {
     }
 
     /// The column at offset (dx, dy) from the coil axis (coil frame = world axes), heading
-    /// `heading_rad`; `None` beyond the table's reach.
+    /// given as its (cos, sin); `None` beyond the table's reach.
     #[inline]
-    pub(crate) fn lookup(&self, dx: f64, dy: f64, heading_rad: f64) -> Option<Column> {
-        let rho = dx.hypot(dy);
-        (rho <= self.rho_max_m).then(|| self.lookup_unchecked(dx, dy, heading_rad))
+    pub(crate) fn lookup(&self, dx: f64, dy: f64, heading: (f64, f64)) -> Option<Column> {
+        // No hypot: offsets are micrometres to centimetres, far from overflow.
+        let rho = (dx * dx + dy * dy).sqrt();
+        (rho <= self.rho_max_m).then(|| self.lookup_unchecked(dx, dy, heading))
     }
 
-    fn lookup_unchecked(&self, dx: f64, dy: f64, heading_rad: f64) -> Column {
-        let rho = dx.hypot(dy);
+    fn lookup_unchecked(&self, dx: f64, dy: f64, (ct, st): (f64, f64)) -> Column {
+        let rho = (dx * dx + dy * dy).sqrt();
         let (cp, sp) = if rho > 0.0 {
             (dx / rho, dy / rho)
         } else {
             (1.0, 0.0)
         };
-        let (st, ct) = heading_rad.sin_cos();
         // psi = theta - phi; its harmonics in units of the symmetry order by complex powers.
         let (mut c1, mut s1) = (ct * cp + st * sp, st * cp - ct * sp);
         let mut n = self.symmetry;
@@ -461,7 +466,11 @@ impl ColumnTable {
         let block = &self.coefs[cell * self.series.len() * NR..][..self.series.len() * NR];
         let mut comp = [0.0; N_COMP];
         for (s, coefs) in self.series.iter().zip(block.chunks_exact(NR)) {
-            let v: f64 = coefs.iter().zip(&basis).map(|(c, b)| c * b).sum();
+            // Pairwise, so that the products vectorise (a running sum would be serial).
+            let v = ((coefs[0] * basis[0] + coefs[1] * basis[1])
+                + (coefs[2] * basis[2] + coefs[3] * basis[3]))
+                + ((coefs[4] * basis[4] + coefs[5] * basis[5])
+                    + (coefs[6] * basis[6] + coefs[7] * basis[7]));
             let (c, sn) = trig[s.harmonic];
             comp[s.comp] += v * if s.sine { sn } else { c };
         }
