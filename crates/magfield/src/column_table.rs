@@ -25,6 +25,7 @@ use std::f64::consts::TAU;
 use std::time::Instant;
 
 use magnav_core::{FieldError, Vec3};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::adaptive::{Column, Reach, columns};
@@ -216,9 +217,7 @@ impl ColumnTable {
         let reference = magnet.clone().with_tolerance(REFERENCE_TOLERANCE)?;
         let symmetry = symmetry_order(&body, m_body);
         let period = TAU / f64::from(symmetry);
-        let mut integrals = 0usize;
-        let mut exact = |rho: f64, phi: f64, psi: f64| -> Result<Column, FieldError> {
-            integrals += 1;
+        let exact = |rho: f64, phi: f64, psi: f64| -> Result<Column, FieldError> {
             let heading = psi + phi;
             let offset = Vec3::new(rho * phi.cos(), rho * phi.sin(), height_m);
             let pose = MagnetPose::new(center + offset, heading);
@@ -251,23 +250,31 @@ impl ColumnTable {
                 what: format!("column table of {cells} cells (over {MAX_CELLS})"),
             });
         }
-        // Samples: per cell, NR Chebyshev nodes in rho times N_PSI headings over a period.
+        // Samples: per cell, NR Chebyshev nodes in rho times N_PSI headings over a period; the
+        // cells on every core (each sample is computed alone: the table does not depend on the
+        // threads).
         let nodes = cheb_nodes();
-        let mut samples = vec![[0.0; N_COMP]; cells * NR * N_PSI];
-        for cell in 0..cells {
-            let (lo, width) = cell_bounds(cell, rho0);
-            for (j, t) in nodes.iter().enumerate() {
-                let rho = lo + 0.5 * width * (t + 1.0);
-                for m in 0..N_PSI {
-                    let psi = period * m as f64 / N_PSI as f64;
-                    let c = exact(rho, 0.0, psi)?;
-                    samples[(cell * NR + j) * N_PSI + m] = [
-                        c.force.x, c.force.y, c.force.z, c.torque.x, c.torque.y, c.torque.z,
-                        c.field.x, c.field.z,
-                    ];
+        let per_cell: Vec<Vec<[f64; N_COMP]>> = (0..cells)
+            .into_par_iter()
+            .map(|cell| {
+                let (lo, width) = cell_bounds(cell, rho0);
+                let mut out = Vec::with_capacity(NR * N_PSI);
+                for t in &nodes {
+                    let rho = lo + 0.5 * width * (t + 1.0);
+                    for m in 0..N_PSI {
+                        let psi = period * m as f64 / N_PSI as f64;
+                        let c = exact(rho, 0.0, psi)?;
+                        out.push([
+                            c.force.x, c.force.y, c.force.z, c.torque.x, c.torque.y, c.torque.z,
+                            c.field.x, c.field.z,
+                        ]);
+                    }
                 }
-            }
-        }
+                Ok(out)
+            })
+            .collect::<Result<_, FieldError>>()?;
+        let samples: Vec<[f64; N_COMP]> = per_cell.into_iter().flatten().collect();
+        let mut integrals = samples.len();
         let group = |comp: usize| comp / 3;
         let mut scale = [0.0_f64; 3];
         for s in &samples {
@@ -369,26 +376,40 @@ impl ColumnTable {
         };
         // Check between the samples: each cell's edges and centre, headings halfway between the
         // sampled ones, the offset turned to a different direction each time.
-        let mut worst = [0.0_f64; 3];
-        let mut turn = 0.0;
-        for cell in 0..cells {
-            let (lo, width) = cell_bounds(cell, rho0);
-            for frac in [0.0, 0.5, 1.0] {
-                let rho = (lo + frac * width).min(rho_max_m);
-                for m in [0, N_PSI / 2 - 1] {
-                    turn += 2.399_963_229_728_653; // the golden angle: directions never repeat
-                    let phi = turn % TAU;
+        const CHECKS: [(f64, usize); 6] = [
+            (0.0, 0),
+            (0.0, N_PSI / 2 - 1),
+            (0.5, 0),
+            (0.5, N_PSI / 2 - 1),
+            (1.0, 0),
+            (1.0, N_PSI / 2 - 1),
+        ];
+        let table_ref = &table;
+        let worst = (0..cells)
+            .into_par_iter()
+            .map(|cell| {
+                let (lo, width) = cell_bounds(cell, rho0);
+                let mut worst = [0.0_f64; 3];
+                for (k, &(frac, m)) in CHECKS.iter().enumerate() {
+                    let rho = (lo + frac * width).min(rho_max_m);
+                    // The golden angle: the offset's directions never repeat.
+                    let phi = ((cell * CHECKS.len() + k + 1) as f64 * 2.399_963_229_728_653) % TAU;
                     let psi = period * (m as f64 + 0.5) / N_PSI as f64;
                     let truth = exact(rho, phi, psi)?;
                     let (dx, dy) = (rho * phi.cos(), rho * phi.sin());
                     let (s, c) = (psi + phi).sin_cos();
-                    let got = table.lookup_unchecked(dx, dy, (c, s));
+                    let got = table_ref.lookup_unchecked(dx, dy, (c, s));
                     worst[0] = worst[0].max((got.force - truth.force).length());
                     worst[1] = worst[1].max((got.torque - truth.torque).length());
                     worst[2] = worst[2].max((got.field - truth.field).length());
                 }
-            }
-        }
+                Ok(worst)
+            })
+            .try_reduce(
+                || [0.0; 3],
+                |a, b| Ok([a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])]),
+            )?;
+        integrals += cells * CHECKS.len();
         table.error = ColumnError {
             force: COLUMN_TABLE_SAFETY * worst[0] + REFERENCE_TOLERANCE * scale[0],
             torque: COLUMN_TABLE_SAFETY * worst[1] + REFERENCE_TOLERANCE * scale[1],

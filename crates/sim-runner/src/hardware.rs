@@ -161,6 +161,13 @@ impl HardwareLoop {
     }
 }
 
+/// Width of the final bracket on I^2, relative to the squared limit: about 1e-9 A on a 1 A
+/// limit. (It was 1e-12: 17 evaluations per coil and tick on fig8, where most coils run at
+/// their thermal limit. A test on the end temperature instead would stop early on the plateau
+/// a held current makes: below the held current, the first substep's heating does not depend
+/// on the new one.)
+const SAFE_CURRENT_RELATIVE_SQUARED: f64 = 1e-9;
+
 /// The largest current (up to `limit_a`) that, after the rest of this substep at `i_held_a`
 /// (or more) and one tick of `dt_s` (`steps = (substep, dt_s)`), leaves the coil at or below
 /// `threshold_c`, starting from `t_c`; 0 when even no current does.
@@ -181,18 +188,21 @@ fn largest_safe_current(
         (t1 - threshold_c).max(model.step(r_ohm, t1, current, dt_s) - threshold_c)
     };
     let (mut lo, mut hi) = (0.0, limit_a * limit_a);
-    let (mut f_lo, mut f_hi) = (excess(lo), excess(hi));
+    // Most coils are cool enough for their full limit: one evaluation decides.
+    let mut f_hi = excess(hi);
     if f_hi <= 0.0 {
         return limit_a;
     }
+    let mut f_lo = excess(lo);
     if f_lo > 0.0 {
         return 0.0;
     }
     // Regula falsi on s = I^2 (Illinois variant: a bracket end kept twice has its value
-    // halved), `lo` always on the safe side, to 1e-12 of the squared limit.
+    // halved), `lo` always on the safe side, until the bracket is SAFE_CURRENT_RELATIVE_SQUARED
+    // of the squared limit wide.
     let mut side = 0i8;
     for _ in 0..100 {
-        if hi - lo <= 1e-12 * limit_a * limit_a {
+        if hi - lo <= SAFE_CURRENT_RELATIVE_SQUARED * limit_a * limit_a {
             break;
         }
         let secant = lo - f_lo * (hi - lo) / (f_hi - f_lo);
