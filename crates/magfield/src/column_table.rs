@@ -57,9 +57,10 @@ pub const REFERENCE_TOLERANCE: f64 = 1e-9;
 /// tolerance).
 pub const COLUMN_TABLE_SAFETY: f64 = 4.0;
 
-/// A series whose coefficients are all below this times its group's largest sample is dropped
-/// (its share is part of the measured error).
-const DROP_RELATIVE: f64 = 1e-11;
+/// A series whose coefficients in a cell are all below this times its group's largest sample is
+/// dropped from that cell (its share is part of the measured error; on the seed robot the
+/// bound is the same at 1e-8 as at 1e-11, with 13 instead of 17 series per cell).
+const DROP_RELATIVE: f64 = 1e-9;
 
 /// What building one column table cost and achieved.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -68,8 +69,10 @@ pub struct ColumnTableReport {
     pub coils: usize,
     /// Cells along rho.
     pub cells: usize,
-    /// Fourier-Chebyshev series kept (of 8 components times the harmonics).
+    /// Fourier-Chebyshev series kept in some cell (of 8 components times the harmonics).
     pub series: usize,
+    /// Series per cell on average (a lookup's cost is linear in its cell's).
+    pub mean_series_per_cell: f64,
     /// Order of the body's rotational symmetry about z the table exploits (psi period 2 pi / n).
     pub symmetry: u32,
     /// Largest distance from the coil axis the table covers, m.
@@ -104,6 +107,13 @@ struct Series {
     sine: bool,
 }
 
+/// One series of one cell: its Chebyshev coefficients in the cell's rho.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Entry {
+    series: Series,
+    coefs: [f64; NR],
+}
+
 /// One coil geometry's column on one magnet at one height (see the module docs).
 #[derive(Debug, Clone)]
 pub(crate) struct ColumnTable {
@@ -116,9 +126,10 @@ pub(crate) struct ColumnTable {
     rho0_m: f64,
     rho_max_m: f64,
     symmetry: u32,
-    series: Vec<Series>,
-    /// cells x series x NR Chebyshev coefficients.
-    coefs: Vec<f64>,
+    /// Every cell's series with their Chebyshev coefficients, cell after cell.
+    entries: Vec<Entry>,
+    /// Cell i's entries are `entries[cell_start[i]..cell_start[i + 1]]`.
+    cell_start: Vec<usize>,
     cells: usize,
     error: ColumnError,
     report: ColumnTableReport,
@@ -331,24 +342,27 @@ impl ColumnTable {
                 }
             }
         }
-        // Keep the series that matter anywhere.
-        let kept: Vec<usize> = (0..all.len())
-            .filter(|&si| {
-                let limit = DROP_RELATIVE * scale[group(all[si].comp)];
-                (0..cells).any(|cell| {
-                    coefs_all[(cell * all.len() + si) * NR..][..NR]
-                        .iter()
-                        .any(|c| c.abs() > limit)
-                })
-            })
-            .collect();
-        let series: Vec<Series> = kept.iter().map(|&si| all[si]).collect();
-        let mut coefs = Vec::with_capacity(cells * series.len() * NR);
+        // Keep, per cell, the series that matter there (near the axis every harmonic does; far
+        // out only the lowest few), all below DROP_RELATIVE of their group's scale dropped.
+        let mut entries = Vec::new();
+        let mut cell_start = Vec::with_capacity(cells + 1);
+        let mut kept = vec![false; all.len()];
         for cell in 0..cells {
-            for &si in &kept {
-                coefs.extend_from_slice(&coefs_all[(cell * all.len() + si) * NR..][..NR]);
+            cell_start.push(entries.len());
+            for (si, s) in all.iter().enumerate() {
+                let c = &coefs_all[(cell * all.len() + si) * NR..][..NR];
+                let limit = DROP_RELATIVE * scale[group(s.comp)];
+                if c.iter().any(|c| c.abs() > limit) {
+                    kept[si] = true;
+                    entries.push(Entry {
+                        series: *s,
+                        coefs: std::array::from_fn(|k| c[k]),
+                    });
+                }
             }
         }
+        cell_start.push(entries.len());
+        let series = kept.iter().filter(|&&k| k).count();
         let mut table = Self {
             body,
             m_body,
@@ -356,14 +370,15 @@ impl ColumnTable {
             rho0_m: rho0,
             rho_max_m,
             symmetry,
-            series,
-            coefs,
+            entries,
+            cell_start,
             cells,
             error: ColumnError::default(),
             report: ColumnTableReport {
                 coils: 0,
                 cells,
-                series: kept.len(),
+                series,
+                mean_series_per_cell: 0.0,
                 symmetry,
                 rho_max_m,
                 force_error_n_per_a: 0.0,
@@ -419,6 +434,7 @@ impl ColumnTable {
         table.report.torque_error_nm_per_a = table.error.torque;
         table.report.field_error_t_per_a = table.error.field;
         table.report.integrals = integrals;
+        table.report.mean_series_per_cell = table.entries.len() as f64 / cells as f64;
         table.report.build_seconds = start.elapsed().as_secs_f64();
         Ok(table)
     }
@@ -484,9 +500,9 @@ impl ColumnTable {
         let cell = cell.min(self.cells - 1);
         let t = (2.0 * (rho - lo) / width - 1.0).clamp(-1.0, 1.0);
         let basis = cheb_basis(t);
-        let block = &self.coefs[cell * self.series.len() * NR..][..self.series.len() * NR];
         let mut comp = [0.0; N_COMP];
-        for (s, coefs) in self.series.iter().zip(block.chunks_exact(NR)) {
+        for e in &self.entries[self.cell_start[cell]..self.cell_start[cell + 1]] {
+            let (s, coefs) = (&e.series, &e.coefs);
             // Pairwise, so that the products vectorise (a running sum would be serial).
             let v = ((coefs[0] * basis[0] + coefs[1] * basis[1])
                 + (coefs[2] * basis[2] + coefs[3] * basis[3]))
