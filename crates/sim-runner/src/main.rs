@@ -250,11 +250,14 @@ fn run_scenario(mut scenario: Scenario, out: Option<PathBuf>, seed: Option<u64>)
         100.0 * s.saturated_fraction
     );
     println!(
-        "  {:.1} s simulated in {:.2} s ({:.0}x real time), tick p50 {:.0} us p99 {:.0} us \
-         (control side p50 {:.0} us p99 {:.0} us), planner p99 {:.2} ms",
+        "  {:.1} s simulated in {:.2} s ({:.0}x real time; {:.2} s of it setup, the loop alone \
+         {:.0}x), tick p50 {:.0} us p99 {:.0} us (control side p50 {:.0} us p99 {:.0} us), \
+         planner p99 {:.2} ms",
         s.sim_time_s,
         s.wall_time_s,
         s.sim_time_s / s.wall_time_s.max(1e-9),
+        s.setup_s,
+        s.sim_time_s / (s.wall_time_s - s.setup_s).max(1e-9),
         s.tick_us_p50,
         s.tick_us_p99,
         s.control_us_p50,

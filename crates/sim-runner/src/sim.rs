@@ -198,8 +198,12 @@ pub struct Summary {
     pub control_us_p99: f64,
     /// Simulated time, s.
     pub sim_time_s: f64,
-    /// Wall-clock time of the run, s.
+    /// Wall-clock time of the run, s (setup included).
     pub wall_time_s: f64,
+    /// Wall-clock time of the setup before the first tick, s: coil rig, field and column
+    /// tables, robot models, gains, plans.
+    #[serde(default)]
+    pub setup_s: f64,
     /// Extra world steps taken because a frozen load would have moved a robot too far from its
     /// true trajectory: accepted steps beyond one per substep plus rejected tries
     /// (`world_step::checked_step`).
@@ -1080,6 +1084,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         (None, crate::scenario::CoilSystemSpec::FourCoil { .. }) => 0.0,
     };
 
+    let setup_s = wall_start.elapsed().as_secs_f64();
     for tick in 0..ticks {
         clock.begin();
         let t = tick as f64 * dt;
@@ -1485,6 +1490,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         control_us_p99,
         sim_time_s: ticks as f64 * dt,
         wall_time_s: wall_start.elapsed().as_secs_f64(),
+        setup_s,
         world_refinements: refinements,
         object: None,
     };

@@ -292,6 +292,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
     let ticks = (scenario.duration_s / dt).round() as u64;
     let mut ticks_run = 0u64;
     let mut refinements = 0u64;
+    let setup_s = wall_start.elapsed().as_secs_f64();
 
     for tick in 0..ticks {
         clock.begin();
@@ -675,6 +676,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
         control_us_p99,
         sim_time_s: ticks_run as f64 * dt,
         wall_time_s: wall_start.elapsed().as_secs_f64(),
+        setup_s,
         world_refinements: refinements,
         object: Some(object_summary),
     };
