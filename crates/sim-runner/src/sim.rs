@@ -257,6 +257,16 @@ impl SteppedWorld for RobotsWorld<'_> {
         robot_loads(self.rig, self.flowing, &bodies, self.t_s)
     }
 
+    fn refresh_loads(&self, stale: &[bool], loads: &mut [Wrench]) -> Result<(), SimError> {
+        let bodies: Vec<(&RobotModel, Pose2)> = self
+            .models
+            .iter()
+            .zip(&self.truths)
+            .map(|(m, s)| (*m, s.pose))
+            .collect();
+        refresh_robot_loads(self.rig, self.flowing, &bodies, stale, loads, self.t_s)
+    }
+
     fn advance(&mut self, loads: &[Wrench], h_s: f64) -> Result<(), SimError> {
         for ((truth, model), w) in self.truths.iter_mut().zip(&self.models).zip(loads) {
             let l = AppliedLoads {
@@ -879,6 +889,29 @@ pub(crate) fn magnetic_wrench(
         w.torque_world_nm += iw.torque_world_nm;
     }
     Ok(w)
+}
+
+/// [`robot_loads`] of the robots marked in `stale` only, written into `loads`.
+pub(crate) fn refresh_robot_loads(
+    rig: &CoilRig,
+    currents: &[f64],
+    bodies: &[(&RobotModel, Pose2)],
+    stale: &[bool],
+    loads: &mut [Wrench],
+    t_s: f64,
+) -> Result<(), SimError> {
+    let which: Vec<usize> = (0..bodies.len()).filter(|&k| stale[k]).collect();
+    let fresh = per_robot(which.len(), |j| {
+        magnetic_wrench(rig, currents, bodies, which[j])
+    })
+    .map_err(|e| SimError::Runtime {
+        t_s,
+        what: e.to_string(),
+    })?;
+    for (k, w) in which.into_iter().zip(fresh) {
+        loads[k] = w;
+    }
+    Ok(())
 }
 
 /// Below this many robots, per-robot work runs on the calling thread: waking the thread pool

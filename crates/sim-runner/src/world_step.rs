@@ -9,13 +9,14 @@
 //! of larger force where the next step throws it further (fig9 seed 1 at 10.9 s: a pusher moved
 //! 526 um in one tick and came within 443 um of its neighbour).
 //!
-//! [`checked_step`] takes the step and, if any robot moved more than
-//! [`CHECK_DISPLACEMENT_M`], evaluates the loads at the end. The local error of an Euler step is
-//! `h |F(end) - F(start)| / (2 c)`. A step whose error exceeds [`STEP_TOLERANCE_M`] is undone
-//! and retried shorter, and the rest of the substep is taken in steps sized by the same
-//! estimate, down to `h / 2^MAX_HALVINGS`. A robot that moves less than the check distance
-//! cannot make a large error (`k h / c` is at most about 2 here), so the world pays an extra
-//! load evaluation only for the steps in which something moved noticeably.
+//! [`checked_step`] takes the step and re-evaluates, at its end, the load of every robot that
+//! is more than [`CHECK_DISPLACEMENT_M`] from where its load was last evaluated. The local error
+//! of an Euler step is `h |F(end) - F(start)| / (2 c)`. A step whose error exceeds
+//! [`STEP_TOLERANCE_M`] for one of those robots is undone and retried shorter, and the rest of
+//! the substep is taken in steps sized by the same estimate, down to `h / 2^MAX_HALVINGS`. A
+//! robot within the check distance of its last evaluation cannot make a large error (`k h / c`
+//! is at most about 2 here), so the world pays an extra load evaluation only for the robots
+//! that moved noticeably: one robot in a stiff field costs its own wrenches, not the swarm's.
 
 use magfield::Wrench;
 use magnav_core::Vec2;
@@ -36,6 +37,19 @@ pub trait SteppedWorld: Clone {
     /// # Errors
     /// As the field evaluation.
     fn loads(&self) -> Result<Vec<Wrench>, SimError>;
+    /// Re-evaluates the loads of the robots marked in `stale` into `loads`, leaving the others.
+    /// The default evaluates every robot's and keeps the marked ones.
+    ///
+    /// # Errors
+    /// As [`SteppedWorld::loads`].
+    fn refresh_loads(&self, stale: &[bool], loads: &mut [Wrench]) -> Result<(), SimError> {
+        for ((load, fresh), s) in loads.iter_mut().zip(self.loads()?).zip(stale) {
+            if *s {
+                *load = fresh;
+            }
+        }
+        Ok(())
+    }
     /// Advances the state by `h_s` under the frozen `loads` (anything the step reports is kept
     /// in the state, so an undone step's report goes with it).
     ///
@@ -56,7 +70,8 @@ pub trait SteppedWorld: Clone {
 /// the step, so a step with error `e` is followed (or, if rejected, retried) at
 /// `0.9 sqrt(tol / e)` times its length, between a fifth and twice. The currents are frozen
 /// over the substep, so the loads at the end of an accepted step are those at the start of the
-/// next (one evaluation per step). Steps are not shortened below `h_s / 2^MAX_HALVINGS`.
+/// next (one evaluation per step, of the robots that moved). Steps are not shortened below
+/// `h_s / 2^MAX_HALVINGS`.
 ///
 /// # Errors
 /// As [`SteppedWorld::loads`] and [`SteppedWorld::advance`].
@@ -68,47 +83,59 @@ pub fn checked_step<W: SteppedWorld>(
     let shortest = h_s / f64::from(1u32 << MAX_HALVINGS);
     let drag = world.robot_drag();
     let mut start_loads = loads.to_vec();
+    // Where each robot's load in `start_loads` was evaluated.
+    let mut anchors = world.robot_positions();
     let (mut left, mut step, mut extra) = (h_s, h_s, 0u32);
     loop {
         let trial = step.min(left);
         let last = left - trial <= 1e-9 * h_s;
         let before = world.clone();
-        let start = world.robot_positions();
         world.advance(&start_loads, trial)?;
-        let moved = world
-            .robot_positions()
+        let positions = world.robot_positions();
+        let stale: Vec<bool> = positions
             .iter()
-            .zip(&start)
-            .map(|(a, b)| (*a - *b).length())
-            .fold(0.0, f64::max);
-        if moved <= CHECK_DISPLACEMENT_M && last {
-            return Ok(extra);
-        }
-        let end_loads = world.loads()?;
-        if moved > CHECK_DISPLACEMENT_M {
-            let error = end_loads
-                .iter()
-                .zip(&start_loads)
-                .zip(&drag)
-                .map(|((a, b), c)| {
-                    (a.force_world_n - b.force_world_n).truncate().length() * trial / (2.0 * c)
-                })
-                .fold(0.0, f64::max);
-            let factor = if error > 0.0 {
-                (0.9 * (STEP_TOLERANCE_M / error).sqrt()).clamp(0.2, 2.0)
-            } else {
-                2.0
-            };
-            if error > STEP_TOLERANCE_M && trial > shortest * (1.0 + 1e-9) {
-                *world = before;
-                step = (trial * factor).max(shortest);
-                extra += 1;
-                continue;
+            .zip(&anchors)
+            .map(|(p, a)| (*p - *a).length() > CHECK_DISPLACEMENT_M)
+            .collect();
+        if !stale.contains(&true) {
+            if last {
+                return Ok(extra);
             }
-            step = (trial * factor).max(shortest);
+            left -= trial;
+            extra += 1;
+            continue;
         }
+        let mut end_loads = start_loads.clone();
+        world.refresh_loads(&stale, &mut end_loads)?;
+        let error = end_loads
+            .iter()
+            .zip(&start_loads)
+            .zip(&drag)
+            .zip(&stale)
+            .filter(|(_, stale)| **stale)
+            .map(|(((a, b), c), _)| {
+                (a.force_world_n - b.force_world_n).truncate().length() * trial / (2.0 * c)
+            })
+            .fold(0.0, f64::max);
+        let factor = if error > 0.0 {
+            (0.9 * (STEP_TOLERANCE_M / error).sqrt()).clamp(0.2, 2.0)
+        } else {
+            2.0
+        };
+        if error > STEP_TOLERANCE_M && trial > shortest * (1.0 + 1e-9) {
+            *world = before;
+            step = (trial * factor).max(shortest);
+            extra += 1;
+            continue;
+        }
+        step = (trial * factor).max(shortest);
         if last {
             return Ok(extra);
+        }
+        for ((anchor, p), s) in anchors.iter_mut().zip(&positions).zip(&stale) {
+            if *s {
+                *anchor = *p;
+            }
         }
         left -= trial;
         start_loads = end_loads;
@@ -255,6 +282,76 @@ mod tests {
                 (w.x - x0).abs()
             );
         }
+    }
+
+    /// Two robots on lines, each in its own linear field; counts each robot's load evaluations.
+    #[derive(Clone)]
+    struct Lines {
+        x: [f64; 2],
+        k: [f64; 2],
+        c: f64,
+        evaluations: std::rc::Rc<std::cell::Cell<[u32; 2]>>,
+    }
+
+    impl Lines {
+        fn load(&self, r: usize) -> Wrench {
+            let mut e = self.evaluations.get();
+            e[r] += 1;
+            self.evaluations.set(e);
+            Wrench {
+                force_world_n: Vec3::new(self.k[r] * (self.x[r] - 1e-4), 0.0, 0.0),
+                ..Wrench::default()
+            }
+        }
+    }
+
+    impl SteppedWorld for Lines {
+        fn loads(&self) -> Result<Vec<Wrench>, SimError> {
+            Ok(vec![self.load(0), self.load(1)])
+        }
+        fn refresh_loads(&self, stale: &[bool], loads: &mut [Wrench]) -> Result<(), SimError> {
+            for r in 0..2 {
+                if stale[r] {
+                    loads[r] = self.load(r);
+                }
+            }
+            Ok(())
+        }
+        fn advance(&mut self, loads: &[Wrench], h_s: f64) -> Result<(), SimError> {
+            for r in 0..2 {
+                self.x[r] += loads[r].force_world_n.x / self.c * h_s;
+            }
+            Ok(())
+        }
+        fn robot_positions(&self) -> Vec<Vec2> {
+            self.x.iter().map(|x| Vec2::new(*x, 0.0)).collect()
+        }
+        fn robot_drag(&self) -> Vec<f64> {
+            vec![self.c; 2]
+        }
+    }
+
+    /// A robot in a stiff field is refined; a still robot beside it is evaluated only at the
+    /// substeps (by the caller), not at its neighbour's refinements, and both end where they
+    /// would alone.
+    #[test]
+    fn a_still_robot_is_not_evaluated_beside_a_moving_one() {
+        let mut w = Lines {
+            x: [0.0, 0.0],
+            k: [-0.15, -1e-6],
+            c: 9.3e-5,
+            evaluations: std::rc::Rc::default(),
+        };
+        for _ in 0..20 {
+            let loads = w.loads().unwrap();
+            checked_step(&mut w, &loads, 5e-3).unwrap();
+        }
+        let [moving, still] = w.evaluations.get();
+        assert_eq!(still, 20, "the still robot: {still}");
+        assert!(moving > 20, "the moving robot was refined: {moving}");
+        let (alone, _) = run(-0.15, true);
+        assert!((w.x[0] - alone).abs() < 1e-12, "{} vs {alone}", w.x[0]);
+        assert!((w.x[0] - 1e-4).abs() < 1e-6, "{}", w.x[0]);
     }
 
     /// A robot that barely moves costs no extra evaluation.

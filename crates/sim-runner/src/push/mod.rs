@@ -49,7 +49,7 @@ use crate::scenario::{Scenario, obstacle_polygons, um2};
 use crate::sim::{
     Event, RobotSummary, RunOutput, SimError, Summary, TickClock, TraceRow, TrackingError,
     attach_field_tables, estimator_gains, feed_forward_robot_robot, outcome_label, pid_config,
-    robot_loads,
+    refresh_robot_loads, robot_loads,
 };
 use crate::world_step::{SteppedWorld, checked_step};
 use magfield::Wrench;
@@ -113,6 +113,16 @@ impl SteppedWorld for PushWorld<'_> {
             .map(|(k, m)| (*m, self.world.bodies[1 + k].state.pose))
             .collect();
         robot_loads(self.rig, self.flowing, &poses, self.t_s)
+    }
+
+    fn refresh_loads(&self, stale: &[bool], loads: &mut [Wrench]) -> Result<(), SimError> {
+        let poses: Vec<(&RobotModel, Pose2)> = self
+            .models
+            .iter()
+            .enumerate()
+            .map(|(k, m)| (*m, self.world.bodies[1 + k].state.pose))
+            .collect();
+        refresh_robot_loads(self.rig, self.flowing, &poses, stale, loads, self.t_s)
     }
 
     fn advance(&mut self, loads: &[Wrench], h_s: f64) -> Result<(), SimError> {
