@@ -318,8 +318,8 @@ mod tests {
             Ok(())
         }
         fn advance(&mut self, loads: &[Wrench], h_s: f64) -> Result<(), SimError> {
-            for r in 0..2 {
-                self.x[r] += loads[r].force_world_n.x / self.c * h_s;
+            for (x, load) in self.x.iter_mut().zip(loads) {
+                *x += load.force_world_n.x / self.c * h_s;
             }
             Ok(())
         }
