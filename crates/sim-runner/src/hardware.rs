@@ -23,6 +23,8 @@ pub struct HardwareLoop {
     guard: SafetyGuard<SimDriver>,
     /// Every coil's L/R time constant, s (the driver's).
     tau_s: Vec<f64>,
+    /// Every coil's last thermally limited I^2 (A^2), where the next tick's search starts.
+    last_safe_sq: Vec<Option<f64>>,
 }
 
 impl HardwareLoop {
@@ -49,7 +51,11 @@ impl HardwareLoop {
         let mut config = SafetyConfig::from_system(system, heartbeat_timeout_s);
         config.limits.clone_from(&rig.limits);
         let guard = SafetyGuard::new(driver, config).map_err(|e| e.to_string())?;
-        Ok(Self { guard, tau_s })
+        Ok(Self {
+            guard,
+            tau_s,
+            last_safe_sq: Vec::new(),
+        })
     }
 
     /// Every coil's mean current and mean squared current over the `h_s` that follow a command,
@@ -87,11 +93,13 @@ impl HardwareLoop {
     /// then. So the new current must keep the estimate below the threshold one substep beyond
     /// the tick.
     #[must_use]
-    pub fn limits_for_next_tick(&self, dt_s: f64, substep_s: f64) -> Vec<CoilLimits> {
+    pub fn limits_for_next_tick(&mut self, dt_s: f64, substep_s: f64) -> Vec<CoilLimits> {
         let h = substep_s.min(dt_s);
         let config = self.guard.config();
         let temps = self.guard.temperatures_c();
         let held = self.guard.sent_a();
+        self.last_safe_sq.resize(config.limits.len(), None);
+        let hints = &mut self.last_safe_sq;
         config
             .limits
             .iter()
@@ -112,7 +120,10 @@ impl HardwareLoop {
                     (h, dt_s),
                     threshold,
                     l.max_current_a,
+                    hints[i],
                 );
+                hints[i] = (max_current_a > 0.0 && max_current_a < l.max_current_a)
+                    .then_some(max_current_a * max_current_a);
                 CoilLimits {
                     max_current_a,
                     ..*l
@@ -168,9 +179,15 @@ impl HardwareLoop {
 /// on the new one.)
 const SAFE_CURRENT_RELATIVE_SQUARED: f64 = 1e-9;
 
+/// Half-width of the bracket a warm start probes around the last tick's answer, relative.
+const WARM_BRACKET: f64 = 1e-3;
+
 /// The largest current (up to `limit_a`) that, after the rest of this substep at `i_held_a`
 /// (or more) and one tick of `dt_s` (`steps = (substep, dt_s)`), leaves the coil at or below
-/// `threshold_c`, starting from `t_c`; 0 when even no current does.
+/// `threshold_c`, starting from `t_c`; 0 when even no current does. `hint_sq` (A^2), the last
+/// tick's answer squared, only narrows the first bracket (a tick moves a coil's temperature
+/// little): two evaluations around it instead of the search from [0, limit].
+#[allow(clippy::too_many_arguments)]
 fn largest_safe_current(
     model: &coilsys_hw::ThermalModel,
     r_ohm: f64,
@@ -179,6 +196,7 @@ fn largest_safe_current(
     (h, dt_s): (f64, f64),
     threshold_c: f64,
     limit_a: f64,
+    hint_sq: Option<f64>,
 ) -> f64 {
     // Temperature excess over the threshold at the end of the tick for a current sqrt(s): it
     // rises monotonically with |I| and nearly linearly with I^2 (Joule heat).
@@ -193,9 +211,34 @@ fn largest_safe_current(
     if f_hi <= 0.0 {
         return limit_a;
     }
-    let mut f_lo = excess(lo);
-    if f_lo > 0.0 {
-        return 0.0;
+    let mut f_lo = f64::NAN;
+    if let Some(g) = hint_sq.filter(|g| *g > 0.0 && *g < hi) {
+        let f_g = excess(g);
+        if f_g <= 0.0 {
+            (lo, f_lo) = (g, f_g);
+            let probe = (g * (1.0 + WARM_BRACKET)).min(hi);
+            let f_p = excess(probe);
+            if f_p > 0.0 {
+                (hi, f_hi) = (probe, f_p);
+            } else {
+                (lo, f_lo) = (probe, f_p);
+            }
+        } else {
+            (hi, f_hi) = (g, f_g);
+            let probe = g * (1.0 - WARM_BRACKET);
+            let f_p = excess(probe);
+            if f_p <= 0.0 {
+                (lo, f_lo) = (probe, f_p);
+            } else {
+                (hi, f_hi) = (probe, f_p);
+            }
+        }
+    }
+    if lo == 0.0 {
+        f_lo = excess(0.0);
+        if f_lo > 0.0 {
+            return 0.0;
+        }
     }
     // Regula falsi on s = I^2 (Illinois variant: a bracket end kept twice has its value
     // halved), `lo` always on the safe side, until the bracket is SAFE_CURRENT_RELATIVE_SQUARED
@@ -295,7 +338,7 @@ mod tests {
         ) {
             let model = coilsys_hw::ThermalModel::copper(60.0, tau_ms * 1e-3 / 60.0, 20.0, 100.0);
             let (h, dt, threshold, r) = (0.0025, 0.01, 90.0, 2.7);
-            let i = largest_safe_current(&model, r, t_c, i_held, (h, dt), threshold, 1.0);
+            let i = largest_safe_current(&model, r, t_c, i_held, (h, dt), threshold, 1.0, None);
             let end = |current: f64| {
                 let t1 = model.step(r, t_c, current.max(i_held), h);
                 t1.max(model.step(r, t1, current, dt))
@@ -308,6 +351,31 @@ mod tests {
             }
             if i < 1.0 && end(0.0) <= threshold {
                 proptest::prop_assert!(end(i + 1e-6) > threshold, "not tight: {i}");
+            }
+        }
+
+        /// A warm start from any hint gives the cold search's answer, to the bracket's width.
+        #[test]
+        fn a_hint_only_narrows_the_search(
+            t_c in 20.0f64..99.0,
+            i_held in 0.0f64..1.0,
+            tau_ms in 5.0f64..200.0,
+            hint in 0.0f64..1.2,
+        ) {
+            let model = coilsys_hw::ThermalModel::copper(60.0, tau_ms * 1e-3 / 60.0, 20.0, 100.0);
+            let (h, dt, threshold, r) = (0.0025, 0.01, 90.0, 2.7);
+            let steps = (h, dt);
+            let cold = largest_safe_current(&model, r, t_c, i_held, steps, threshold, 1.0, None);
+            let warm = largest_safe_current(
+                &model, r, t_c, i_held, steps, threshold, 1.0, Some(hint * hint),
+            );
+            let end = |current: f64| {
+                let t1 = model.step(r, t_c, current.max(i_held), h);
+                t1.max(model.step(r, t1, current, dt))
+            };
+            proptest::prop_assert!((warm - cold).abs() <= 1e-6, "{warm} vs {cold}");
+            if warm > 0.0 {
+                proptest::prop_assert!(end(warm) <= threshold, "{} > {threshold}", end(warm));
             }
         }
     }
