@@ -8,7 +8,9 @@
 //! `F = (m . grad) B`, the torque `m x B`, the linear map from coil currents to both
 //! ([`actuation`], error-controlled to the magnet's [`Magnet::tolerance`]; [`actuation_volume`] is
 //! the brute-force reference; [`CoilSet::with_field_tables`] tabulates each distinct coil
-//! geometry once, with a checked error bound, for about an eighth of the cost; coils far from
+//! geometry once, with a checked error bound, for about an eighth of the cost, and
+//! [`CoilSet::with_column_tables`] tabulates a rigid magnet's whole face-integrated column over
+//! its offset and heading, for a few dozen multiply-adds a coil; coils far from
 //! the magnet are cut off -- their point dipole on the magnet's moment, or zero, under a rigorous
 //! bound -- so the cost follows the number of near coils, not the array's size;
 //! [`actuation_every_coil`] is the uncut reference) and magnet-magnet interaction. See
