@@ -37,6 +37,11 @@ const SPARSE_NEWTON_DROP: f64 = 1e-3;
 /// A truncated Newton step must shrink the residual at least this much, else the exact matrix
 /// takes over for the rest of the solve.
 const SPARSE_NEWTON_MIN_GAIN: f64 = 0.25;
+/// A truncated iteration still running after this many steps hands over to the exact matrix:
+/// at about three digits a step it would have converged long before, so the free set is
+/// cycling (a swarm's shortfall problem did this for 100 steps, then again from cold, on
+/// dozens of ticks in a row; with the exact matrix it converges in 11-32 steps).
+const SPARSE_NEWTON_MAX_STEPS: usize = 30;
 
 /// One box QP for the kernel. `a` is row-major `m x n`.
 #[derive(Debug, Clone, Copy)]
@@ -115,6 +120,9 @@ pub(crate) struct DualNewton {
     pub truncated: bool,
     /// Never truncate the Newton matrix (the baseline).
     pub exact_newton: bool,
+    /// Steps after which a truncated iteration hands over to the exact matrix (`None`:
+    /// [`SPARSE_NEWTON_MAX_STEPS`]).
+    pub truncated_step_cap: Option<usize>,
     /// The significant entries by coil: `sig_row[sig_ptr[i]..sig_ptr[i + 1]]` (ascending rows)
     /// and their values.
     sig_ptr: Vec<usize>,
@@ -350,7 +358,10 @@ impl DualNewton {
             // entries' doing, and the exact matrix takes over.
             // So does a truncated step the line search cannot use.
             if self.truncated
-                && (!accepted || (same_free_set && r_new > SPARSE_NEWTON_MIN_GAIN * r_max))
+                && (!accepted
+                    || (same_free_set && r_new > SPARSE_NEWTON_MIN_GAIN * r_max)
+                    || self.iterations
+                        >= self.truncated_step_cap.unwrap_or(SPARSE_NEWTON_MAX_STEPS))
             {
                 self.truncated = false;
                 self.raw_valid = false;
@@ -818,40 +829,67 @@ mod tests {
     /// 40 rows over 400 coils whose entries fall like the fourth power of the distance (as a
     /// swarm on an array): the truncated Newton matrix must stay in use and reach the same
     /// optimum as the exact one, bounds active.
+    /// 40 banded rows over 400 coils with a box that binds (the unbounded optimum reaches
+    /// 0.148; the box is 0.145): large enough for the truncated Newton matrix.
+    struct Banded {
+        a: Vec<f64>,
+        d: Vec<f64>,
+        h: Vec<f64>,
+        c: Vec<f64>,
+        lo: Vec<f64>,
+        hi: Vec<f64>,
+    }
+
+    impl Banded {
+        const M: usize = 40;
+        const N: usize = 400;
+
+        fn new() -> Self {
+            let (m, n) = (Self::M, Self::N);
+            let a: Vec<f64> = (0..m * n)
+                .map(|k| {
+                    let (r, i) = (k / n, k % n);
+                    let centre = 5.0 + 9.7 * (r / 2) as f64;
+                    let d = (i as f64 - centre).abs();
+                    let sign = if (i + r) % 3 == 0 { -1.0 } else { 1.0 };
+                    sign * (1.0 + 0.3 * (r % 2) as f64 * d) / (1.0 + d).powi(4)
+                })
+                .collect();
+            let x0: Vec<f64> = (0..n)
+                .map(|i| 0.28 * ((i * 7) % 11) as f64 / 10.0 - 0.14)
+                .collect();
+            let d = (0..m)
+                .map(|r| (0..n).map(|i| a[r * n + i] * x0[i]).sum())
+                .collect();
+            Self {
+                a,
+                d,
+                h: vec![1.0; n],
+                c: vec![0.0; n],
+                lo: vec![-0.145; n],
+                hi: vec![0.145; n],
+            }
+        }
+
+        fn problem(&self) -> KernelProblem<'_> {
+            KernelProblem {
+                m: Self::M,
+                n: Self::N,
+                a: &self.a,
+                d: &self.d,
+                h: &self.h,
+                c: &self.c,
+                lo: &self.lo,
+                hi: &self.hi,
+                sigma: 0.0,
+            }
+        }
+    }
+
     #[test]
     fn truncated_newton_matrix_reaches_the_exact_optimum() {
-        let (m, n) = (40usize, 400usize);
-        let a: Vec<f64> = (0..m * n)
-            .map(|k| {
-                let (r, i) = (k / n, k % n);
-                let centre = 5.0 + 9.7 * (r / 2) as f64;
-                let d = (i as f64 - centre).abs();
-                let sign = if (i + r) % 3 == 0 { -1.0 } else { 1.0 };
-                sign * (1.0 + 0.3 * (r % 2) as f64 * d) / (1.0 + d).powi(4)
-            })
-            .collect();
-        let x0: Vec<f64> = (0..n)
-            .map(|i| 0.28 * ((i * 7) % 11) as f64 / 10.0 - 0.14)
-            .collect();
-        let d: Vec<f64> = (0..m)
-            .map(|r| (0..n).map(|i| a[r * n + i] * x0[i]).sum())
-            .collect();
-        let h = vec![1.0; n];
-        let c = vec![0.0; n];
-        // The unbounded optimum reaches 0.148; x0 lies inside the box.
-        let lo = vec![-0.145; n];
-        let hi = vec![0.145; n];
-        let p = KernelProblem {
-            m,
-            n,
-            a: &a,
-            d: &d,
-            h: &h,
-            c: &c,
-            lo: &lo,
-            hi: &hi,
-            sigma: 0.0,
-        };
+        let b = Banded::new();
+        let p = b.problem();
         let mut truncated = DualNewton::default();
         assert_eq!(truncated.solve(&p), KernelStatus::Converged);
         assert!(truncated.truncated, "the truncated matrix was abandoned");
@@ -870,6 +908,39 @@ mod tests {
             .zip(&exact.x)
             .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()));
         assert!(diff < 1e-9, "truncated and exact optima differ by {diff}");
+    }
+
+    /// The step cap's hand-over (`SPARSE_NEWTON_MAX_STEPS`; a swarm's shortfall problem cycled
+    /// on the truncated matrix for 100 steps, warm and cold, on dozens of ticks from 3.03 s of
+    /// the 100-robot scenario, which then fell back to the dear common scale): a truncated
+    /// solve capped after one step finishes on the exact matrix at the exact optimum.
+    #[test]
+    fn regression_a_truncated_solve_past_its_step_cap_finishes_on_the_exact_matrix() {
+        let b = Banded::new();
+        let p = b.problem();
+        let mut capped = DualNewton {
+            truncated_step_cap: Some(1),
+            ..DualNewton::default()
+        };
+        assert_eq!(capped.solve(&p), KernelStatus::Converged);
+        assert!(!capped.truncated, "the cap did not hand over");
+        let mut uncapped = DualNewton::default();
+        assert_eq!(uncapped.solve(&p), KernelStatus::Converged);
+        assert!(
+            uncapped.truncated,
+            "uncapped, the truncated matrix finishes this one"
+        );
+        let mut exact = DualNewton {
+            exact_newton: true,
+            ..DualNewton::default()
+        };
+        assert_eq!(exact.solve(&p), KernelStatus::Converged);
+        let diff = capped
+            .x
+            .iter()
+            .zip(&exact.x)
+            .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()));
+        assert!(diff < 1e-9, "capped and exact optima differ by {diff}");
     }
 
     proptest::proptest! {
