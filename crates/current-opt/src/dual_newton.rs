@@ -40,8 +40,10 @@ const SPARSE_NEWTON_MIN_GAIN: f64 = 0.25;
 /// A truncated iteration still running after this many steps hands over to the exact matrix:
 /// at about three digits a step it would have converged long before, so the free set is
 /// cycling (a swarm's shortfall problem did this for 100 steps, then again from cold, on
-/// dozens of ticks in a row; with the exact matrix it converges in 11-32 steps).
-const SPARSE_NEWTON_MAX_STEPS: usize = 30;
+/// dozens of ticks in a row). On the 100-robot run's crowded ticks a cap of 10 finishes those
+/// solves in 13 steps at the median and 28 at most (33 / 55 ms median / p99), a cap of 30 in 20
+/// and 56 (43 / 107 ms); the swarm's ordinary solves converge truncated well within 10.
+const SPARSE_NEWTON_MAX_STEPS: usize = 10;
 
 /// One box QP for the kernel. `a` is row-major `m x n`.
 #[derive(Debug, Clone, Copy)]
