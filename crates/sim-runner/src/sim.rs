@@ -246,25 +246,31 @@ struct RobotsWorld<'a> {
     t_s: f64,
 }
 
-impl SteppedWorld for RobotsWorld<'_> {
-    fn loads(&self) -> Result<Vec<Wrench>, SimError> {
-        let bodies: Vec<(&RobotModel, Pose2)> = self
-            .models
+impl RobotsWorld<'_> {
+    /// Every robot's model and true pose.
+    fn bodies(&self) -> Vec<(&RobotModel, Pose2)> {
+        self.models
             .iter()
             .zip(&self.truths)
             .map(|(m, s)| (*m, s.pose))
-            .collect();
-        robot_loads(self.rig, self.flowing, &bodies, self.t_s)
+            .collect()
+    }
+}
+
+impl SteppedWorld for RobotsWorld<'_> {
+    fn loads(&self) -> Result<Vec<Wrench>, SimError> {
+        robot_loads(self.rig, self.flowing, &self.bodies(), self.t_s)
     }
 
     fn refresh_loads(&self, stale: &[bool], loads: &mut [Wrench]) -> Result<(), SimError> {
-        let bodies: Vec<(&RobotModel, Pose2)> = self
-            .models
-            .iter()
-            .zip(&self.truths)
-            .map(|(m, s)| (*m, s.pose))
-            .collect();
-        refresh_robot_loads(self.rig, self.flowing, &bodies, stale, loads, self.t_s)
+        refresh_robot_loads(
+            self.rig,
+            self.flowing,
+            &self.bodies(),
+            stale,
+            loads,
+            self.t_s,
+        )
     }
 
     fn advance(&mut self, loads: &[Wrench], h_s: f64) -> Result<(), SimError> {
@@ -809,7 +815,7 @@ pub(crate) fn attach_field_tables(scenario: &Scenario, rig: &mut CoilRig) -> Res
             .with_field_tables(&domain)
             .map_err(|e| SimError::Build(e.to_string()))?;
         // Each robot kind's whole column per coil from one table lookup (built from the face
-        // integrals the field tables just made cheap; about 0.15 s per kind).
+        // integrals the field tables just made cheap; about 0.1 s per kind on two cores).
         let mut kinds: Vec<crate::scenario::RobotKind> = Vec::new();
         for spec in &scenario.robots {
             if !kinds.contains(&spec.kind) {

@@ -104,25 +104,31 @@ struct PushWorld<'a> {
     reports: Vec<StepReport>,
 }
 
-impl SteppedWorld for PushWorld<'_> {
-    fn loads(&self) -> Result<Vec<Wrench>, SimError> {
-        let poses: Vec<(&RobotModel, Pose2)> = self
-            .models
+impl PushWorld<'_> {
+    /// Every robot's model and pose (the world's bodies after the object).
+    fn robots(&self) -> Vec<(&RobotModel, Pose2)> {
+        self.models
             .iter()
             .enumerate()
             .map(|(k, m)| (*m, self.world.bodies[1 + k].state.pose))
-            .collect();
-        robot_loads(self.rig, self.flowing, &poses, self.t_s)
+            .collect()
+    }
+}
+
+impl SteppedWorld for PushWorld<'_> {
+    fn loads(&self) -> Result<Vec<Wrench>, SimError> {
+        robot_loads(self.rig, self.flowing, &self.robots(), self.t_s)
     }
 
     fn refresh_loads(&self, stale: &[bool], loads: &mut [Wrench]) -> Result<(), SimError> {
-        let poses: Vec<(&RobotModel, Pose2)> = self
-            .models
-            .iter()
-            .enumerate()
-            .map(|(k, m)| (*m, self.world.bodies[1 + k].state.pose))
-            .collect();
-        refresh_robot_loads(self.rig, self.flowing, &poses, stale, loads, self.t_s)
+        refresh_robot_loads(
+            self.rig,
+            self.flowing,
+            &self.robots(),
+            stale,
+            loads,
+            self.t_s,
+        )
     }
 
     fn advance(&mut self, loads: &[Wrench], h_s: f64) -> Result<(), SimError> {
