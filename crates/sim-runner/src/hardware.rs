@@ -206,7 +206,7 @@ fn largest_safe_current(
         (t1 - threshold_c).max(model.step(r_ohm, t1, current, dt_s) - threshold_c)
     };
     let (mut lo, mut hi) = (0.0, limit_a * limit_a);
-    // Most coils are cool enough for their full limit: one evaluation decides.
+    // A coil cool enough for its full limit is decided by one evaluation.
     let mut f_hi = excess(hi);
     if f_hi <= 0.0 {
         return limit_a;
