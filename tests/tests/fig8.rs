@@ -45,3 +45,25 @@ fn fig8_independent_planning_deadlocks_where_the_joint_plan_does_not() {
     assert!(m.robots.iter().any(|r| !r.reached_goal));
     assert!(run.events.iter().any(|e| e.kind == "no_path"));
 }
+
+/// A run on tables from the process's cache (a sweep's later runs) is the run on freshly built
+/// tables, bit for bit.
+#[test]
+fn a_run_on_cached_tables_is_the_run_on_fresh_ones() {
+    let mut s = fig8();
+    s.duration_s = 1.0;
+    sim_runner::sim::clear_table_cache();
+    let fresh = sim_runner::sim::run(&s, |_| {}).unwrap();
+    let cached = sim_runner::sim::run(&s, |_| {}).unwrap();
+    assert!(
+        cached.summary.setup_s < fresh.summary.setup_s,
+        "{} vs {}",
+        cached.summary.setup_s,
+        fresh.summary.setup_s
+    );
+    assert_eq!(fresh.trace.len(), cached.trace.len());
+    for (a, b) in fresh.trace.iter().zip(&cached.trace) {
+        assert_eq!(a.x_m.to_bits(), b.x_m.to_bits());
+        assert_eq!(a.y_m.to_bits(), b.y_m.to_bits());
+    }
+}

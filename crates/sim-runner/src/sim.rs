@@ -20,7 +20,7 @@ use controller::{
     AlphaBeta, AlphaBetaFilter, AppliedLoads, MeasurementFilter, PidConfig, PidController,
     PlantModel, suggest_config,
 };
-use magfield::{MagnetState, Wrench, actuation, magnet_interaction, wrench};
+use magfield::{CoilSet, MagnetState, Wrench, actuation, magnet_interaction, wrench};
 use magnav_core::{
     Actuation, AllocationOutcome, AllocationRequest, Cell, CellChange, ControlInput, Controller,
     CurrentAllocator, Planner, Pose2, RobotDemand, RobotState, RowKind, Vec2, Vec3,
@@ -805,10 +805,21 @@ pub(crate) fn attach_field_tables(scenario: &Scenario, rig: &mut CoilRig) -> Res
         crate::scenario::CoilSystemSpec::MicrocoilArray { .. }
     ) && let Some(spec) = scenario.robots.first()
     {
+        let mut kinds: Vec<crate::scenario::RobotKind> = Vec::new();
+        for spec in &scenario.robots {
+            if !kinds.contains(&spec.kind) {
+                kinds.push(spec.kind);
+            }
+        }
+        if let Some(tabled) = cached_tables(&rig.coils, &kinds) {
+            rig.coils = tabled;
+            return Ok(());
+        }
         let probe = crate::build::robot_model_uncalibrated(spec.kind).map_err(SimError::Build)?;
         let z = probe.magnet_z_m;
         let domain = magfield::TableDomain::for_planar_robot(&rig.coils, &probe.magnet, z, z, 1e-3)
             .map_err(|e| SimError::Build(e.to_string()))?;
+        let plain = rig.coils.clone();
         rig.coils = rig
             .coils
             .clone()
@@ -816,20 +827,55 @@ pub(crate) fn attach_field_tables(scenario: &Scenario, rig: &mut CoilRig) -> Res
             .map_err(|e| SimError::Build(e.to_string()))?;
         // Each robot kind's whole column per coil from one table lookup (built from the face
         // integrals the field tables just made cheap; about 0.1 s per kind on two cores).
-        let mut kinds: Vec<crate::scenario::RobotKind> = Vec::new();
-        for spec in &scenario.robots {
-            if !kinds.contains(&spec.kind) {
-                kinds.push(spec.kind);
-            }
-        }
-        for kind in kinds {
+        for &kind in &kinds {
             let model = crate::build::robot_model_uncalibrated(kind).map_err(SimError::Build)?;
             rig.coils
                 .build_column_tables(&model.magnet, model.magnet_z_m, domain.rho_max_m)
                 .map_err(|e| SimError::Build(e.to_string()))?;
         }
+        remember_tables(plain, kinds, &rig.coils);
     }
     Ok(())
+}
+
+/// Coil sets with tables built earlier in this process, by their plain coils and robot kinds
+/// (a sweep's runs, or a test's seeds, share one array: its tables are built once). Tables
+/// are derived data, built the same whatever the threads, so a cached set is the one a
+/// fresh build would give.
+type TableCache = Vec<(CoilSet, Vec<crate::scenario::RobotKind>, CoilSet)>;
+
+/// Most coil sets [`remember_tables`] keeps (the oldest is dropped).
+const TABLE_CACHE_SETS: usize = 4;
+
+fn table_cache() -> &'static std::sync::Mutex<TableCache> {
+    static CACHE: std::sync::OnceLock<std::sync::Mutex<TableCache>> = std::sync::OnceLock::new();
+    CACHE.get_or_init(|| std::sync::Mutex::new(Vec::new()))
+}
+
+/// Drops the coil sets with tables built earlier in this process: the next run on an array
+/// builds its tables afresh.
+pub fn clear_table_cache() {
+    if let Ok(mut cache) = table_cache().lock() {
+        cache.clear();
+    }
+}
+
+fn cached_tables(plain: &CoilSet, kinds: &[crate::scenario::RobotKind]) -> Option<CoilSet> {
+    // A poisoned lock only means another run panicked mid-insert: build afresh.
+    let cache = table_cache().lock().ok()?;
+    cache
+        .iter()
+        .find(|(coils, k, _)| coils == plain && k == kinds)
+        .map(|(_, _, tabled)| tabled.clone())
+}
+
+fn remember_tables(plain: CoilSet, kinds: Vec<crate::scenario::RobotKind>, tabled: &CoilSet) {
+    if let Ok(mut cache) = table_cache().lock() {
+        if cache.len() >= TABLE_CACHE_SETS {
+            cache.remove(0);
+        }
+        cache.push((plain, kinds, tabled.clone()));
+    }
 }
 
 /// The scenario's allocator.
