@@ -358,6 +358,16 @@ pub(crate) fn columns(
             Ok(())
         }
         Reach::Cutoff => {
+            if let Some(q) = tabled.filter(|_| coils.len() <= ALL_TABLED_MAX_COILS)
+                && let Some(cols) = all_tabled(coils, p, &q, tol)
+            {
+                for (i, col) in cols.iter().enumerate() {
+                    if wanted(i) {
+                        emit(i, col);
+                    }
+                }
+                return Ok(());
+            }
             cutoff_columns(&mut setup, magnet, m_world, tol, wanted, &mut slices, emit)
         }
     }
@@ -635,6 +645,51 @@ impl<'a> Setup<'a> {
         }
         Ok(out)
     }
+}
+
+/// Up to this many coils, a set whose every coil has a column table serving the magnet takes
+/// every column from its table ([`all_tabled`]): on a small array every coil is near the
+/// magnet anyway, and the cutoff's bookkeeping (scale set, thresholds, index queries) costs as
+/// much as the lookups. Beyond, the cutoff's point models and zeros are cheaper than lookups.
+const ALL_TABLED_MAX_COILS: usize = 256;
+
+/// Every coil's column from its column table, if every coil has one that serves the magnet
+/// within its reach and the tables' bounds fit the allowance `tol` sets from the largest of
+/// these columns (less the bounds, so that the allowance is rigorous).
+fn all_tabled(coils: &CoilSet, p: Vec3, q: &TableQuery, tol: f64) -> Option<Vec<Column>> {
+    let mut cols = Vec::with_capacity(coils.len());
+    let mut largest = Scales::default();
+    let mut bound = Scales::default();
+    for (i, coil) in coils.coils().iter().enumerate() {
+        let center = coil.center_world();
+        let (t, s) = coils
+            .column_tables(i)
+            .find_map(|t| Some((t, t.serves(&q.body, q.m_body, p.z - center.z)?)))?;
+        let col = t.lookup(p.x - center.x, p.y - center.y, q.heading)?;
+        let e = t.error();
+        let col = Column {
+            force: s * col.force,
+            torque: s * col.torque,
+            field: col.field,
+        };
+        largest.force = largest.force.max(col.force.length());
+        largest.torque = largest.torque.max(col.torque.length());
+        largest.field = largest.field.max(col.field.length());
+        bound.force = bound.force.max(s.abs() * e.force);
+        bound.torque = bound.torque.max(s.abs() * e.torque);
+        bound.field = bound.field.max(e.field);
+        cols.push(col);
+    }
+    let allow = Allowance::from_scales(
+        Scales {
+            force: (largest.force - bound.force).max(0.0),
+            torque: (largest.torque - bound.torque).max(0.0),
+            field: (largest.field - bound.field).max(0.0),
+        },
+        tol,
+    );
+    (bound.force <= allow.force && bound.torque <= allow.torque && bound.field <= allow.field)
+        .then_some(cols)
 }
 
 /// Coil `i`'s column from a column table that serves the magnet and whose error bound fits
