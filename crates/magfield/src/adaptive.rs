@@ -24,6 +24,7 @@ use magnav_core::{FieldError, FieldSample, Vec3, units::MU0};
 use crate::axisymmetric::{AxialParts, Filament};
 use crate::circular_loop::on_wire;
 use crate::coil_set::CoilSet;
+use crate::column_table::ColumnTable;
 use crate::cutoff::{Extent, Triple, point_model, threshold};
 use crate::dipole::dipole_field;
 use crate::field_table::{FieldTable, SliceCache, exact_parts};
@@ -212,12 +213,10 @@ struct Allowance {
 }
 
 impl Allowance {
-    /// No error bound at all.
-    const ANY: Self = Self {
-        force: f64::INFINITY,
-        torque: f64::INFINITY,
-        field: f64::INFINITY,
-    };
+    /// Whether errors of at most `bound` (force, torque, field) fit this allowance.
+    fn covers(&self, bound: &Self) -> bool {
+        bound.force <= self.force && bound.torque <= self.torque && bound.field <= self.field
+    }
 
     fn from_scales(scales: Scales, tol: f64) -> Self {
         Self {
@@ -397,17 +396,20 @@ fn cutoff_columns<'a>(
         scale_set.extend(index.nearest(p));
     }
     let mut known = Vec::with_capacity(scale_set.len());
+    // Tabled scale-set columns, with their bounds: used again below where the bound fits.
+    let mut known_tabled: Vec<(usize, Column, Allowance)> = Vec::new();
     let mut scales = Scales::default();
     for &(i, _) in &scale_set {
         // A tabled column is the column itself (to its bound), a better scale than the
         // centroid estimate and a fraction of its cost.
-        if let Some(col) = setup
-            .tabled
-            .and_then(|q| tabled_column(coils, i, p, &q, Allowance::ANY))
+        if let Some(q) = setup.tabled
+            && let Some((t, factor)) = serving_table(coils, i, p, &q)
+            && let Some(col) = scaled_lookup(coils, i, t, factor, p, &q)
         {
             scales.force = scales.force.max(col.force.length());
             scales.torque = scales.torque.max(col.torque.length());
             scales.field = scales.field.max(col.field.length());
+            known_tabled.push((i, col, table_bound(t, factor)));
             continue;
         }
         let s = coils.coils()[i].field_indexed(p, i)?;
@@ -460,11 +462,15 @@ fn cutoff_columns<'a>(
     };
     for &(i, _) in &near {
         let s = known.iter().find(|(k, _)| *k == i).map(|(_, s)| *s);
+        let tabled = known_tabled.iter().find(|(k, ..)| *k == i);
         // The scale set's columns bound the largest column from below, wanted or not.
-        if !(wanted(i) || s.is_some()) {
+        if !(wanted(i) || s.is_some() || tabled.is_some()) {
             continue;
         }
-        let col = setup.full_column(i, s, slices)?;
+        let col = match tabled {
+            Some((_, col, bound)) if setup.allow.covers(bound) => *col,
+            _ => setup.full_column(i, s, slices)?,
+        };
         largest.force = largest.force.max(col.force.length());
         largest.field = largest.field.max(col.field.length());
         largest.torque = largest.torque.max(col.torque.length());
@@ -659,24 +665,20 @@ const ALL_TABLED_MAX_COILS: usize = 256;
 fn all_tabled(coils: &CoilSet, p: Vec3, q: &TableQuery, tol: f64) -> Option<Vec<Column>> {
     let mut cols = Vec::with_capacity(coils.len());
     let mut largest = Scales::default();
-    let mut bound = Scales::default();
-    for (i, coil) in coils.coils().iter().enumerate() {
-        let center = coil.center_world();
-        let (t, s) = coils
-            .column_tables(i)
-            .find_map(|t| Some((t, t.serves(&q.body, q.m_body, p.z - center.z)?)))?;
-        let col = t.lookup(p.x - center.x, p.y - center.y, q.heading)?;
-        let e = t.error();
-        let col = Column {
-            force: s * col.force,
-            torque: s * col.torque,
-            field: col.field,
-        };
+    let mut bound = Allowance {
+        force: 0.0,
+        torque: 0.0,
+        field: 0.0,
+    };
+    for i in 0..coils.len() {
+        let (t, factor) = serving_table(coils, i, p, q)?;
+        let col = scaled_lookup(coils, i, t, factor, p, q)?;
+        let e = table_bound(t, factor);
         largest.force = largest.force.max(col.force.length());
         largest.torque = largest.torque.max(col.torque.length());
         largest.field = largest.field.max(col.field.length());
-        bound.force = bound.force.max(s.abs() * e.force);
-        bound.torque = bound.torque.max(s.abs() * e.torque);
+        bound.force = bound.force.max(e.force);
+        bound.torque = bound.torque.max(e.torque);
         bound.field = bound.field.max(e.field);
         cols.push(col);
     }
@@ -688,8 +690,51 @@ fn all_tabled(coils: &CoilSet, p: Vec3, q: &TableQuery, tol: f64) -> Option<Vec<
         },
         tol,
     );
-    (bound.force <= allow.force && bound.torque <= allow.torque && bound.field <= allow.field)
-        .then_some(cols)
+    allow.covers(&bound).then_some(cols)
+}
+
+/// Coil `i`'s column table that serves the magnet (same body, parallel magnetisation, same
+/// height), and the factor its columns scale by.
+#[inline]
+fn serving_table<'a>(
+    coils: &'a CoilSet,
+    i: usize,
+    p: Vec3,
+    q: &TableQuery,
+) -> Option<(&'a ColumnTable, f64)> {
+    let z = p.z - coils.coils()[i].center_world().z;
+    coils
+        .column_tables(i)
+        .find_map(|t| Some((t, t.serves(&q.body, q.m_body, z)?)))
+}
+
+/// The bounds on `t`'s force, torque and field at magnetisation `factor` times its own.
+fn table_bound(t: &ColumnTable, factor: f64) -> Allowance {
+    let e = t.error();
+    Allowance {
+        force: factor.abs() * e.force,
+        torque: factor.abs() * e.torque,
+        field: e.field,
+    }
+}
+
+/// Coil `i`'s column at `p` from `t`, scaled by `factor`; `None` beyond the table's reach.
+#[inline]
+fn scaled_lookup(
+    coils: &CoilSet,
+    i: usize,
+    t: &ColumnTable,
+    factor: f64,
+    p: Vec3,
+    q: &TableQuery,
+) -> Option<Column> {
+    let center = coils.coils()[i].center_world();
+    let col = t.lookup(p.x - center.x, p.y - center.y, q.heading)?;
+    Some(Column {
+        force: factor * col.force,
+        torque: factor * col.torque,
+        field: col.field,
+    })
 }
 
 /// Coil `i`'s column from a column table that serves the magnet and whose error bound fits
@@ -702,21 +747,9 @@ fn tabled_column(
     q: &TableQuery,
     allow: Allowance,
 ) -> Option<Column> {
-    let center = coils.coils()[i].center_world();
-    coils.column_tables(i).find_map(|t| {
-        let s = t.serves(&q.body, q.m_body, p.z - center.z)?;
-        let e = t.error();
-        let fits = s.abs() * e.force <= allow.force
-            && s.abs() * e.torque <= allow.torque
-            && e.field <= allow.field;
-        fits.then_some(())?;
-        let col = t.lookup(p.x - center.x, p.y - center.y, q.heading)?;
-        Some(Column {
-            force: s * col.force,
-            torque: s * col.torque,
-            field: col.field,
-        })
-    })
+    let (t, factor) = serving_table(coils, i, p, q)?;
+    allow.covers(&table_bound(t, factor)).then_some(())?;
+    scaled_lookup(coils, i, t, factor, p, q)
 }
 
 /// Force and torque (about `p_world`) per ampere of one face, its field from `table` (exact at

@@ -992,12 +992,10 @@ pub(crate) fn robot_loads(
     bodies: &[(&RobotModel, Pose2)],
     t_s: f64,
 ) -> Result<Vec<Wrench>, SimError> {
-    per_robot(bodies.len(), |k| magnetic_wrench(rig, currents, bodies, k)).map_err(|e| {
-        SimError::Runtime {
-            t_s,
-            what: e.to_string(),
-        }
-    })
+    let mut loads = vec![Wrench::default(); bodies.len()];
+    let every = vec![true; bodies.len()];
+    refresh_robot_loads(rig, currents, bodies, &every, &mut loads, t_s)?;
+    Ok(loads)
 }
 
 /// Runs a scenario to its end. `progress` is called with the fraction done now and then.
