@@ -64,7 +64,8 @@ fn fig9_formation_pushes_the_object_to_its_goal_for_two_seeds() {
         // the peaks). Most of the time they are within a few tens of um; the peaks are throws of
         // a pusher away from the face, when the currents allocated at the estimated pose push
         // harder and elsewhere at the true one; a pusher thrown past the face's corner goes back
-        // round (0-1 times a run on seeds 1-12; 13-25 before session 7).
+        // round (0-1 times a run on seeds 1-12 with session 7's code, 1-5 on seeds 3-6 with
+        // session 8's; 13-25 before session 7).
         assert!(o.max_formation_error_m < 1.2e-3, "seed {seed}: {o:#?}");
         // Three robots average less than 20 W (measured on seeds 1-12: 15.8-16.4 W; ~48 W before
         // the saturation margin and the power budget, docs/runner.md).
