@@ -224,34 +224,126 @@ fn wrench_reach(
     reach: Reach,
 ) -> Result<Wrench, FieldError> {
     check_currents(currents_a)?;
-    let current = |i: usize| currents_a.get(i).copied().unwrap_or(0.0);
-    // Force and torque are linear in M and M's direction does not depend on the currents, so the
-    // columns at the actuation magnetisation, rescaled once the centroid field is known, suffice.
-    let m_act = magnet.actuation_magnetization_world(pose);
-    let mut w = Wrench::default();
-    let mut b_center = Vec3::ZERO;
-    columns(
-        coils,
-        magnet,
-        pose,
-        m_act,
-        |i| current(i) != 0.0,
-        reach,
-        &mut |i, c| {
-            let amps = current(i);
+    WrenchColumns::reach(coils, currents_a, magnet, pose, reach)?.wrench(currents_a, magnet)
+}
+
+/// The columns [`wrench`] contracts with the currents, kept: the wrench of other currents at
+/// the same pose is then a contraction, not a new integral. A simulator's substep changes the
+/// currents, not the pose it ended on, so its next load costs a few hundred multiply-adds.
+///
+/// The columns are those of the coils driven by the currents it was built for, plus any the
+/// evaluation produced for free (on a small set every coil's comes from its column table);
+/// [`WrenchColumns::covers`] says whether other currents drive only coils it holds. A wrench
+/// from it is within [`Magnet::tolerance`] times the largest column force it holds times the
+/// sum of |current| (torque likewise), as [`wrench`]'s.
+#[derive(Debug, Clone)]
+pub struct WrenchColumns {
+    pose: MagnetPose,
+    /// The actuation magnetisation the columns are per ampere for, world, A/m.
+    m_act_world: Vec3,
+    /// Whether each coil's column is held (the others are not known, not zero).
+    held: Vec<bool>,
+    /// Held columns in the order the evaluation produced them (the contraction sums in it).
+    columns: Vec<(usize, Column)>,
+}
+
+impl WrenchColumns {
+    /// The columns of every coil `currents_a` drives (and those that come free), with the
+    /// cutoff of [`wrench`].
+    ///
+    /// # Errors
+    /// As [`wrench`].
+    pub fn new(
+        coils: &CoilSet,
+        currents_a: &[f64],
+        magnet: &Magnet,
+        pose: &MagnetPose,
+    ) -> Result<Self, FieldError> {
+        check_currents(currents_a)?;
+        Self::reach(coils, currents_a, magnet, pose, Reach::Cutoff)
+    }
+
+    fn reach(
+        coils: &CoilSet,
+        currents_a: &[f64],
+        magnet: &Magnet,
+        pose: &MagnetPose,
+        reach: Reach,
+    ) -> Result<Self, FieldError> {
+        let driven = |i: usize| currents_a.get(i).is_some_and(|a| *a != 0.0);
+        // Force and torque are linear in M and M's direction does not depend on the currents,
+        // so the columns at the actuation magnetisation, rescaled once the centroid field is
+        // known, suffice.
+        let m_act_world = magnet.actuation_magnetization_world(pose);
+        let mut held = vec![false; coils.len()];
+        let mut kept = Vec::new();
+        columns(
+            coils,
+            magnet,
+            pose,
+            m_act_world,
+            driven,
+            reach,
+            &mut |i, c| {
+                held[i] = true;
+                kept.push((i, *c));
+            },
+        )?;
+        Ok(Self {
+            pose: *pose,
+            m_act_world,
+            held,
+            columns: kept,
+        })
+    }
+
+    /// The pose the columns are for.
+    #[must_use]
+    pub fn pose(&self) -> &MagnetPose {
+        &self.pose
+    }
+
+    /// Whether every coil `currents_a` drives has its column here (then
+    /// [`WrenchColumns::wrench`] of them is [`wrench`]'s to its tolerance).
+    #[must_use]
+    pub fn covers(&self, currents_a: &[f64]) -> bool {
+        currents_a
+            .iter()
+            .enumerate()
+            .all(|(i, a)| *a == 0.0 || self.held.get(i).copied().unwrap_or(false))
+    }
+
+    /// The force and torque `currents_a` exert on `magnet` (the magnet the columns were
+    /// evaluated for) at [`WrenchColumns::pose`]; a soft magnet's magnetisation follows these
+    /// currents' centroid field.
+    ///
+    /// # Errors
+    /// [`FieldError::NonFinite`] for a non-finite current; [`FieldError::InvalidGeometry`]
+    /// when a coil `currents_a` drives has no column here (see [`WrenchColumns::covers`]).
+    pub fn wrench(&self, currents_a: &[f64], magnet: &Magnet) -> Result<Wrench, FieldError> {
+        check_currents(currents_a)?;
+        if !self.covers(currents_a) {
+            return Err(FieldError::InvalidGeometry {
+                what: "a driven coil whose wrench column was not evaluated at this pose".into(),
+            });
+        }
+        let mut w = Wrench::default();
+        let mut b_center = Vec3::ZERO;
+        for (i, c) in &self.columns {
+            let amps = currents_a.get(*i).copied().unwrap_or(0.0);
             w.force_world_n += amps * c.force;
             w.torque_world_nm += amps * c.torque;
             b_center += amps * c.field;
-        },
-    )?;
-    let m = magnet.magnetization_world(pose, b_center);
-    let scale = match m_act.length_squared() {
-        0.0 => 0.0,
-        norm2 => m.dot(m_act) / norm2,
-    };
-    w.force_world_n *= scale;
-    w.torque_world_nm *= scale;
-    Ok(w)
+        }
+        let m = magnet.magnetization_world(&self.pose, b_center);
+        let scale = match self.m_act_world.length_squared() {
+            0.0 => 0.0,
+            norm2 => m.dot(self.m_act_world) / norm2,
+        };
+        w.force_world_n *= scale;
+        w.torque_world_nm *= scale;
+        Ok(w)
+    }
 }
 
 /// The brute-force [`wrench`]: the total field at every node of the magnet's volume rule, for

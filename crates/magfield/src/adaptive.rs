@@ -287,7 +287,8 @@ impl Scales {
 /// The columns of the coils `wanted` for magnetisation `m_world` (A/m), each within the
 /// magnet's tolerance times the largest column (force, torque and field separately), handed to
 /// `emit` as (coil, column); coils never emitted are zero (no buffer of every column: a far
-/// coil's is written once, where the caller wants it).
+/// coil's is written once, where the caller wants it). Coils not wanted may be emitted too,
+/// where their columns came at no cost (every column of an all-tabled set).
 pub(crate) fn columns(
     coils: &CoilSet,
     magnet: &Magnet,
@@ -360,10 +361,9 @@ pub(crate) fn columns(
             if let Some(q) = tabled.filter(|_| coils.len() <= ALL_TABLED_MAX_COILS)
                 && let Some(cols) = all_tabled(coils, p, &q, tol)
             {
+                // Every column came from its table whether wanted or not: all are handed on.
                 for (i, col) in cols.iter().enumerate() {
-                    if wanted(i) {
-                        emit(i, col);
-                    }
+                    emit(i, col);
                 }
                 return Ok(());
             }

@@ -172,21 +172,28 @@ impl HardwareLoop {
     }
 }
 
-/// Width of the final bracket on I^2, relative to the squared limit: about 1e-9 A on a 1 A
-/// limit. (It was 1e-12: 17 evaluations per coil and tick on fig8, where most coils run at
-/// their thermal limit. A test on the end temperature instead would stop early on the plateau
-/// a held current makes: below the held current, the first substep's heating does not depend
-/// on the new one.)
-const SAFE_CURRENT_RELATIVE_SQUARED: f64 = 1e-9;
+/// Width of the final bracket on I^2, relative to the squared limit: about 5e-8 A on a 1 A
+/// limit, the returned current always on the safe side of it. (It was 1e-12, then 1e-9: 17, then
+/// 9 evaluations per coil and tick on fig8, where every coil runs at its thermal limit; at this
+/// width the secant's first pair closes the bracket, 4.5 on average. A test on the end
+/// temperature instead would stop early on the plateau a held current makes: below the held
+/// current, the first substep's heating does not depend on the new one.)
+const SAFE_CURRENT_RELATIVE_SQUARED: f64 = 1e-7;
 
 /// Half-width of the bracket a warm start probes around the last tick's answer, relative.
-const WARM_BRACKET: f64 = 1e-3;
+const WARM_BRACKET: f64 = 1e-4;
 
 /// The largest current (up to `limit_a`) that, after the rest of this substep at `i_held_a`
 /// (or more) and one tick of `dt_s` (`steps = (substep, dt_s)`), leaves the coil at or below
 /// `threshold_c`, starting from `t_c`; 0 when even no current does. `hint_sq` (A^2), the last
 /// tick's answer squared, only narrows the first bracket (a tick moves a coil's temperature
 /// little): two evaluations around it instead of the search from [0, limit].
+///
+/// The temperature excess is nearly linear in I^2 (Joule heat), so a secant through the
+/// bracket lands within rounding of the root; each step evaluates a pair of points half the
+/// final width either side of the secant's, which closes the bracket at once when the secant
+/// was that close (a hot coil with a hint costs four evaluations, against nine for a
+/// regula falsi that moves one end at a time).
 #[allow(clippy::too_many_arguments)]
 fn largest_safe_current(
     model: &coilsys_hw::ThermalModel,
@@ -199,53 +206,68 @@ fn largest_safe_current(
     hint_sq: Option<f64>,
 ) -> f64 {
     // Temperature excess over the threshold at the end of the tick for a current sqrt(s): it
-    // rises monotonically with |I| and nearly linearly with I^2 (Joule heat).
+    // rises monotonically with |I|.
     let excess = |s: f64| {
         let current = s.sqrt();
         let t1 = model.step(r_ohm, t_c, current.max(i_held_a), h);
         (t1 - threshold_c).max(model.step(r_ohm, t1, current, dt_s) - threshold_c)
     };
-    let (mut lo, mut hi) = (0.0, limit_a * limit_a);
-    // A coil cool enough for its full limit is decided by one evaluation.
-    let mut f_hi = excess(hi);
-    if f_hi <= 0.0 {
-        return limit_a;
-    }
-    let mut f_lo = f64::NAN;
-    if let Some(g) = hint_sq.filter(|g| *g > 0.0 && *g < hi) {
+    let full = limit_a * limit_a;
+    let width = SAFE_CURRENT_RELATIVE_SQUARED * full;
+    // A bracket [lo, hi] on s with excess(lo) <= 0 < excess(hi), and the values there.
+    let mut bracket = None;
+    if let Some(g) = hint_sq.filter(|g| *g > 0.0 && *g < full) {
+        // Probe away from the hint, the step growing 16-fold, until the root is passed: a
+        // tick usually moves it by less than the first step, and a narrow bracket is one the
+        // secant closes at once.
         let f_g = excess(g);
-        if f_g <= 0.0 {
-            (lo, f_lo) = (g, f_g);
-            let probe = (g * (1.0 + WARM_BRACKET)).min(hi);
-            let f_p = excess(probe);
-            if f_p > 0.0 {
-                (hi, f_hi) = (probe, f_p);
+        let mut known = (g, f_g);
+        let mut step = WARM_BRACKET;
+        bracket = loop {
+            if f_g <= 0.0 {
+                let probe = (g * (1.0 + step)).min(full);
+                let f_p = excess(probe);
+                if f_p > 0.0 {
+                    break Some((known, (probe, f_p)));
+                }
+                if probe >= full {
+                    return limit_a;
+                }
+                known = (probe, f_p);
             } else {
-                (lo, f_lo) = (probe, f_p);
+                let probe = g * (1.0 - step);
+                let f_p = excess(probe);
+                if f_p <= 0.0 {
+                    break Some(((probe, f_p), known));
+                }
+                known = (probe, f_p);
+                if step >= 0.5 {
+                    break Some(((0.0, f64::NAN), known));
+                }
             }
-        } else {
-            (hi, f_hi) = (g, f_g);
-            let probe = g * (1.0 - WARM_BRACKET);
-            let f_p = excess(probe);
-            if f_p <= 0.0 {
-                (lo, f_lo) = (probe, f_p);
-            } else {
-                (hi, f_hi) = (probe, f_p);
-            }
+            step = (step * 16.0).min(0.5);
+        };
+    }
+    let ((mut lo, mut f_lo), (mut hi, mut f_hi)) =
+        bracket.unwrap_or(((0.0, f64::NAN), (full, f64::NAN)));
+    if f_hi.is_nan() {
+        // A coil cool enough for its full limit is decided by one evaluation.
+        f_hi = excess(full);
+        if f_hi <= 0.0 {
+            return limit_a;
         }
     }
-    if lo == 0.0 {
+    if f_lo.is_nan() {
         f_lo = excess(0.0);
         if f_lo > 0.0 {
             return 0.0;
         }
     }
-    // Regula falsi on s = I^2 (Illinois variant: a bracket end kept twice has its value
-    // halved), `lo` always on the safe side, until the bracket is SAFE_CURRENT_RELATIVE_SQUARED
-    // of the squared limit wide.
+    // `lo` always on the safe side; a bracket end kept twice in a row has its value halved
+    // (Illinois), so that a curved stretch cannot stall the secant at one end.
     let mut side = 0i8;
     for _ in 0..100 {
-        if hi - lo <= SAFE_CURRENT_RELATIVE_SQUARED * limit_a * limit_a {
+        if hi - lo <= width {
             break;
         }
         let secant = lo - f_lo * (hi - lo) / (f_hi - f_lo);
@@ -254,21 +276,36 @@ fn largest_safe_current(
         } else {
             0.5 * (lo + hi)
         };
-        let f = excess(s);
-        if f <= 0.0 {
-            lo = s;
-            f_lo = f;
-            if side == -1 {
-                f_hi *= 0.5;
+        let (mut moved_lo, mut moved_hi) = (false, false);
+        // A little inside half the width, so that rounding cannot leave the pair's bracket
+        // just wider than `width`.
+        for x in [s - 0.45 * width, s + 0.45 * width] {
+            if x <= lo || x >= hi {
+                continue;
             }
-            side = -1;
-        } else {
-            hi = s;
-            f_hi = f;
-            if side == 1 {
-                f_lo *= 0.5;
+            let f = excess(x);
+            if f <= 0.0 {
+                (lo, f_lo, moved_lo) = (x, f, true);
+            } else {
+                // Every point beyond an unsafe one is unsafe too.
+                (hi, f_hi, moved_hi) = (x, f, true);
+                break;
             }
-            side = 1;
+        }
+        match (moved_lo, moved_hi) {
+            (true, false) => {
+                if side == -1 {
+                    f_hi *= 0.5;
+                }
+                side = -1;
+            }
+            (false, true) => {
+                if side == 1 {
+                    f_lo *= 0.5;
+                }
+                side = 1;
+            }
+            _ => side = 0,
         }
     }
     lo.sqrt()

@@ -15,12 +15,13 @@
 //! The controller only sees tracker output; the world only uses the currents actually applied.
 
 use std::collections::BTreeSet;
+use std::sync::Mutex;
 
 use controller::{
     AlphaBeta, AlphaBetaFilter, AppliedLoads, MeasurementFilter, PidConfig, PidController,
     PlantModel, suggest_config,
 };
-use magfield::{CoilSet, MagnetState, Wrench, actuation, magnet_interaction, wrench};
+use magfield::{CoilSet, MagnetState, Wrench, WrenchColumns, actuation, magnet_interaction};
 use magnav_core::{
     Actuation, AllocationOutcome, AllocationRequest, Cell, CellChange, ControlInput, Controller,
     CurrentAllocator, Planner, Pose2, RobotDemand, RobotState, RowKind, Vec2, Vec3,
@@ -244,6 +245,7 @@ struct RobotsWorld<'a> {
     rig: &'a CoilRig,
     flowing: &'a [f64],
     t_s: f64,
+    kept: &'a LoadColumns,
 }
 
 impl RobotsWorld<'_> {
@@ -259,7 +261,12 @@ impl RobotsWorld<'_> {
 
 impl SteppedWorld for RobotsWorld<'_> {
     fn loads(&self) -> Result<Vec<Wrench>, SimError> {
-        robot_loads(self.rig, self.flowing, &self.bodies(), self.t_s)
+        robot_loads(
+            self.rig,
+            self.flowing,
+            &self.bodies(),
+            (self.t_s, self.kept),
+        )
     }
 
     fn refresh_loads(&self, stale: &[bool], loads: &mut [Wrench]) -> Result<(), SimError> {
@@ -269,7 +276,7 @@ impl SteppedWorld for RobotsWorld<'_> {
             &self.bodies(),
             stale,
             loads,
-            self.t_s,
+            (self.t_s, self.kept),
         )
     }
 
@@ -921,8 +928,23 @@ pub(crate) fn outcome_label(outcome: AllocationOutcome) -> String {
     }
 }
 
+/// Each robot's wrench columns at the pose its load was last evaluated at. A substep ends where
+/// the world last evaluated every moving robot's load, and the next substep only changes the
+/// currents: its first loads are then contractions of these columns (a third of fig8's world
+/// before), not new integrals.
+pub(crate) struct LoadColumns(Vec<Mutex<Option<WrenchColumns>>>);
+
+impl LoadColumns {
+    /// Empty columns for `robots` robots.
+    pub(crate) fn new(robots: usize) -> Self {
+        Self((0..robots).map(|_| Mutex::new(None)).collect())
+    }
+}
+
 /// The true magnetic wrench on robot `k` of `bodies` (model and true pose of every robot): the
-/// exact field of the currents flowing on its magnet plus the other robots' dipoles.
+/// exact field of the currents flowing on its magnet plus the other robots' dipoles. Robot
+/// `k`'s columns in `kept` are used where they are at its pose and hold every driven coil, and
+/// replaced else.
 ///
 /// # Errors
 /// When the field cannot be evaluated.
@@ -931,10 +953,27 @@ pub(crate) fn magnetic_wrench(
     currents: &[f64],
     bodies: &[(&RobotModel, Pose2)],
     k: usize,
+    kept: &LoadColumns,
 ) -> Result<magfield::Wrench, magnav_core::FieldError> {
     let (model, pose) = bodies[k];
     let magnet_pose = model.magnet_pose(pose.p_world, pose.heading_rad);
-    let mut w = wrench(&rig.coils, currents, &model.magnet, &magnet_pose)?;
+    // Each robot's slot is only ever taken by its own evaluation: never contended, and a
+    // poisoned slot (a panic elsewhere) holds columns as good as before.
+    let mut slot = kept.0[k]
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let reusable = slot
+        .as_ref()
+        .filter(|c| *c.pose() == magnet_pose && c.covers(currents));
+    let mut w = match reusable {
+        Some(c) => c.wrench(currents, &model.magnet)?,
+        None => {
+            let c = WrenchColumns::new(&rig.coils, currents, &model.magnet, &magnet_pose)?;
+            let w = c.wrench(currents, &model.magnet)?;
+            *slot = Some(c);
+            w
+        }
+    };
     for (_, (src, src_pose)) in bodies.iter().enumerate().filter(|(j, _)| *j != k) {
         let iw = robot_robot_wrench(src, *src_pose, model, pose);
         w.force_world_n += iw.force_world_n;
@@ -950,11 +989,11 @@ pub(crate) fn refresh_robot_loads(
     bodies: &[(&RobotModel, Pose2)],
     stale: &[bool],
     loads: &mut [Wrench],
-    t_s: f64,
+    (t_s, kept): (f64, &LoadColumns),
 ) -> Result<(), SimError> {
     let which: Vec<usize> = (0..bodies.len()).filter(|&k| stale[k]).collect();
     let fresh = per_robot(which.len(), |j| {
-        magnetic_wrench(rig, currents, bodies, which[j])
+        magnetic_wrench(rig, currents, bodies, which[j], kept)
     })
     .map_err(|e| SimError::Runtime {
         t_s,
@@ -990,11 +1029,11 @@ pub(crate) fn robot_loads(
     rig: &CoilRig,
     currents: &[f64],
     bodies: &[(&RobotModel, Pose2)],
-    t_s: f64,
+    at: (f64, &LoadColumns),
 ) -> Result<Vec<Wrench>, SimError> {
     let mut loads = vec![Wrench::default(); bodies.len()];
     let every = vec![true; bodies.len()];
-    refresh_robot_loads(rig, currents, bodies, &every, &mut loads, t_s)?;
+    refresh_robot_loads(rig, currents, bodies, &every, &mut loads, at)?;
     Ok(loads)
 }
 
@@ -1156,6 +1195,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
     let mut refinements = 0u64;
     let ticks = (scenario.duration_s / dt).round() as u64;
     let n = agents.len();
+    let kept = LoadColumns::new(n);
     let cruise = scenario.reference.speed_um_s * 1e-6;
     let lead = scenario.reference.lead_um * 1e-6;
     let goal_tol = 0.25 * crate::scenario::um2((scenario.planner.cell_um, 0.0)).x;
@@ -1416,6 +1456,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                 rig: &rig,
                 flowing,
                 t_s: t,
+                kept: &kept,
             };
             let loads = stepped.loads()?;
             if s == 0 {

@@ -47,9 +47,9 @@ use crate::build::{CoilRig, RobotModel, coil_rig, robot_model};
 use crate::coil_book::{CoilBook, force_gradient};
 use crate::scenario::{Scenario, obstacle_polygons, um2};
 use crate::sim::{
-    Event, RobotSummary, RunOutput, SimError, Summary, TickClock, TraceRow, TrackingError,
-    attach_field_tables, estimator_gains, feed_forward_robot_robot, outcome_label, pid_config,
-    refresh_robot_loads, robot_loads,
+    Event, LoadColumns, RobotSummary, RunOutput, SimError, Summary, TickClock, TraceRow,
+    TrackingError, attach_field_tables, estimator_gains, feed_forward_robot_robot, outcome_label,
+    pid_config, refresh_robot_loads, robot_loads,
 };
 use crate::world_step::{SteppedWorld, checked_step};
 use magfield::Wrench;
@@ -102,6 +102,7 @@ struct PushWorld<'a> {
     solver: &'a QuasiStaticSolver,
     t_s: f64,
     reports: Vec<StepReport>,
+    kept: &'a LoadColumns,
 }
 
 impl PushWorld<'_> {
@@ -117,7 +118,12 @@ impl PushWorld<'_> {
 
 impl SteppedWorld for PushWorld<'_> {
     fn loads(&self) -> Result<Vec<Wrench>, SimError> {
-        robot_loads(self.rig, self.flowing, &self.robots(), self.t_s)
+        robot_loads(
+            self.rig,
+            self.flowing,
+            &self.robots(),
+            (self.t_s, self.kept),
+        )
     }
 
     fn refresh_loads(&self, stale: &[bool], loads: &mut [Wrench]) -> Result<(), SimError> {
@@ -127,7 +133,7 @@ impl SteppedWorld for PushWorld<'_> {
             &self.robots(),
             stale,
             loads,
-            self.t_s,
+            (self.t_s, self.kept),
         )
     }
 
@@ -308,6 +314,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
     let ticks = (scenario.duration_s / dt).round() as u64;
     let mut ticks_run = 0u64;
     let mut refinements = 0u64;
+    let kept = LoadColumns::new(robots.len());
     let setup_s = wall_start.elapsed().as_secs_f64();
 
     for tick in 0..ticks {
@@ -516,6 +523,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
                 solver: &solver,
                 t_s: t,
                 reports: Vec::new(),
+                kept: &kept,
             };
             let loads = stepped.loads()?;
             if s == 0 {

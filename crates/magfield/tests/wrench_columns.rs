@@ -1,0 +1,121 @@
+//! `WrenchColumns`: the columns `wrench` contracts, kept for other currents at the same pose.
+//! Contracted with the currents they were built for they are `wrench` exactly; with other
+//! currents on the coils they hold they meet `wrench`'s guarantee; a coil they do not hold is a
+//! typed error, never a silent zero.
+
+use magfield::{CoilSet, Magnet, MagnetPose, Material, WrenchColumns, wrench, wrench_every_coil};
+use magnav_core::{FieldError, Vec3};
+use proptest::prelude::*;
+
+const Z_M: f64 = 275e-6;
+
+fn robot(tol: f64) -> Magnet {
+    Magnet::cuboid(
+        Vec3::new(300e-6, 300e-6, 250e-6),
+        Material::Hard {
+            magnetization_body_a_per_m: Vec3::new(0.0, 0.0, -5.1e4),
+        },
+    )
+    .and_then(|m| m.with_tolerance(tol))
+    .expect("a valid robot")
+}
+
+/// The 8 x 8 seed array plain (the cutoff path) and with column tables for `robot(1e-4)`
+/// (every column from its table).
+fn arrays() -> &'static (CoilSet, CoilSet) {
+    static SETS: std::sync::OnceLock<(CoilSet, CoilSet)> = std::sync::OnceLock::new();
+    SETS.get_or_init(|| {
+        let radii: Vec<f64> = (0..10).map(|i| (150.0 - 14.0 * i as f64) * 1e-6).collect();
+        let plain = CoilSet::spiral_array(8, 8, 500e-6, Vec3::ZERO, &radii).expect("array");
+        let mut tabled = plain.clone();
+        tabled
+            .build_column_tables(&robot(1e-4), Z_M, 6e-3)
+            .expect("column tables");
+        (plain, tabled)
+    })
+}
+
+/// Currents on every `keep`-th coil from `seed`.
+fn currents(seed: f64, keep: usize) -> Vec<f64> {
+    (0..64)
+        .map(|i| {
+            if i % keep == 0 {
+                ((i as f64) * 0.7 + seed).sin()
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn a_coil_without_a_column_is_an_error_not_a_zero() {
+    let (plain, _) = arrays();
+    let pose = MagnetPose::new(Vec3::new(2.0e-3, 1.5e-3, Z_M), 0.3);
+    // Only coil 0 driven: a far coil (63) on the cutoff path has no column.
+    let mut one = vec![0.0; 64];
+    one[0] = 0.5;
+    let kept = WrenchColumns::new(plain, &one, &robot(1e-4), &pose).expect("columns");
+    let mut other = one.clone();
+    other[63] = 0.5;
+    assert!(!kept.covers(&other));
+    assert!(matches!(
+        kept.wrench(&other, &robot(1e-4)),
+        Err(FieldError::InvalidGeometry { .. })
+    ));
+    let nan = vec![f64::NAN; 64];
+    assert!(matches!(
+        kept.wrench(&nan, &robot(1e-4)),
+        Err(FieldError::NonFinite { .. })
+    ));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    /// Built for some currents, the columns give `wrench` of those currents bit for bit, and of
+    /// any other currents on the coils they hold within the tolerance (bit for bit when every
+    /// column came from its table, since those do not depend on the currents).
+    #[test]
+    fn kept_columns_are_the_wrench_of_any_currents_they_cover(
+        x in -2.2e-3..2.2e-3f64,
+        y in -2.2e-3..2.2e-3f64,
+        heading in -4.0..4.0f64,
+        seed in 0.0..6.3f64,
+        other_seed in 0.0..6.3f64,
+        keep in 1usize..4,
+        tabled in any::<bool>(),
+    ) {
+        let (plain, with_tables) = arrays();
+        let set = if tabled { with_tables } else { plain };
+        let m = robot(1e-4);
+        let pose = MagnetPose::new(Vec3::new(x, y, Z_M), heading);
+        let built_for = currents(seed, keep);
+        let kept = WrenchColumns::new(set, &built_for, &m, &pose).expect("columns");
+        prop_assert_eq!(kept.pose(), &pose);
+        prop_assert_eq!(
+            kept.wrench(&built_for, &m).expect("covered"),
+            wrench(set, &built_for, &m, &pose).expect("wrench")
+        );
+        // Other currents on every 2 keep-th coil: a subset of the driven ones.
+        let other = currents(other_seed, 2 * keep);
+        prop_assert!(kept.covers(&other));
+        let got = kept.wrench(&other, &m).expect("covered");
+        if tabled {
+            prop_assert_eq!(got, wrench(set, &other, &m, &pose).expect("wrench"));
+        }
+        let want = wrench_every_coil(plain, &other, &robot(1e-8), &pose).expect("reference");
+        let largest = magfield::actuation_every_coil(plain, &robot(1e-8), &pose)
+            .map(|a| {
+                (0..64)
+                    .map(|c| Vec3::new(a.row(0)[c], a.row(1)[c], a.row(2)[c]).length())
+                    .fold(0.0, f64::max)
+            })
+            .expect("columns");
+        let amps: f64 = other.iter().map(|i| i.abs()).sum();
+        prop_assert!(
+            (got.force_world_n - want.force_world_n).length() <= 1e-4 * largest * amps,
+            "{got:?} {want:?}"
+        );
+    }
+}
