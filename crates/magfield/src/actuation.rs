@@ -231,9 +231,10 @@ fn wrench_reach(
 /// the same pose is then a contraction, not a new integral. A simulator's substep changes the
 /// currents, not the pose it ended on, so its next load costs a few hundred multiply-adds.
 ///
-/// The columns are those of the coils driven by the currents it was built for, plus any the
-/// evaluation produced for free (on a small set every coil's comes from its column table);
-/// [`WrenchColumns::covers`] says whether other currents drive only coils it holds. A wrench
+/// It knows the columns of the coils driven by the currents it was built for (a far one cut
+/// off as zero, as in [`wrench`]), plus any the evaluation produced for free (on a small set
+/// every coil's comes from its column table); [`WrenchColumns::covers`] says whether other
+/// currents drive only coils it knows. A wrench
 /// from it is within [`Magnet::tolerance`] times the largest column force it holds times the
 /// sum of |current| (torque likewise), as [`wrench`]'s.
 #[derive(Debug, Clone)]
@@ -241,7 +242,8 @@ pub struct WrenchColumns {
     pose: MagnetPose,
     /// The actuation magnetisation the columns are per ampere for, world, A/m.
     m_act_world: Vec3,
-    /// Whether each coil's column is held (the others are not known, not zero).
+    /// Whether each coil's column is known: held in `columns`, or cut off (zero) for a driven
+    /// coil the evaluation did not hand on. The others are not known, not zero.
     held: Vec<bool>,
     /// Held columns in the order the evaluation produced them (the contraction sums in it).
     columns: Vec<(usize, Column)>,
@@ -275,7 +277,8 @@ impl WrenchColumns {
         // so the columns at the actuation magnetisation, rescaled once the centroid field is
         // known, suffice.
         let m_act_world = magnet.actuation_magnetization_world(pose);
-        let mut held = vec![false; coils.len()];
+        // A driven coil the evaluation does not hand on is cut off: its column is zero, known.
+        let mut held: Vec<bool> = (0..coils.len()).map(driven).collect();
         let mut kept = Vec::new();
         columns(
             coils,
@@ -303,7 +306,7 @@ impl WrenchColumns {
         &self.pose
     }
 
-    /// Whether every coil `currents_a` drives has its column here (then
+    /// Whether every coil `currents_a` drives has its column known here (then
     /// [`WrenchColumns::wrench`] of them is [`wrench`]'s to its tolerance).
     #[must_use]
     pub fn covers(&self, currents_a: &[f64]) -> bool {

@@ -7,6 +7,8 @@ use magfield::{CoilSet, Magnet, MagnetPose, Material, WrenchColumns, wrench, wre
 use magnav_core::{FieldError, Vec3};
 use proptest::prelude::*;
 
+mod common;
+
 const Z_M: f64 = 275e-6;
 
 fn robot(tol: f64) -> Magnet {
@@ -68,6 +70,25 @@ fn a_coil_without_a_column_is_an_error_not_a_zero() {
         kept.wrench(&nan, &robot(1e-4)),
         Err(FieldError::NonFinite { .. })
     ));
+}
+
+/// Regression: the columns of a driven coil the cutoff cuts off (zero, never handed on) were
+/// not marked known, so every `wrench` on a large array whose currents reach a far coil failed
+/// with "a driven coil whose wrench column was not evaluated".
+#[test]
+fn regression_a_cut_off_driven_coil_is_a_known_zero() {
+    let set = common::array(32);
+    let m = robot(1e-4);
+    let pose = MagnetPose::new(Vec3::new(0.6e-3, -1.1e-3, Z_M), 0.3);
+    let dense: Vec<f64> = (0..1024)
+        .map(|i| 0.1 * (f64::from(i) * 0.37).sin())
+        .collect();
+    let kept = WrenchColumns::new(&set, &dense, &m, &pose).expect("columns");
+    assert!(kept.covers(&dense));
+    assert_eq!(
+        kept.wrench(&dense, &m).expect("covered"),
+        wrench(&set, &dense, &m, &pose).expect("wrench")
+    );
 }
 
 proptest! {

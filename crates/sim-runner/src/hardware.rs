@@ -245,7 +245,13 @@ fn largest_safe_current(
                     break Some(((0.0, f64::NAN), known));
                 }
             }
-            step = (step * 16.0).min(0.5);
+            // Up, the probes reach the limit itself; down, half the hint, then zero is the
+            // bracket's end.
+            step = if f_g <= 0.0 {
+                step * 16.0
+            } else {
+                (step * 16.0).min(0.5)
+            };
         };
     }
     let ((mut lo, mut f_lo), (mut hi, mut f_hi)) =
@@ -362,6 +368,19 @@ mod tests {
         // From cold the full 1 A is allowed for a tick; hot, about the continuous limit of
         // the threshold temperature (0.595 A at 100 deg C; lower at 90).
         assert!(last < 0.6 && last > 0.4, "{last}");
+    }
+
+    /// Regression: a hint far below a limit that is itself below the full current (a cool,
+    /// fast coil) probed upwards at a step capped at half the hint, forever (the proptest below
+    /// hung on such a draw).
+    #[test]
+    fn regression_a_hint_far_below_the_limit_still_ends() {
+        let model = coilsys_hw::ThermalModel::copper(60.0, 5e-3 / 60.0, 20.0, 100.0);
+        let (steps, threshold, r) = ((0.0025, 0.01), 90.0, 2.7);
+        let cold = largest_safe_current(&model, r, 20.0, 0.0, steps, threshold, 1.0, None);
+        assert!(cold > 0.0 && cold < 1.0, "{cold}");
+        let warm = largest_safe_current(&model, r, 20.0, 0.0, steps, threshold, 1.0, Some(1e-12));
+        assert!((warm - cold).abs() <= 1e-6, "{warm} vs {cold}");
     }
 
     proptest::proptest! {
