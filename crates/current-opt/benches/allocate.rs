@@ -280,6 +280,39 @@ fn swarm(c: &mut Criterion) {
     }
 }
 
+/// The swarm with each robot's force columns below 1e-4 of its largest zeroed, as the runner
+/// prunes them (the actuation's own error; 18 % of the entries are left): the products by coil
+/// against the dense ones (`git stash` for the baseline), cold and as RobotScales.
+fn pruned_swarm(c: &mut Criterion) {
+    let mut setup = swarm_setup(0.3e-6);
+    for d in &mut setup.robots {
+        let n = d.actuation.n_coils();
+        let norms: Vec<f64> = (0..n)
+            .map(|l| d.actuation.force_per_ampere(l).length())
+            .collect();
+        let floor = 1e-4 * norms.iter().copied().fold(0.0, f64::max);
+        for (l, norm) in norms.iter().enumerate() {
+            if *norm <= floor {
+                for r in 0..d.actuation.rows() {
+                    d.actuation.row_mut(r)[l] = 0.0;
+                }
+            }
+        }
+    }
+    let request = setup.request();
+    let mut cold = MinPower::new();
+    cold.set_warm_start(false);
+    let report = cold.allocate_report(&request).unwrap();
+    assert_eq!(report.allocation.outcome, AllocationOutcome::Exact);
+    c.bench_function("min_power/swarm_100robots_32x32_pruned", |b| {
+        b.iter(|| black_box(cold.allocate(black_box(&request)).unwrap()));
+    });
+    let mut per_robot = RobotScales::new();
+    c.bench_function("robot_scales/swarm_100robots_32x32_pruned", |b| {
+        b.iter(|| black_box(per_robot.allocate(black_box(&request)).unwrap()));
+    });
+}
+
 /// The same swarm asked more than the coils can make together: the largest common scale by the
 /// exact solver alone (the runner's 10 % and a tight 1e-3), against clarabel's LP of that scale,
 /// which the search used to start from (and then certify with exact probes).
@@ -406,6 +439,7 @@ fn benches(c: &mut Criterion) {
     compare(c, "joint_3robots", &three, None);
     compare(c, "joint_10robots", &ten, None);
     swarm(c);
+    pruned_swarm(c);
     crowded_swarm(c);
 }
 

@@ -16,6 +16,7 @@
 //! method globally convergent, and once the set of saturated coils is right a full step lands on
 //! the optimum exactly (the dual is quadratic on that piece). See docs/allocation.md.
 
+use crate::by_coil::ByCoil;
 use crate::dense::{
     axpy, box_support, cholesky_in_place, cholesky_solve, dot, max_abs, weighted_sq_norm,
 };
@@ -34,6 +35,10 @@ const STAGNATION_TOL: f64 = 1e-9;
 const SPARSE_NEWTON_MIN_ROWS: usize = 32;
 /// An entry is significant when it exceeds this times its row's largest entry.
 const SPARSE_NEWTON_DROP: f64 = 1e-3;
+/// From [`SPARSE_NEWTON_MIN_ROWS`] rows, a linking matrix with at most this fraction of
+/// nonzeros is multiplied by coil ([`ByCoil`]): a swarm's rows are zero over most of a large
+/// array (the field's cutoff), and every product then costs its nonzeros.
+const BY_COIL_MAX_DENSITY: f64 = 0.35;
 /// A truncated Newton step must shrink the residual at least this much, else the exact matrix
 /// takes over for the rest of the solve.
 const SPARSE_NEWTON_MIN_GAIN: f64 = 0.25;
@@ -122,14 +127,17 @@ pub(crate) struct DualNewton {
     pub truncated: bool,
     /// Never truncate the Newton matrix (the baseline).
     pub exact_newton: bool,
+    /// Never multiply by coil (the baseline of [`ByCoil`]).
+    pub dense_products: bool,
     /// Steps after which a truncated iteration hands over to the exact matrix (`None`:
     /// [`SPARSE_NEWTON_MAX_STEPS`]).
     pub truncated_step_cap: Option<usize>,
-    /// The significant entries by coil: `sig_row[sig_ptr[i]..sig_ptr[i + 1]]` (ascending rows)
-    /// and their values.
-    sig_ptr: Vec<usize>,
-    sig_row: Vec<usize>,
-    sig_val: Vec<f64>,
+    /// The significant entries by coil.
+    sig: ByCoil,
+    /// Every nonzero by coil, when `by_coil`.
+    nz: ByCoil,
+    /// Whether the products with `A` go through `nz` (a large, sparse problem).
+    by_coil: bool,
     /// Whether `gram_raw` / `gram` describe `gram_free` in this solve.
     raw_valid: bool,
     factor_valid: bool,
@@ -200,8 +208,34 @@ impl DualNewton {
         self.raw_valid = false;
         self.factor_valid = false;
         self.truncated = m >= SPARSE_NEWTON_MIN_ROWS && !self.exact_newton;
+        // Counted first (a read of `A` that stops at the cap): a dense swarm's `A` is not
+        // copied.
+        self.by_coil = m >= SPARSE_NEWTON_MIN_ROWS && !self.dense_products && {
+            let cap = (BY_COIL_MAX_DENSITY * (m * n) as f64) as usize;
+            let mut nonzeros = 0usize;
+            for chunk in p.a[..m * n].chunks(n) {
+                nonzeros += chunk.iter().filter(|v| **v != 0.0).count();
+                if nonzeros > cap {
+                    break;
+                }
+            }
+            nonzeros <= cap
+        };
+        if self.by_coil {
+            self.nz.build(p.a, m, n, &vec![0.0; m]);
+        }
         if self.truncated {
-            self.build_significant(p);
+            if self.by_coil {
+                let floors: Vec<f64> = self
+                    .nz
+                    .row_max_abs(m)
+                    .iter()
+                    .map(|v| SPARSE_NEWTON_DROP * v)
+                    .collect();
+                self.sig.build_from(&self.nz, &floors);
+            } else {
+                self.build_significant(p);
+            }
         }
         self.iterations = 0;
         self.gram_builds = 0;
@@ -211,10 +245,23 @@ impl DualNewton {
         // keeps the step defined when fewer than m coils are free.
         let mut diag_max = 0.0f64;
         let mut row_norm_max = 0.0f64;
-        for r in 0..m {
-            let row = &p.a[r * n..(r + 1) * n];
-            diag_max = diag_max.max(weighted_sq_norm(row, &self.h_inv));
-            row_norm_max = row_norm_max.max(dot(row, row));
+        if self.by_coil {
+            let (mut weighted, mut plain) = (vec![0.0; m], vec![0.0; m]);
+            for i in 0..n {
+                let (rows, vals) = self.nz.column(i);
+                for (r, v) in rows.iter().zip(vals) {
+                    weighted[*r] += v * v * self.h_inv[i];
+                    plain[*r] += v * v;
+                }
+            }
+            diag_max = weighted.iter().copied().fold(0.0, f64::max);
+            row_norm_max = plain.iter().copied().fold(0.0, f64::max);
+        } else {
+            for r in 0..m {
+                let row = &p.a[r * n..(r + 1) * n];
+                diag_max = diag_max.max(weighted_sq_norm(row, &self.h_inv));
+                row_norm_max = row_norm_max.max(dot(row, row));
+            }
         }
         // Residual at which `A x` itself is only known to rounding: nothing to polish below it.
         let row_norm_max = row_norm_max.sqrt();
@@ -233,6 +280,7 @@ impl DualNewton {
         let mut stagnant = 0usize;
         let (mut g, g_mag) = evaluate(
             p,
+            self.by_coil.then_some(&self.nz),
             &self.h_inv,
             &self.lambda,
             &mut self.z,
@@ -311,6 +359,7 @@ impl DualNewton {
                 }
                 let (g_trial, g_trial_mag) = evaluate(
                     p,
+                    self.by_coil.then_some(&self.nz),
                     &self.h_inv,
                     &self.trial_lambda,
                     &mut self.trial_z,
@@ -441,13 +490,7 @@ impl DualNewton {
         if slope.is_nan() || slope <= 0.0 {
             return None;
         }
-        self.scratch.clear();
-        self.scratch.resize(n, 0.0);
-        for (r, s) in self.step.iter().enumerate() {
-            if *s != 0.0 {
-                axpy(&mut self.scratch, *s, &p.a[r * n..(r + 1) * n]);
-            }
-        }
+        self.transposed_product_of_step(p);
         let mut curvature = p.sigma * dot(&self.step, &self.step);
         self.breakpoints.clear();
         for i in 0..n {
@@ -502,46 +545,23 @@ impl DualNewton {
         let floors: Vec<f64> = (0..m)
             .map(|r| SPARSE_NEWTON_DROP * max_abs(&p.a[r * n..(r + 1) * n]))
             .collect();
-        // Two row-major passes (count per coil, then fill): the matrix is read along its rows.
-        self.sig_ptr.clear();
-        self.sig_ptr.resize(n + 1, 0);
-        for (r, floor) in floors.iter().enumerate() {
-            for (i, v) in p.a[r * n..(r + 1) * n].iter().enumerate() {
-                if v.abs() > *floor {
-                    self.sig_ptr[i + 1] += 1;
-                }
-            }
-        }
-        for i in 0..n {
-            self.sig_ptr[i + 1] += self.sig_ptr[i];
-        }
-        let nnz = self.sig_ptr[n];
-        self.sig_row.clear();
-        self.sig_row.resize(nnz, 0);
-        self.sig_val.clear();
-        self.sig_val.resize(nnz, 0.0);
-        let mut next = self.sig_ptr[..n].to_vec();
-        for (r, floor) in floors.iter().enumerate() {
-            for (i, v) in p.a[r * n..(r + 1) * n].iter().enumerate() {
-                if v.abs() > *floor {
-                    self.sig_row[next[i]] = r;
-                    self.sig_val[next[i]] = *v;
-                    next[i] += 1;
-                }
-            }
-        }
+        self.sig.build(p.a, m, n, &floors);
     }
 
-    /// Adds `w` times the outer product of coil `i`'s significant column to `gram_raw`'s lower
-    /// triangle.
-    fn add_significant_column(&mut self, m: usize, i: usize, w: f64) {
-        let span = self.sig_ptr[i]..self.sig_ptr[i + 1];
-        let (rows, vals) = (&self.sig_row[span.clone()], &self.sig_val[span]);
-        for (k, (&a, &va)) in rows.iter().zip(vals).enumerate() {
-            let ca = va * w;
-            let out = &mut self.gram_raw[a * m..a * m + a + 1];
-            for (&b, &vb) in rows[..=k].iter().zip(&vals[..=k]) {
-                out[b] += ca * vb;
+    /// `scratch = A^T step`.
+    fn transposed_product_of_step(&mut self, p: &KernelProblem<'_>) {
+        let n = p.n;
+        self.scratch.clear();
+        self.scratch.resize(n, 0.0);
+        if self.by_coil {
+            for (i, s) in self.scratch.iter_mut().enumerate() {
+                *s = self.nz.column_dot(i, &self.step);
+            }
+            return;
+        }
+        for (r, s) in self.step.iter().enumerate() {
+            if *s != 0.0 {
+                axpy(&mut self.scratch, *s, &p.a[r * n..(r + 1) * n]);
             }
         }
     }
@@ -571,7 +591,11 @@ impl DualNewton {
                 self.gram_free[i] = free;
                 let w = if free { self.h_inv[i] } else { -self.h_inv[i] };
                 if self.truncated {
-                    self.add_significant_column(m, i, w);
+                    self.sig.add_outer(i, w, &mut self.gram_raw, m);
+                    continue;
+                }
+                if self.by_coil {
+                    self.nz.add_outer(i, w, &mut self.gram_raw, m);
                     continue;
                 }
                 for a in 0..m {
@@ -586,7 +610,16 @@ impl DualNewton {
             for i in 0..n {
                 self.gram_free[i] = p.lo[i] < self.z[i] && self.z[i] < p.hi[i];
                 if self.gram_free[i] {
-                    self.add_significant_column(m, i, self.h_inv[i]);
+                    self.sig.add_outer(i, self.h_inv[i], &mut self.gram_raw, m);
+                }
+            }
+            self.raw_valid = true;
+        } else if self.by_coil {
+            self.gram_raw.fill(0.0);
+            for i in 0..n {
+                self.gram_free[i] = p.lo[i] < self.z[i] && self.z[i] < p.hi[i];
+                if self.gram_free[i] {
+                    self.nz.add_outer(i, self.h_inv[i], &mut self.gram_raw, m);
                 }
             }
             self.raw_valid = true;
@@ -643,11 +676,7 @@ impl DualNewton {
         for _ in 0..3 {
             self.step.copy_from_slice(&self.r);
             cholesky_solve(&self.gram, m, &mut self.step);
-            self.scratch.clear();
-            self.scratch.resize(n, 0.0);
-            for (r, s) in self.step.iter().enumerate() {
-                axpy(&mut self.scratch, *s, &p.a[r * n..(r + 1) * n]);
-            }
+            self.transposed_product_of_step(p);
             self.trial_x.copy_from_slice(&self.x);
             let mut inside = true;
             for i in 0..n {
@@ -667,11 +696,13 @@ impl DualNewton {
             {
                 *tl = l + s;
             }
-            for r in 0..m {
-                self.trial_r[r] = p.d[r]
-                    - dot(&p.a[r * n..(r + 1) * n], &self.trial_x)
-                    - p.sigma * self.trial_lambda[r];
-            }
+            residual(
+                p,
+                self.by_coil.then_some(&self.nz),
+                &self.trial_x,
+                &self.trial_lambda,
+                &mut self.trial_r,
+            );
             let trial = max_abs(&self.trial_r);
             if trial >= current {
                 return;
@@ -693,10 +724,21 @@ impl DualNewton {
         // dx_i = (m + 2) eps (sum_r |a_ri lambda_r| + |c_i|) / h_i on free coils, then |A| dx.
         self.scratch.clear();
         self.scratch.extend(p.c.iter().map(|c| c.abs()));
-        for r in 0..m {
-            let l = self.lambda[r].abs();
-            for (s, a) in self.scratch.iter_mut().zip(&p.a[r * n..(r + 1) * n]) {
-                *s += a.abs() * l;
+        if self.by_coil {
+            for (i, s) in self.scratch.iter_mut().enumerate() {
+                let (rows, vals) = self.nz.column(i);
+                *s += rows
+                    .iter()
+                    .zip(vals)
+                    .map(|(r, a)| a.abs() * self.lambda[*r].abs())
+                    .sum::<f64>();
+            }
+        } else {
+            for r in 0..m {
+                let l = self.lambda[r].abs();
+                for (s, a) in self.scratch.iter_mut().zip(&p.a[r * n..(r + 1) * n]) {
+                    *s += a.abs() * l;
+                }
             }
         }
         let k = (m as f64 + 2.0) * f64::EPSILON;
@@ -709,33 +751,54 @@ impl DualNewton {
             };
         }
         let mut floor = 0.0f64;
-        for r in 0..m {
-            let v: f64 = p.a[r * n..(r + 1) * n]
-                .iter()
-                .zip(&self.scratch)
-                .map(|(a, dx)| a.abs() * dx)
-                .sum();
-            floor = floor.max(v);
+        if self.by_coil {
+            let mut per_row = vec![0.0; m];
+            for (i, dx) in self.scratch.iter().enumerate() {
+                if *dx != 0.0 {
+                    let (rows, vals) = self.nz.column(i);
+                    for (r, a) in rows.iter().zip(vals) {
+                        per_row[*r] += a.abs() * dx;
+                    }
+                }
+            }
+            floor = per_row.iter().copied().fold(0.0, f64::max);
+        } else {
+            for r in 0..m {
+                let v: f64 = p.a[r * n..(r + 1) * n]
+                    .iter()
+                    .zip(&self.scratch)
+                    .map(|(a, dx)| a.abs() * dx)
+                    .sum();
+                floor = floor.max(v);
+            }
         }
         4.0 * floor
     }
 }
 
 /// Dual value at `lambda`; fills the unclipped minimiser `z`, the clipped `x` and the dual gradient `r`.
+/// The products with `A` go through `by_coil` when given (the same sums without the zeros).
 fn evaluate(
     p: &KernelProblem<'_>,
+    by_coil: Option<&ByCoil>,
     h_inv: &[f64],
     lambda: &[f64],
     z: &mut [f64],
     x: &mut [f64],
     r: &mut [f64],
 ) -> (f64, f64) {
-    let (m, n) = (p.m, p.n);
-    // z holds c + A^T lambda first (m axpys over contiguous rows).
+    let n = p.n;
+    // z holds c + A^T lambda first (m axpys over contiguous rows, or a dot per coil).
     z.copy_from_slice(p.c);
-    for (k, l) in lambda.iter().enumerate() {
-        if *l != 0.0 {
-            axpy(z, *l, &p.a[k * n..(k + 1) * n]);
+    if let Some(nz) = by_coil {
+        for (i, zi) in z.iter_mut().enumerate() {
+            *zi += nz.column_dot(i, lambda);
+        }
+    } else {
+        for (k, l) in lambda.iter().enumerate() {
+            if *l != 0.0 {
+                axpy(z, *l, &p.a[k * n..(k + 1) * n]);
+            }
         }
     }
     let mut g = 0.0;
@@ -750,18 +813,43 @@ fn evaluate(
         g += quad - lin * xi;
         magnitude += quad + (lin * xi).abs();
     }
+    residual(p, by_coil, x, lambda, r);
     let mut lam_sq = 0.0;
-    for k in 0..m {
-        let l = lambda[k];
-        r[k] = p.d[k] - dot(&p.a[k * n..(k + 1) * n], x) - p.sigma * l;
-        g += l * p.d[k];
-        magnitude += (l * p.d[k]).abs();
+    for (l, d) in lambda.iter().zip(p.d) {
+        g += l * d;
+        magnitude += (l * d).abs();
         lam_sq += l * l;
     }
     (
         g - 0.5 * p.sigma * lam_sq,
         magnitude + 0.5 * p.sigma * lam_sq,
     )
+}
+
+/// The dual gradient `r = d - A x - sigma lambda`, through `by_coil` when given.
+fn residual(
+    p: &KernelProblem<'_>,
+    by_coil: Option<&ByCoil>,
+    x: &[f64],
+    lambda: &[f64],
+    r: &mut [f64],
+) {
+    let (m, n) = (p.m, p.n);
+    if let Some(nz) = by_coil {
+        r.fill(0.0);
+        for (i, xi) in x.iter().enumerate() {
+            if *xi != 0.0 {
+                nz.add_column(i, *xi, r);
+            }
+        }
+        for k in 0..m {
+            r[k] = p.d[k] - r[k] - p.sigma * lambda[k];
+        }
+        return;
+    }
+    for k in 0..m {
+        r[k] = p.d[k] - dot(&p.a[k * n..(k + 1) * n], x) - p.sigma * lambda[k];
+    }
 }
 
 #[cfg(test)]
@@ -912,6 +1000,46 @@ mod tests {
         assert!(diff < 1e-9, "truncated and exact optima differ by {diff}");
     }
 
+    /// A swarm's rows are exactly zero beyond the field's cutoff: multiplied by coil, the
+    /// truncated and the exact iteration reach the dense products' optimum.
+    #[test]
+    fn products_by_coil_reach_the_dense_optimum() {
+        let mut b = Banded::new();
+        let n = Banded::N;
+        for (k, v) in b.a.iter_mut().enumerate() {
+            let (r, i) = (k / n, k % n);
+            let centre = 5.0 + 9.7 * (r / 2) as f64;
+            if (i as f64 - centre).abs() > 30.0 {
+                *v = 0.0;
+            }
+        }
+        let p = b.problem();
+        let mut dense = DualNewton {
+            dense_products: true,
+            exact_newton: true,
+            ..DualNewton::default()
+        };
+        assert_eq!(dense.solve(&p), KernelStatus::Converged);
+        assert!(!dense.by_coil);
+        for exact_newton in [false, true] {
+            let mut by = DualNewton {
+                exact_newton,
+                ..DualNewton::default()
+            };
+            assert_eq!(by.solve(&p), KernelStatus::Converged);
+            assert!(by.by_coil, "the cut-off rows were not multiplied by coil");
+            assert!(by.x.iter().any(|x| x.abs() >= 0.145), "no bound is active");
+            let diff =
+                by.x.iter()
+                    .zip(&dense.x)
+                    .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()));
+            assert!(
+                diff < 1e-9,
+                "{exact_newton}: by coil and dense differ by {diff}"
+            );
+        }
+    }
+
     /// The step cap's hand-over (`SPARSE_NEWTON_MAX_STEPS`; a swarm's shortfall problem cycled
     /// on the truncated matrix for 100 steps, warm and cold, on dozens of ticks from 3.03 s of
     /// the 100-robot scenario, which then fell back to the dear common scale): a truncated
@@ -963,7 +1091,7 @@ mod tests {
             let p = KernelProblem { m, n, a: &a, d: &d, h: &h, c: &c, lo: &lo, hi: &hi, sigma };
             let mut k = DualNewton { h_inv: h.iter().map(|v| 1.0 / v).collect(), ..DualNewton::default() };
             let (mut z, mut x, mut r) = (vec![0.0; n], vec![0.0; n], vec![0.0; m]);
-            evaluate(&p, &k.h_inv, &lambda, &mut z, &mut x, &mut r);
+            evaluate(&p, None, &k.h_inv, &lambda, &mut z, &mut x, &mut r);
             let mut slope = dot(&r, &step);
             k.step.clone_from(&step);
             if slope < 0.0 {
@@ -976,7 +1104,7 @@ mod tests {
             let along = |t: f64| {
                 let moved: Vec<f64> = lambda.iter().zip(&dir).map(|(l, s)| l + t * s).collect();
                 let (mut z, mut x, mut r) = (vec![0.0; n], vec![0.0; n], vec![0.0; m]);
-                evaluate(&p, &h_inv, &moved, &mut z, &mut x, &mut r);
+                evaluate(&p, None, &h_inv, &moved, &mut z, &mut x, &mut r);
                 dot(&r, &dir)
             };
             match k.exact_step(&p, slope) {

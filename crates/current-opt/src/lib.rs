@@ -51,6 +51,7 @@
 //! assert!(out.currents_a[1].abs() < 1e-15 && out.currents_a[3].abs() < 1e-15);
 //! ```
 
+mod by_coil;
 mod config;
 mod constrained;
 mod dense;

@@ -392,6 +392,35 @@ pub fn allocate_swarm(
     }
 }
 
+/// Zeroes the force rows of the coils whose force per ampere on this robot is within the
+/// actuation's own error of zero: at most `tol` (the magnet's tolerance) times the largest
+/// column force, the bound [`magfield::actuation`] guarantees for every column.
+///
+/// Why: a coil's force falls like the fourth power of the distance, and the cutoff models far
+/// columns by the point dipole instead of zeroing them (their field and torque are larger), so
+/// a swarm's force rows are nonzero over three quarters of a 32 x 32 array. Below the map's
+/// own error they carry no information, and without them each robot's rows reach a few
+/// hundred coils: the allocator multiplies by coil ([`current_opt`]'s sparse products) and its
+/// Newton matrix costs the nonzeros. The allocation's model of the force is then off by at
+/// most `tol` times the largest column times the current in the pruned coils, of the order of
+/// the map's own bound; the world, which uses the full wrench, and the feedback see the rest.
+pub(crate) fn prune_faint_forces(a: &mut Actuation, tol: f64) {
+    let rows: Vec<usize> = [RowKind::ForceX, RowKind::ForceY, RowKind::ForceZ]
+        .into_iter()
+        .filter_map(|k| a.row_index(k))
+        .collect();
+    let n = a.n_coils();
+    let norms: Vec<f64> = (0..n).map(|c| a.force_per_ampere(c).length()).collect();
+    let floor = tol * norms.iter().copied().fold(0.0, f64::max);
+    for (c, norm) in norms.iter().enumerate() {
+        if *norm <= floor {
+            for r in &rows {
+                a.row_mut(*r)[c] = 0.0;
+            }
+        }
+    }
+}
+
 /// The allocator of [`allocate_swarm`].
 #[must_use]
 pub fn swarm_allocator() -> current_opt::RobotScales {
@@ -1426,6 +1455,11 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             .zip(targets)
             .map(|(actuation, targets)| RobotDemand { actuation, targets })
             .collect();
+        if demands.iter().map(|d| d.targets.len()).sum::<usize>() >= SWARM_ROWS {
+            for (d, a) in demands.iter_mut().zip(agents.iter()) {
+                prune_faint_forces(&mut d.actuation, a.model.magnet.tolerance());
+            }
+        }
         // Known robot-robot forces (from the measured poses) are fed forward.
         let believed: Vec<(&RobotModel, Pose2)> = agents
             .iter()
@@ -1909,5 +1943,48 @@ mod tests {
         let (a, dropped) = joint(&mut current_opt::MinPower::new(), &robots);
         assert_eq!(a.outcome, AllocationOutcome::Exact);
         assert!(dropped.is_empty());
+    }
+
+    /// A robot over the 32 x 32 array: the coils pruned from its force rows are most of the
+    /// array, each within the tolerance of the largest column, and the rest (and every field
+    /// and torque row) are untouched.
+    #[test]
+    fn pruning_drops_only_forces_within_the_maps_error() {
+        let rig = crate::build::coil_rig(&crate::scenario::CoilSystemSpec::MicrocoilArray {
+            rows: 32,
+            cols: 32,
+            pitch_um: None,
+            max_current_a: None,
+        })
+        .unwrap();
+        let model = crate::build::robot_model(
+            crate::scenario::RobotKind::NdFeB,
+            &rig.coils,
+            Vec2::new(1e-3, -2e-3),
+        )
+        .unwrap();
+        let pose = model.magnet_pose(Vec2::new(1e-3, -2e-3), 0.4);
+        let full = actuation(&rig.coils, &model.magnet, &pose).unwrap();
+        let mut pruned = full.clone();
+        let tol = model.magnet.tolerance();
+        prune_faint_forces(&mut pruned, tol);
+        let n = full.n_coils();
+        let largest = (0..n)
+            .map(|c| full.force_per_ampere(c).length())
+            .fold(0.0, f64::max);
+        let mut dropped = 0;
+        for c in 0..n {
+            let (f, p) = (full.force_per_ampere(c), pruned.force_per_ampere(c));
+            if p == Vec3::ZERO && f != Vec3::ZERO {
+                dropped += 1;
+                assert!(f.length() <= tol * largest, "coil {c}: {f:?}");
+            } else {
+                assert_eq!(f, p, "coil {c}");
+            }
+        }
+        for r in 3..9 {
+            assert_eq!(full.row(r), pruned.row(r));
+        }
+        assert!(dropped > n / 2, "only {dropped} of {n} pruned");
     }
 }

@@ -1,0 +1,182 @@
+//! A linking matrix's entries by coil (compressed columns), for the swarm-sized kernel.
+//!
+//! A coil's pull on a robot falls like the fourth power of the distance and the field's cutoff
+//! makes a far coil's column exactly zero, so on a large array each robot's rows are nonzero
+//! over a hundred or so of a thousand coils. By coil, the products the dual Newton method needs
+//! (`A^T lambda`, `A x`, the Newton matrix `sum_i w_i a_i a_i^T`) cost the nonzeros instead of
+//! `m n`: the same sums over the same terms, only without the zeros.
+
+/// The entries of a row-major `m x n` matrix above per-row floors, by column: column i's rows
+/// are `row[ptr[i]..ptr[i + 1]]` (ascending) with values `val[..]` alike.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct ByCoil {
+    ptr: Vec<usize>,
+    row: Vec<usize>,
+    val: Vec<f64>,
+}
+
+impl ByCoil {
+    /// Rebuilds from the row-major `a` (`m x n`), keeping the entries with `|a_ri| > floors[r]`
+    /// (every nonzero for floors of zero). One pass over `a` (into `self.row`/`self.val` by row,
+    /// with the coils in `scratch`), then a counting sort by coil over the kept entries only.
+    pub(crate) fn build(&mut self, a: &[f64], m: usize, n: usize, floors: &[f64]) {
+        let mut coils: Vec<usize> = Vec::with_capacity(self.row.len());
+        let (mut rows, mut vals) = (
+            Vec::with_capacity(self.row.len()),
+            Vec::with_capacity(self.row.len()),
+        );
+        for (r, floor) in floors.iter().enumerate().take(m) {
+            for (i, v) in a[r * n..(r + 1) * n].iter().enumerate() {
+                if v.abs() > *floor {
+                    coils.push(i);
+                    rows.push(r);
+                    vals.push(*v);
+                }
+            }
+        }
+        self.sort_by_coil(n, &coils, &rows, &vals);
+    }
+
+    /// Rebuilds from `other`'s entries with `|a_ri| > floors[r]`.
+    pub(crate) fn build_from(&mut self, other: &Self, floors: &[f64]) {
+        let n = other.ptr.len().saturating_sub(1);
+        let mut coils: Vec<usize> = Vec::new();
+        let (mut rows, mut vals) = (Vec::new(), Vec::new());
+        for i in 0..n {
+            let (r_i, v_i) = other.column(i);
+            for (r, v) in r_i.iter().zip(v_i) {
+                if v.abs() > floors[*r] {
+                    coils.push(i);
+                    rows.push(*r);
+                    vals.push(*v);
+                }
+            }
+        }
+        self.sort_by_coil(n, &coils, &rows, &vals);
+    }
+
+    /// The compressed columns of the entries `(rows[k], coils[k], vals[k])`, each coil's rows
+    /// in the order given (a stable counting sort).
+    fn sort_by_coil(&mut self, n: usize, coils: &[usize], rows: &[usize], vals: &[f64]) {
+        self.ptr.clear();
+        self.ptr.resize(n + 1, 0);
+        for i in coils {
+            self.ptr[i + 1] += 1;
+        }
+        for i in 0..n {
+            self.ptr[i + 1] += self.ptr[i];
+        }
+        self.row.clear();
+        self.row.resize(coils.len(), 0);
+        self.val.clear();
+        self.val.resize(coils.len(), 0.0);
+        let mut next = self.ptr[..n].to_vec();
+        for ((i, r), v) in coils.iter().zip(rows).zip(vals) {
+            self.row[next[*i]] = *r;
+            self.val[next[*i]] = *v;
+            next[*i] += 1;
+        }
+    }
+
+    /// The largest |entry| of each of the `m` rows.
+    pub(crate) fn row_max_abs(&self, m: usize) -> Vec<f64> {
+        let mut out = vec![0.0f64; m];
+        for (r, v) in self.row.iter().zip(&self.val) {
+            out[*r] = out[*r].max(v.abs());
+        }
+        out
+    }
+
+    /// Entries kept.
+    #[cfg(test)]
+    pub(crate) fn nnz(&self) -> usize {
+        self.ptr.last().copied().unwrap_or(0)
+    }
+
+    /// Column `i`'s rows and values.
+    #[inline]
+    pub(crate) fn column(&self, i: usize) -> (&[usize], &[f64]) {
+        let span = self.ptr[i]..self.ptr[i + 1];
+        (&self.row[span.clone()], &self.val[span])
+    }
+
+    /// `a_i . v` for column `i`.
+    #[inline]
+    pub(crate) fn column_dot(&self, i: usize, v: &[f64]) -> f64 {
+        let (rows, vals) = self.column(i);
+        rows.iter().zip(vals).map(|(r, a)| a * v[*r]).sum()
+    }
+
+    /// `out += s a_i` for column `i`.
+    #[inline]
+    pub(crate) fn add_column(&self, i: usize, s: f64, out: &mut [f64]) {
+        let (rows, vals) = self.column(i);
+        for (r, a) in rows.iter().zip(vals) {
+            out[*r] += s * a;
+        }
+    }
+
+    /// Adds `w a_i a_i^T` to the lower triangle of the row-major `m x m` matrix `gram`.
+    pub(crate) fn add_outer(&self, i: usize, w: f64, gram: &mut [f64], m: usize) {
+        let (rows, vals) = self.column(i);
+        for (k, (&a, &va)) in rows.iter().zip(vals).enumerate() {
+            let ca = va * w;
+            let out = &mut gram[a * m..a * m + a + 1];
+            for (&b, &vb) in rows[..=k].iter().zip(&vals[..=k]) {
+                out[b] += ca * vb;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Against the dense products, on a matrix with zeros and entries under a floor.
+    #[test]
+    fn products_by_coil_are_the_dense_ones() {
+        let (m, n) = (3, 4);
+        #[rustfmt::skip]
+        let a = [
+            1.0, 0.0, -2.0, 0.5,
+            0.0, 3.0, 0.0, 1e-9,
+            4.0, -1.0, 0.0, 0.0,
+        ];
+        let mut by = ByCoil::default();
+        by.build(&a, m, n, &[0.0; 3]);
+        assert_eq!(by.nnz(), 7);
+        let lambda = [0.5, -1.5, 2.0];
+        for i in 0..n {
+            let dense: f64 = (0..m).map(|r| a[r * n + i] * lambda[r]).sum();
+            assert_eq!(by.column_dot(i, &lambda), dense);
+        }
+        let x = [1.0, 2.0, -1.0, 4.0];
+        let mut ax = [0.0; 3];
+        for (i, xi) in x.iter().enumerate() {
+            by.add_column(i, *xi, &mut ax);
+        }
+        for r in 0..m {
+            let dense: f64 = (0..n).map(|i| a[r * n + i] * x[i]).sum();
+            assert!((ax[r] - dense).abs() <= 1e-15 * dense.abs().max(1.0));
+        }
+        let mut gram = [0.0; 9];
+        for i in 0..n {
+            by.add_outer(i, 2.0, &mut gram, m);
+        }
+        for r in 0..m {
+            for c in 0..=r {
+                let dense: f64 = (0..n).map(|i| 2.0 * a[r * n + i] * a[c * n + i]).sum();
+                assert!((gram[r * m + c] - dense).abs() <= 1e-15 * dense.abs().max(1.0));
+            }
+        }
+        // A floor drops the tiny entry, from the dense matrix or from the kept entries.
+        let mut floored = ByCoil::default();
+        floored.build_from(&by, &[0.0, 1e-6, 0.0]);
+        assert_eq!(floored.nnz(), 6);
+        assert_eq!(floored.column(3), (&[0usize][..], &[0.5][..]));
+        by.build(&a, m, n, &[0.0, 1e-6, 0.0]);
+        assert_eq!(by.nnz(), 6);
+        assert_eq!(by.row_max_abs(3), vec![2.0, 3.0, 4.0]);
+    }
+}
