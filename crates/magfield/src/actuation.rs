@@ -4,7 +4,7 @@
 use magnav_core::{Actuation, FieldError, FieldModel, FieldSample, Mat3, RowKind, Vec3};
 use serde::{Deserialize, Serialize};
 
-use crate::adaptive::{Column, Reach, columns};
+use crate::adaptive::{Column, Reach, TabledSplit, columns, tabled_columns, turned_columns};
 use crate::coil_set::CoilSet;
 use crate::magnet::{Body, Magnet, MagnetPose};
 use crate::quadrature::MAX_ORDER;
@@ -247,6 +247,9 @@ pub struct WrenchColumns {
     held: Vec<bool>,
     /// Held columns in the order the evaluation produced them (the contraction sums in it).
     columns: Vec<(usize, Column)>,
+    /// When every column came from its column table: their split at the heading, for
+    /// [`WrenchColumns::turned`].
+    split: Option<TabledSplit>,
 }
 
 impl WrenchColumns {
@@ -277,6 +280,17 @@ impl WrenchColumns {
         // so the columns at the actuation magnetisation, rescaled once the centroid field is
         // known, suffice.
         let m_act_world = magnet.actuation_magnetization_world(pose);
+        if reach == Reach::Cutoff
+            && let Some((split, cols)) = tabled_columns(coils, magnet, pose, m_act_world)?
+        {
+            return Ok(Self {
+                pose: *pose,
+                m_act_world,
+                held: vec![true; coils.len()],
+                columns: cols.into_iter().enumerate().collect(),
+                split: Some(split),
+            });
+        }
         // A driven coil the evaluation does not hand on is cut off: its column is zero, known.
         let mut held: Vec<bool> = (0..coils.len()).map(driven).collect();
         let mut kept = Vec::new();
@@ -297,7 +311,31 @@ impl WrenchColumns {
             m_act_world,
             held,
             columns: kept,
+            split: None,
         })
+    }
+
+    /// Moves these columns to `pose` when it differs from [`WrenchColumns::pose`] in the
+    /// heading only and every column came from its column table (a small all-tabled set), and
+    /// says whether it did (else they are left as they were). The columns are then
+    /// [`WrenchColumns::new`]'s at `pose`, bit for bit, for a few multiply-adds per coil.
+    ///
+    /// # Errors
+    /// As [`wrench`].
+    pub fn turn(&mut self, magnet: &Magnet, pose: &MagnetPose) -> Result<bool, FieldError> {
+        let Some(split) = &self.split else {
+            return Ok(false);
+        };
+        let m_act_world = magnet.actuation_magnetization_world(pose);
+        let Some(cols) = turned_columns(split, magnet, pose, m_act_world)? else {
+            return Ok(false);
+        };
+        self.pose = *pose;
+        self.m_act_world = m_act_world;
+        for ((_, c), new) in self.columns.iter_mut().zip(cols) {
+            *c = new;
+        }
+        Ok(true)
     }
 
     /// The pose the columns are for.

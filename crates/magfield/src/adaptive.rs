@@ -24,7 +24,9 @@ use magnav_core::{FieldError, FieldSample, Vec3, units::MU0};
 use crate::axisymmetric::{AxialParts, Filament};
 use crate::circular_loop::on_wire;
 use crate::coil_set::CoilSet;
-use crate::column_table::ColumnTable;
+use std::sync::Arc;
+
+use crate::column_table::{ColumnTable, Radial};
 use crate::cutoff::{Extent, Triple, point_model, threshold};
 use crate::dipole::dipole_field;
 use crate::field_table::{FieldTable, SliceCache, exact_parts};
@@ -246,6 +248,60 @@ pub(crate) enum Reach {
     Cutoff,
 }
 
+/// Every coil's column at `pose` for magnetisation `m_world` from the column tables, as
+/// [`columns`] takes them on a small all-tabled set, with their split at the heading
+/// ([`TabledSplit`]); `None` where [`columns`] would not take every column from a table.
+///
+/// # Errors
+/// As [`columns`].
+pub(crate) fn tabled_columns(
+    coils: &CoilSet,
+    magnet: &Magnet,
+    pose: &MagnetPose,
+    m_world: Vec3,
+) -> Result<Option<(TabledSplit, Vec<Column>)>, FieldError> {
+    pose.check()?;
+    if !m_world.is_finite() {
+        return Err(FieldError::NonFinite {
+            what: "magnetisation".into(),
+        });
+    }
+    if !coils.has_column_tables() {
+        return Ok(None);
+    }
+    let q = TableQuery::of(magnet, pose, m_world);
+    let Some(split) = TabledSplit::new(coils, pose.p_world, &q) else {
+        return Ok(None);
+    };
+    Ok(split
+        .columns(q.m_body, q.heading, magnet.tolerance())
+        .map(|cols| (split, cols)))
+}
+
+/// The columns of `split` at `pose`, which differs from the split's only in the heading
+/// (`None` when the centroid differs, or as [`tabled_columns`]).
+///
+/// # Errors
+/// As [`columns`].
+pub(crate) fn turned_columns(
+    split: &TabledSplit,
+    magnet: &Magnet,
+    pose: &MagnetPose,
+    m_world: Vec3,
+) -> Result<Option<Vec<Column>>, FieldError> {
+    pose.check()?;
+    if !m_world.is_finite() {
+        return Err(FieldError::NonFinite {
+            what: "magnetisation".into(),
+        });
+    }
+    if pose.p_world != split.p_world || *magnet.body() != split.body {
+        return Ok(None);
+    }
+    let q = TableQuery::of(magnet, pose, m_world);
+    Ok(split.columns(q.m_body, q.heading, magnet.tolerance()))
+}
+
 /// What a column table needs to know of the magnet (`crate::column_table`).
 #[derive(Debug, Clone, Copy)]
 struct TableQuery {
@@ -253,6 +309,16 @@ struct TableQuery {
     m_body: Vec3,
     /// (cos, sin) of the heading.
     heading: (f64, f64),
+}
+
+impl TableQuery {
+    fn of(magnet: &Magnet, pose: &MagnetPose, m_world: Vec3) -> Self {
+        Self {
+            body: *magnet.body(),
+            m_body: pose.world_from_body().transpose() * m_world,
+            heading: (pose.heading_rad.cos(), pose.heading_rad.sin()),
+        }
+    }
 }
 
 /// What every coil's full column shares: the pose, the charged faces, the allowances.
@@ -315,11 +381,9 @@ pub(crate) fn columns(
     };
     let total_charge: f64 = faces.iter().map(|f| f.charge.abs()).sum();
     let tol = magnet.tolerance();
-    let tabled = coils.has_column_tables().then(|| TableQuery {
-        body: *magnet.body(),
-        m_body: pose.world_from_body().transpose() * m_world,
-        heading: (pose.heading_rad.cos(), pose.heading_rad.sin()),
-    });
+    let tabled = coils
+        .has_column_tables()
+        .then(|| TableQuery::of(magnet, pose, m_world));
     let mut setup = Setup {
         tabled,
         coils,
@@ -663,34 +727,126 @@ const ALL_TABLED_MAX_COILS: usize = 256;
 /// within its reach and the tables' bounds fit the allowance `tol` sets from the largest of
 /// these columns (less the bounds, so that the allowance is rigorous).
 fn all_tabled(coils: &CoilSet, p: Vec3, q: &TableQuery, tol: f64) -> Option<Vec<Column>> {
-    let mut cols = Vec::with_capacity(coils.len());
-    let mut largest = Scales::default();
-    let mut bound = Allowance {
-        force: 0.0,
-        torque: 0.0,
-        field: 0.0,
-    };
-    for i in 0..coils.len() {
-        let (t, factor) = serving_table(coils, i, p, q)?;
-        let col = scaled_lookup(coils, i, t, factor, p, q)?;
-        let e = table_bound(t, factor);
-        largest.force = largest.force.max(col.force.length());
-        largest.torque = largest.torque.max(col.torque.length());
-        largest.field = largest.field.max(col.field.length());
-        bound.force = bound.force.max(e.force);
-        bound.torque = bound.torque.max(e.torque);
-        bound.field = bound.field.max(e.field);
-        cols.push(col);
+    TabledSplit::new(coils, p, q)?.columns(q.m_body, q.heading, tol)
+}
+
+/// Every coil's column of a small all-tabled set ([`all_tabled`]) at one centroid, split at
+/// the heading ([`ColumnTable::radial_into`]): the columns at another heading of the same
+/// centroid cost a few multiply-adds per series, not a Chebyshev sum each. A robot that
+/// friction holds in place still turns under its torque, so most of a quiet robot's loads
+/// differ only in the heading.
+#[derive(Debug, Clone)]
+pub(crate) struct TabledSplit {
+    body: Body,
+    p_world: Vec3,
+    /// The distinct tables the coils use, with their ids in the set.
+    tables: Vec<(usize, Arc<ColumnTable>)>,
+    /// Per coil: its table in `tables`, the centroid's height over the coil, the radial part
+    /// and where its series values start in `values`.
+    coils: Vec<(usize, f64, Radial, usize)>,
+    values: Vec<f64>,
+}
+
+impl TabledSplit {
+    /// The split of every coil's column at `p`, when the set is small enough
+    /// ([`ALL_TABLED_MAX_COILS`]) and every coil has a table that serves the query's magnet
+    /// with `p` in its reach.
+    fn new(coils: &CoilSet, p: Vec3, q: &TableQuery) -> Option<Self> {
+        if coils.len() > ALL_TABLED_MAX_COILS {
+            return None;
+        }
+        let mut out = Self {
+            body: q.body,
+            p_world: p,
+            tables: Vec::new(),
+            coils: Vec::with_capacity(coils.len()),
+            values: Vec::with_capacity(16 * coils.len()),
+        };
+        // Whether table `id` serves at height z: the same for every coil of an array.
+        let mut last: Option<(usize, u64)> = None;
+        for i in 0..coils.len() {
+            let center = coils.coils()[i].center_world();
+            let z = p.z - center.z;
+            let (id, t) = coils.column_table_ids(i).find(|(id, t)| {
+                last == Some((*id, z.to_bits())) || t.serves(&q.body, q.m_body, z).is_some()
+            })?;
+            last = Some((id, z.to_bits()));
+            let (dx, dy) = (p.x - center.x, p.y - center.y);
+            if (dx * dx + dy * dy).sqrt() > t.rho_max_m() {
+                return None;
+            }
+            let k = match out.tables.iter().position(|(known, _)| *known == id) {
+                Some(k) => k,
+                None => {
+                    out.tables.push((id, Arc::clone(t)));
+                    out.tables.len() - 1
+                }
+            };
+            let start = out.values.len();
+            let radial = t.radial_into(dx, dy, &mut out.values);
+            out.coils.push((k, z, radial, start));
+        }
+        Some(out)
     }
-    let allow = Allowance::from_scales(
-        Scales {
-            force: (largest.force - bound.force).max(0.0),
-            torque: (largest.torque - bound.torque).max(0.0),
-            field: (largest.field - bound.field).max(0.0),
-        },
-        tol,
-    );
-    allow.covers(&bound).then_some(cols)
+
+    /// Every coil's column for the body magnetisation `m_body` (A/m) at heading (cos, sin),
+    /// if the tables serve it and their bounds fit the allowance `tol` sets (as
+    /// [`all_tabled`]).
+    fn columns(&self, m_body: Vec3, heading: (f64, f64), tol: f64) -> Option<Vec<Column>> {
+        let mut cols = Vec::with_capacity(self.coils.len());
+        let mut bound = Allowance {
+            force: 0.0,
+            torque: 0.0,
+            field: 0.0,
+        };
+        // The factor and bound of table k at height z: the same for every coil of an array.
+        let mut last: Option<(usize, u64, f64)> = None;
+        // Squared lengths: one square root per group, not per coil.
+        let mut largest_sq = [0.0f64; 3];
+        for (c, &(k, z, radial, start)) in self.coils.iter().enumerate() {
+            let t = &self.tables[k].1;
+            let factor = match last {
+                Some((lk, lz, f)) if lk == k && lz == z.to_bits() => f,
+                _ => {
+                    let f = t.serves(&self.body, m_body, z)?;
+                    last = Some((k, z.to_bits(), f));
+                    let e = table_bound(t, f);
+                    bound.force = bound.force.max(e.force);
+                    bound.torque = bound.torque.max(e.torque);
+                    bound.field = bound.field.max(e.field);
+                    f
+                }
+            };
+            let end = self
+                .coils
+                .get(c + 1)
+                .map_or(self.values.len(), |next| next.3);
+            let col = t.at_heading(&radial, &self.values[start..end], heading);
+            let col = Column {
+                force: factor * col.force,
+                torque: factor * col.torque,
+                field: col.field,
+            };
+            largest_sq[0] = largest_sq[0].max(col.force.length_squared());
+            largest_sq[1] = largest_sq[1].max(col.torque.length_squared());
+            largest_sq[2] = largest_sq[2].max(col.field.length_squared());
+            cols.push(col);
+        }
+        let largest = Scales {
+            force: largest_sq[0].sqrt(),
+            torque: largest_sq[1].sqrt(),
+            field: largest_sq[2].sqrt(),
+        };
+        let allow = Allowance::from_scales(
+            Scales {
+                force: (largest.force - bound.force).max(0.0),
+                torque: (largest.torque - bound.torque).max(0.0),
+                field: (largest.field - bound.field).max(0.0),
+            },
+            tol,
+        );
+        allow.covers(&bound).then_some(cols)
+    }
 }
 
 /// Coil `i`'s column table that serves the magnet (same body, parallel magnetisation, same

@@ -288,6 +288,20 @@ impl CoilSet {
             .map(|&id| &*self.column_tables.tables[id])
     }
 
+    /// The column tables coil `i` may use, with their ids in the set (shared tables share an
+    /// id).
+    pub(crate) fn column_table_ids(
+        &self,
+        i: usize,
+    ) -> impl Iterator<Item = (usize, &Arc<ColumnTable>)> {
+        self.column_tables
+            .per_coil
+            .get(i)
+            .into_iter()
+            .flatten()
+            .map(|&id| (id, &self.column_tables.tables[id]))
+    }
+
     /// Whether any coil has a column table.
     pub(crate) fn has_column_tables(&self) -> bool {
         !self.column_tables.tables.is_empty()

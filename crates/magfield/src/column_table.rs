@@ -107,11 +107,14 @@ struct Series {
     sine: bool,
 }
 
-/// One series of one cell: its Chebyshev coefficients in the cell's rho.
+/// One series of one cell: its Chebyshev coefficients in the cell's rho, the component it
+/// adds to and where its harmonic's cos or sin sits in [`ColumnTable::harmonics`]'s flat
+/// array (no branch on the kind in the lookup's loop).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Entry {
-    series: Series,
     coefs: [f64; NR],
+    comp: u8,
+    trig: u8,
 }
 
 /// One coil geometry's column on one magnet at one height (see the module docs).
@@ -355,8 +358,10 @@ impl ColumnTable {
                 if c.iter().any(|c| c.abs() > limit) {
                     kept[si] = true;
                     entries.push(Entry {
-                        series: *s,
                         coefs: std::array::from_fn(|k| c[k]),
+                        // Both below N_COMP and 2 (N_PSI / 2 + 1): they fit a byte.
+                        comp: s.comp as u8,
+                        trig: (2 * s.harmonic + usize::from(s.sine)) as u8,
                     });
                 }
             }
@@ -477,48 +482,121 @@ impl ColumnTable {
         (rho <= self.rho_max_m).then(|| self.lookup_unchecked(dx, dy, heading))
     }
 
-    fn lookup_unchecked(&self, dx: f64, dy: f64, (ct, st): (f64, f64)) -> Column {
-        let rho = (dx * dx + dy * dy).sqrt();
-        let (cp, sp) = if rho > 0.0 {
-            (dx / rho, dy / rho)
-        } else {
-            (1.0, 0.0)
-        };
-        // psi = theta - phi; its harmonics in units of the symmetry order by complex powers.
+    fn lookup_unchecked(&self, dx: f64, dy: f64, heading: (f64, f64)) -> Column {
+        let (rho, direction) = polar(dx, dy);
+        let trig = self.harmonics(direction, heading);
+        let (cell, basis) = self.cell_basis(rho);
+        let mut comp = [0.0; N_COMP];
+        for e in self.cell_entries(cell) {
+            comp[usize::from(e.comp)] += series_value(&e.coefs, &basis) * trig[usize::from(e.trig)];
+        }
+        rotate_out(&comp, direction)
+    }
+
+    /// The heading-free part of [`ColumnTable::lookup`] at offset (dx, dy): the cell, the
+    /// offset's direction, and each of the cell's series summed at rho (appended to `values`).
+    /// [`ColumnTable::at_heading`] finishes it for any heading, at a few multiply-adds per
+    /// series instead of a Chebyshev sum.
+    pub(crate) fn radial_into(&self, dx: f64, dy: f64, values: &mut Vec<f64>) -> Radial {
+        let (rho, direction) = polar(dx, dy);
+        let (cell, basis) = self.cell_basis(rho);
+        values.extend(
+            self.cell_entries(cell)
+                .iter()
+                .map(|e| series_value(&e.coefs, &basis)),
+        );
+        Radial { cell, direction }
+    }
+
+    /// The column of [`ColumnTable::radial_into`]'s offset at heading (cos, sin), from its
+    /// `values`.
+    pub(crate) fn at_heading(&self, r: &Radial, values: &[f64], heading: (f64, f64)) -> Column {
+        let trig = self.harmonics(r.direction, heading);
+        let mut comp = [0.0; N_COMP];
+        for (e, v) in self.cell_entries(r.cell).iter().zip(values) {
+            comp[usize::from(e.comp)] += v * trig[usize::from(e.trig)];
+        }
+        rotate_out(&comp, r.direction)
+    }
+
+    /// The entries of cell `cell`.
+    #[inline]
+    fn cell_entries(&self, cell: usize) -> &[Entry] {
+        &self.entries[self.cell_start[cell]..self.cell_start[cell + 1]]
+    }
+
+    /// The cell of `rho` (clamped to the table) and the Chebyshev basis at rho in it.
+    #[inline]
+    fn cell_basis(&self, rho: f64) -> (usize, [f64; NR]) {
+        let (cell, lo, width) = cell_of(rho, self.rho0_m);
+        let cell = cell.min(self.cells - 1);
+        let t = (2.0 * (rho - lo) / width - 1.0).clamp(-1.0, 1.0);
+        (cell, cheb_basis(t))
+    }
+
+    /// cos and sin of every represented harmonic k of psi = theta - phi (in units of the
+    /// symmetry order), by complex powers, from the offset's direction (cos, sin phi) and the
+    /// heading (cos, sin theta): cos k psi at 2 k, sin k psi at 2 k + 1.
+    #[inline]
+    fn harmonics(&self, (cp, sp): (f64, f64), (ct, st): (f64, f64)) -> [f64; N_PSI + 2] {
         let (mut c1, mut s1) = (ct * cp + st * sp, st * cp - ct * sp);
         let mut n = self.symmetry;
         while n > 1 {
             (c1, s1) = (c1 * c1 - s1 * s1, 2.0 * c1 * s1);
             n /= 2;
         }
-        let mut trig = [(1.0, 0.0); N_PSI / 2 + 1];
-        for k in 1..trig.len() {
-            let (c, s) = trig[k - 1];
-            trig[k] = (c * c1 - s * s1, s * c1 + c * s1);
+        let mut trig = [0.0; N_PSI + 2];
+        trig[0] = 1.0;
+        for k in 1..=N_PSI / 2 {
+            let (c, s) = (trig[2 * k - 2], trig[2 * k - 1]);
+            trig[2 * k] = c * c1 - s * s1;
+            trig[2 * k + 1] = s * c1 + c * s1;
         }
-        let (cell, lo, width) = cell_of(rho, self.rho0_m);
-        let cell = cell.min(self.cells - 1);
-        let t = (2.0 * (rho - lo) / width - 1.0).clamp(-1.0, 1.0);
-        let basis = cheb_basis(t);
-        let mut comp = [0.0; N_COMP];
-        for e in &self.entries[self.cell_start[cell]..self.cell_start[cell + 1]] {
-            let (s, coefs) = (&e.series, &e.coefs);
-            // Pairwise, so that the products vectorise (a running sum would be serial).
-            let v = ((coefs[0] * basis[0] + coefs[1] * basis[1])
-                + (coefs[2] * basis[2] + coefs[3] * basis[3]))
-                + ((coefs[4] * basis[4] + coefs[5] * basis[5])
-                    + (coefs[6] * basis[6] + coefs[7] * basis[7]));
-            let (c, sn) = trig[s.harmonic];
-            comp[s.comp] += v * if s.sine { sn } else { c };
-        }
-        let turn = |x: f64, y: f64| (cp * x - sp * y, sp * x + cp * y);
-        let (fx, fy) = turn(comp[0], comp[1]);
-        let (tx, ty) = turn(comp[3], comp[4]);
-        Column {
-            force: Vec3::new(fx, fy, comp[2]),
-            torque: Vec3::new(tx, ty, comp[5]),
-            field: Vec3::new(cp * comp[6], sp * comp[6], comp[7]),
-        }
+        trig
+    }
+}
+
+/// A lookup's heading-free part ([`ColumnTable::radial_into`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Radial {
+    cell: usize,
+    /// (cos, sin) of the offset's direction phi.
+    direction: (f64, f64),
+}
+
+/// rho and the direction (cos, sin phi) of the offset (dx, dy); +x on the axis.
+#[inline]
+fn polar(dx: f64, dy: f64) -> (f64, (f64, f64)) {
+    // No hypot: offsets are micrometres to centimetres, far from overflow.
+    let rho = (dx * dx + dy * dy).sqrt();
+    let direction = if rho > 0.0 {
+        (dx / rho, dy / rho)
+    } else {
+        (1.0, 0.0)
+    };
+    (rho, direction)
+}
+
+/// One series' Chebyshev sum at the basis, pairwise so that the products vectorise (a running
+/// sum would be serial).
+#[inline]
+fn series_value(coefs: &[f64; NR], basis: &[f64; NR]) -> f64 {
+    ((coefs[0] * basis[0] + coefs[1] * basis[1]) + (coefs[2] * basis[2] + coefs[3] * basis[3]))
+        + ((coefs[4] * basis[4] + coefs[5] * basis[5])
+            + (coefs[6] * basis[6] + coefs[7] * basis[7]))
+}
+
+/// The column from its rotated-frame components (centroid on +x), turned to the offset's
+/// direction.
+#[inline]
+fn rotate_out(comp: &[f64; N_COMP], (cp, sp): (f64, f64)) -> Column {
+    let turn = |x: f64, y: f64| (cp * x - sp * y, sp * x + cp * y);
+    let (fx, fy) = turn(comp[0], comp[1]);
+    let (tx, ty) = turn(comp[3], comp[4]);
+    Column {
+        force: Vec3::new(fx, fy, comp[2]),
+        torque: Vec3::new(tx, ty, comp[5]),
+        field: Vec3::new(cp * comp[6], sp * comp[6], comp[7]),
     }
 }
 

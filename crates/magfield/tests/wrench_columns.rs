@@ -139,4 +139,33 @@ proptest! {
             "{got:?} {want:?}"
         );
     }
+
+    /// A robot turned in place: the columns turned with it are those evaluated afresh at the
+    /// new pose, bit for bit, on the all-tabled set; elsewhere (moved, or no tables) they
+    /// refuse and stay as they were.
+    #[test]
+    fn turned_columns_are_the_columns_at_the_new_heading(
+        x in -2.2e-3..2.2e-3f64,
+        y in -2.2e-3..2.2e-3f64,
+        heading in -4.0..4.0f64,
+        turn in -0.5..0.5f64,
+        seed in 0.0..6.3f64,
+    ) {
+        let (plain, tabled) = arrays();
+        let m = robot(1e-4);
+        let pose = MagnetPose::new(Vec3::new(x, y, Z_M), heading);
+        let to = MagnetPose::new(pose.p_world, heading + turn);
+        let i = currents(seed, 1);
+        let mut kept = WrenchColumns::new(tabled, &i, &m, &pose).expect("columns");
+        prop_assert!(kept.turn(&m, &to).expect("turned"));
+        prop_assert_eq!(kept.pose(), &to);
+        let fresh = WrenchColumns::new(tabled, &i, &m, &to).expect("columns");
+        prop_assert_eq!(kept.wrench(&i, &m).expect("covered"), fresh.wrench(&i, &m).expect("covered"));
+        prop_assert_eq!(kept.wrench(&i, &m).expect("covered"), wrench(tabled, &i, &m, &to).expect("wrench"));
+        let moved = MagnetPose::new(pose.p_world + Vec3::new(1e-9, 0.0, 0.0), heading);
+        prop_assert!(!kept.turn(&m, &moved).expect("refused"));
+        prop_assert_eq!(kept.pose(), &to);
+        let mut untabled = WrenchColumns::new(plain, &i, &m, &pose).expect("columns");
+        prop_assert!(!untabled.turn(&m, &to).expect("refused"));
+    }
 }

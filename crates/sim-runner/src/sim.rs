@@ -959,8 +959,9 @@ pub(crate) fn outcome_label(outcome: AllocationOutcome) -> String {
 
 /// Each robot's wrench columns at the pose its load was last evaluated at. A substep ends where
 /// the world last evaluated every moving robot's load, and the next substep only changes the
-/// currents: its first loads are then contractions of these columns (a third of fig8's world
-/// before), not new integrals.
+/// currents: its first loads are then contractions of these columns, not new integrals. A
+/// robot held by friction turns, and on a small all-tabled set its columns are turned with it
+/// ([`WrenchColumns::turn`]): in fig8 most robot-ticks are of robots waiting their turn.
 pub(crate) struct LoadColumns(Vec<Mutex<Option<WrenchColumns>>>);
 
 impl LoadColumns {
@@ -991,10 +992,14 @@ pub(crate) fn magnetic_wrench(
     let mut slot = kept.0[k]
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
-    let reusable = slot
-        .as_ref()
-        .filter(|c| *c.pose() == magnet_pose && c.covers(currents));
-    let mut w = match reusable {
+    // The columns are reused at the same pose, and turned where only the heading moved (a
+    // robot that friction holds still turns under its torque).
+    let reusable = match slot.as_mut().filter(|c| c.covers(currents)) {
+        Some(c) if *c.pose() == magnet_pose => true,
+        Some(c) => c.turn(&model.magnet, &magnet_pose)?,
+        None => false,
+    };
+    let mut w = match slot.as_ref().filter(|_| reusable) {
         Some(c) => c.wrench(currents, &model.magnet)?,
         None => {
             let c = WrenchColumns::new(&rig.coils, currents, &model.magnet, &magnet_pose)?;
