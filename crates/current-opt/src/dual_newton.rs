@@ -590,12 +590,9 @@ impl DualNewton {
                 }
                 self.gram_free[i] = free;
                 let w = if free { self.h_inv[i] } else { -self.h_inv[i] };
-                if self.truncated {
-                    self.sig.add_outer(i, w, &mut self.gram_raw, m);
-                    continue;
-                }
-                if self.by_coil {
-                    self.nz.add_outer(i, w, &mut self.gram_raw, m);
+                if let Some(by) = newton_entries(self.truncated, self.by_coil, &self.sig, &self.nz)
+                {
+                    by.add_outer(i, w, &mut self.gram_raw, m);
                     continue;
                 }
                 for a in 0..m {
@@ -605,21 +602,12 @@ impl DualNewton {
                     }
                 }
             }
-        } else if self.truncated {
+        } else if let Some(by) = newton_entries(self.truncated, self.by_coil, &self.sig, &self.nz) {
             self.gram_raw.fill(0.0);
             for i in 0..n {
                 self.gram_free[i] = p.lo[i] < self.z[i] && self.z[i] < p.hi[i];
                 if self.gram_free[i] {
-                    self.sig.add_outer(i, self.h_inv[i], &mut self.gram_raw, m);
-                }
-            }
-            self.raw_valid = true;
-        } else if self.by_coil {
-            self.gram_raw.fill(0.0);
-            for i in 0..n {
-                self.gram_free[i] = p.lo[i] < self.z[i] && self.z[i] < p.hi[i];
-                if self.gram_free[i] {
-                    self.nz.add_outer(i, self.h_inv[i], &mut self.gram_raw, m);
+                    by.add_outer(i, self.h_inv[i], &mut self.gram_raw, m);
                 }
             }
             self.raw_valid = true;
@@ -824,6 +812,22 @@ fn evaluate(
         g - 0.5 * p.sigma * lam_sq,
         magnitude + 0.5 * p.sigma * lam_sq,
     )
+}
+
+/// The entries the Newton matrix is built from by coil: the significant ones `sig` when
+/// truncated, else every nonzero `nz` when multiplying by coil; `None`: from the dense rows.
+/// (Fields, not `&self`: the caller writes the matrix beside them.)
+fn newton_entries<'a>(
+    truncated: bool,
+    by_coil: bool,
+    sig: &'a ByCoil,
+    nz: &'a ByCoil,
+) -> Option<&'a ByCoil> {
+    if truncated {
+        Some(sig)
+    } else {
+        by_coil.then_some(nz)
+    }
 }
 
 /// The dual gradient `r = d - A x - sigma lambda`, through `by_coil` when given.

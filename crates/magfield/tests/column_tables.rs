@@ -1,43 +1,12 @@
 //! Column tables (`CoilSet::build_column_tables`): the tabulated column of a magnet over a coil
 //! equals the face integral within the actuation's guarantee, for any pose.
 
-use magfield::{
-    CoilSet, Magnet, MagnetPose, Material, TableDomain, actuation, actuation_every_coil, wrench,
-    wrench_every_coil,
-};
+use magfield::{MagnetPose, actuation, actuation_every_coil, wrench, wrench_every_coil};
 use magnav_core::{Actuation, Vec3};
 use proptest::prelude::*;
 
-const Z_M: f64 = 275e-6;
-
-fn robot(tol: f64) -> Magnet {
-    Magnet::cuboid(
-        Vec3::new(300e-6, 300e-6, 250e-6),
-        Material::Hard {
-            magnetization_body_a_per_m: Vec3::new(0.0, 0.0, -5.1e4),
-        },
-    )
-    .and_then(|m| m.with_tolerance(tol))
-    .expect("a valid robot")
-}
-
-/// The 8 x 8 seed array with field tables, and the same with column tables for `robot(1e-4)`.
-fn arrays() -> &'static (CoilSet, CoilSet) {
-    static SETS: std::sync::OnceLock<(CoilSet, CoilSet)> = std::sync::OnceLock::new();
-    SETS.get_or_init(|| {
-        let radii: Vec<f64> = (0..10).map(|i| (150.0 - 14.0 * i as f64) * 1e-6).collect();
-        let plain = CoilSet::spiral_array(8, 8, 500e-6, Vec3::ZERO, &radii).expect("array");
-        let domain =
-            TableDomain::for_planar_robot(&plain, &robot(1e-4), Z_M, Z_M, 1e-3).expect("domain");
-        let fields = plain.with_field_tables(&domain).expect("field tables");
-        let mut columns = fields.clone();
-        let reports = columns
-            .build_column_tables(&robot(1e-4), Z_M, 6e-3)
-            .expect("column tables");
-        println!("{reports:?}");
-        (fields, columns)
-    })
-}
+mod common;
+use common::{Z_M, ndfeb_robot as robot, tabled_8x8 as arrays};
 
 /// The largest column error of `got` against `want`, for each of force, field and torque,
 /// relative to the largest column of `want`.

@@ -3,39 +3,13 @@
 //! currents on the coils they hold they meet `wrench`'s guarantee; a coil they do not hold is a
 //! typed error, never a silent zero.
 
-use magfield::{CoilSet, Magnet, MagnetPose, Material, WrenchColumns, wrench, wrench_every_coil};
+use magfield::{MagnetPose, WrenchColumns, wrench, wrench_every_coil};
 use magnav_core::{FieldError, Vec3};
 use proptest::prelude::*;
 
 mod common;
 
-const Z_M: f64 = 275e-6;
-
-fn robot(tol: f64) -> Magnet {
-    Magnet::cuboid(
-        Vec3::new(300e-6, 300e-6, 250e-6),
-        Material::Hard {
-            magnetization_body_a_per_m: Vec3::new(0.0, 0.0, -5.1e4),
-        },
-    )
-    .and_then(|m| m.with_tolerance(tol))
-    .expect("a valid robot")
-}
-
-/// The 8 x 8 seed array plain (the cutoff path) and with column tables for `robot(1e-4)`
-/// (every column from its table).
-fn arrays() -> &'static (CoilSet, CoilSet) {
-    static SETS: std::sync::OnceLock<(CoilSet, CoilSet)> = std::sync::OnceLock::new();
-    SETS.get_or_init(|| {
-        let radii: Vec<f64> = (0..10).map(|i| (150.0 - 14.0 * i as f64) * 1e-6).collect();
-        let plain = CoilSet::spiral_array(8, 8, 500e-6, Vec3::ZERO, &radii).expect("array");
-        let mut tabled = plain.clone();
-        tabled
-            .build_column_tables(&robot(1e-4), Z_M, 6e-3)
-            .expect("column tables");
-        (plain, tabled)
-    })
-}
+use common::{Z_M, ndfeb_robot as robot, tabled_8x8 as arrays};
 
 /// Currents on every `keep`-th coil from `seed`.
 fn currents(seed: f64, keep: usize) -> Vec<f64> {

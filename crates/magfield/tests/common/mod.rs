@@ -2,7 +2,7 @@
 //! column-wise comparison of two actuation maps.
 #![allow(clippy::unwrap_used, dead_code)]
 
-use magfield::CoilSet;
+use magfield::{CoilSet, Magnet, Material, TableDomain};
 use magnav_core::{Actuation, Vec3};
 use proptest::prelude::*;
 
@@ -53,4 +53,36 @@ pub fn relative_errors(got: &Actuation, reference: &Actuation) -> [f64; 3] {
         *o = err / largest_column(reference, g);
     }
     out
+}
+
+/// The runner's robot height over the seed arrays, m.
+pub const Z_M: f64 = 275e-6;
+
+/// The seed's NdFeB robot (300 x 300 x 250 um, M = (0, 0, -5.1e4) A/m) at tolerance `tol`.
+pub fn ndfeb_robot(tol: f64) -> Magnet {
+    Magnet::cuboid(
+        Vec3::new(300e-6, 300e-6, 250e-6),
+        Material::Hard {
+            magnetization_body_a_per_m: Vec3::new(0.0, 0.0, -5.1e4),
+        },
+    )
+    .and_then(|m| m.with_tolerance(tol))
+    .expect("a valid robot")
+}
+
+/// The 8 x 8 seed array with field tables, and the same with column tables for
+/// `ndfeb_robot(1e-4)` at [`Z_M`] out to 6 mm (built once per test binary).
+pub fn tabled_8x8() -> &'static (CoilSet, CoilSet) {
+    static SETS: std::sync::OnceLock<(CoilSet, CoilSet)> = std::sync::OnceLock::new();
+    SETS.get_or_init(|| {
+        let plain = array(8);
+        let domain = TableDomain::for_planar_robot(&plain, &ndfeb_robot(1e-4), Z_M, Z_M, 1e-3)
+            .expect("domain");
+        let fields = plain.with_field_tables(&domain).expect("field tables");
+        let mut columns = fields.clone();
+        columns
+            .build_column_tables(&ndfeb_robot(1e-4), Z_M, 6e-3)
+            .expect("column tables");
+        (fields, columns)
+    })
 }
