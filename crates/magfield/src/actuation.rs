@@ -224,7 +224,7 @@ fn wrench_reach(
     reach: Reach,
 ) -> Result<Wrench, FieldError> {
     check_currents(currents_a)?;
-    WrenchColumns::reach(coils, currents_a, magnet, pose, reach)?.wrench(currents_a, magnet)
+    WrenchColumns::reach(coils, currents_a, magnet, pose, reach, false)?.wrench(currents_a, magnet)
 }
 
 /// The columns [`wrench`] contracts with the currents, kept: the wrench of other currents at
@@ -265,22 +265,26 @@ impl WrenchColumns {
         pose: &MagnetPose,
     ) -> Result<Self, FieldError> {
         check_currents(currents_a)?;
-        Self::reach(coils, currents_a, magnet, pose, Reach::Cutoff)
+        Self::reach(coils, currents_a, magnet, pose, Reach::Cutoff, true)
     }
 
+    /// With `turnable`, the columns of a small all-tabled set keep their split at the heading
+    /// (for [`WrenchColumns::turn`]; it costs a fresh evaluation about a tenth more).
     fn reach(
         coils: &CoilSet,
         currents_a: &[f64],
         magnet: &Magnet,
         pose: &MagnetPose,
         reach: Reach,
+        turnable: bool,
     ) -> Result<Self, FieldError> {
         let driven = |i: usize| currents_a.get(i).is_some_and(|a| *a != 0.0);
         // Force and torque are linear in M and M's direction does not depend on the currents,
         // so the columns at the actuation magnetisation, rescaled once the centroid field is
         // known, suffice.
         let m_act_world = magnet.actuation_magnetization_world(pose);
-        if reach == Reach::Cutoff
+        if turnable
+            && reach == Reach::Cutoff
             && let Some((split, cols)) = tabled_columns(coils, magnet, pose, m_act_world)?
         {
             return Ok(Self {

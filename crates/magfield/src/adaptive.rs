@@ -295,7 +295,7 @@ pub(crate) fn turned_columns(
             what: "magnetisation".into(),
         });
     }
-    if pose.p_world != split.p_world || *magnet.body() != split.body {
+    if pose.p_world != split.served.p_world || *magnet.body() != split.served.body {
         return Ok(None);
     }
     let q = TableQuery::of(magnet, pose, m_world);
@@ -727,30 +727,28 @@ const ALL_TABLED_MAX_COILS: usize = 256;
 /// within its reach and the tables' bounds fit the allowance `tol` sets from the largest of
 /// these columns (less the bounds, so that the allowance is rigorous).
 fn all_tabled(coils: &CoilSet, p: Vec3, q: &TableQuery, tol: f64) -> Option<Vec<Column>> {
-    TabledSplit::new(coils, p, q)?.columns(q.m_body, q.heading, tol)
+    let served = Served::new(coils, p, q)?;
+    served.gather(q.m_body, tol, |c, t| {
+        let (_, _, dx, dy) = served.coils[c];
+        t.lookup_unchecked(dx, dy, q.heading)
+    })
 }
 
-/// Every coil's column of a small all-tabled set ([`all_tabled`]) at one centroid, split at
-/// the heading ([`ColumnTable::radial_into`]): the columns at another heading of the same
-/// centroid cost a few multiply-adds per series, not a Chebyshev sum each. A robot that
-/// friction holds in place still turns under its torque, so most of a quiet robot's loads
-/// differ only in the heading.
+/// Every coil of a small set with the column table that serves the magnet at one centroid.
 #[derive(Debug, Clone)]
-pub(crate) struct TabledSplit {
+struct Served {
     body: Body,
     p_world: Vec3,
     /// The distinct tables the coils use, with their ids in the set.
     tables: Vec<(usize, Arc<ColumnTable>)>,
-    /// Per coil: its table in `tables`, the centroid's height over the coil, the radial part
-    /// and where its series values start in `values`.
-    coils: Vec<(usize, f64, Radial, usize)>,
-    values: Vec<f64>,
+    /// Per coil: its table in `tables`, the centroid's height over the coil and its offset
+    /// from the coil's axis (x, y).
+    coils: Vec<(usize, f64, f64, f64)>,
 }
 
-impl TabledSplit {
-    /// The split of every coil's column at `p`, when the set is small enough
-    /// ([`ALL_TABLED_MAX_COILS`]) and every coil has a table that serves the query's magnet
-    /// with `p` in its reach.
+impl Served {
+    /// When the set is small enough ([`ALL_TABLED_MAX_COILS`]) and every coil has a table that
+    /// serves the query's magnet with `p` in its reach.
     fn new(coils: &CoilSet, p: Vec3, q: &TableQuery) -> Option<Self> {
         if coils.len() > ALL_TABLED_MAX_COILS {
             return None;
@@ -760,7 +758,6 @@ impl TabledSplit {
             p_world: p,
             tables: Vec::new(),
             coils: Vec::with_capacity(coils.len()),
-            values: Vec::with_capacity(16 * coils.len()),
         };
         // Whether table `id` serves at height z: the same for every coil of an array.
         let mut last: Option<(usize, u64)> = None;
@@ -782,17 +779,20 @@ impl TabledSplit {
                     out.tables.len() - 1
                 }
             };
-            let start = out.values.len();
-            let radial = t.radial_into(dx, dy, &mut out.values);
-            out.coils.push((k, z, radial, start));
+            out.coils.push((k, z, dx, dy));
         }
         Some(out)
     }
 
-    /// Every coil's column for the body magnetisation `m_body` (A/m) at heading (cos, sin),
-    /// if the tables serve it and their bounds fit the allowance `tol` sets (as
-    /// [`all_tabled`]).
-    fn columns(&self, m_body: Vec3, heading: (f64, f64), tol: f64) -> Option<Vec<Column>> {
+    /// Every coil's column for the body magnetisation `m_body` (A/m), from `unscaled(coil,
+    /// table)` (the table's own column there), if the tables serve it and their bounds fit the
+    /// allowance `tol` sets (as [`all_tabled`]).
+    fn gather(
+        &self,
+        m_body: Vec3,
+        tol: f64,
+        mut unscaled: impl FnMut(usize, &ColumnTable) -> Column,
+    ) -> Option<Vec<Column>> {
         let mut cols = Vec::with_capacity(self.coils.len());
         let mut bound = Allowance {
             force: 0.0,
@@ -803,7 +803,7 @@ impl TabledSplit {
         let mut last: Option<(usize, u64, f64)> = None;
         // Squared lengths: one square root per group, not per coil.
         let mut largest_sq = [0.0f64; 3];
-        for (c, &(k, z, radial, start)) in self.coils.iter().enumerate() {
+        for (c, &(k, z, _, _)) in self.coils.iter().enumerate() {
             let t = &self.tables[k].1;
             let factor = match last {
                 Some((lk, lz, f)) if lk == k && lz == z.to_bits() => f,
@@ -817,11 +817,7 @@ impl TabledSplit {
                     f
                 }
             };
-            let end = self
-                .coils
-                .get(c + 1)
-                .map_or(self.values.len(), |next| next.3);
-            let col = t.at_heading(&radial, &self.values[start..end], heading);
+            let col = unscaled(c, t);
             let col = Column {
                 force: factor * col.force,
                 torque: factor * col.torque,
@@ -846,6 +842,53 @@ impl TabledSplit {
             tol,
         );
         allow.covers(&bound).then_some(cols)
+    }
+}
+
+/// Every coil's column of a small all-tabled set ([`all_tabled`]) at one centroid, split at
+/// the heading ([`ColumnTable::radial_into`]): the columns at another heading of the same
+/// centroid cost a few multiply-adds per series, not a Chebyshev sum each. A robot that
+/// friction holds in place still turns under its torque, so most of a quiet robot's loads
+/// differ only in the heading.
+#[derive(Debug, Clone)]
+pub(crate) struct TabledSplit {
+    served: Served,
+    /// Per coil: the radial part and where its series values start in `values`.
+    radials: Vec<(Radial, usize)>,
+    values: Vec<f64>,
+}
+
+impl TabledSplit {
+    /// The split of every coil's column at `p` (as [`Served::new`]).
+    fn new(coils: &CoilSet, p: Vec3, q: &TableQuery) -> Option<Self> {
+        let served = Served::new(coils, p, q)?;
+        let mut values = Vec::with_capacity(16 * served.coils.len());
+        let radials = served
+            .coils
+            .iter()
+            .map(|&(k, _, dx, dy)| {
+                let start = values.len();
+                (served.tables[k].1.radial_into(dx, dy, &mut values), start)
+            })
+            .collect();
+        Some(Self {
+            served,
+            radials,
+            values,
+        })
+    }
+
+    /// Every coil's column for the body magnetisation `m_body` (A/m) at heading (cos, sin), as
+    /// [`Served::gather`].
+    fn columns(&self, m_body: Vec3, heading: (f64, f64), tol: f64) -> Option<Vec<Column>> {
+        self.served.gather(m_body, tol, |c, t| {
+            let (radial, start) = self.radials[c];
+            let end = self
+                .radials
+                .get(c + 1)
+                .map_or(self.values.len(), |next| next.1);
+            t.at_heading(&radial, &self.values[start..end], heading)
+        })
     }
 }
 

@@ -482,7 +482,8 @@ impl ColumnTable {
         (rho <= self.rho_max_m).then(|| self.lookup_unchecked(dx, dy, heading))
     }
 
-    fn lookup_unchecked(&self, dx: f64, dy: f64, heading: (f64, f64)) -> Column {
+    /// [`ColumnTable::lookup`] without the reach check (the caller made it).
+    pub(crate) fn lookup_unchecked(&self, dx: f64, dy: f64, heading: (f64, f64)) -> Column {
         let (rho, direction) = polar(dx, dy);
         let trig = self.harmonics(direction, heading);
         let (cell, basis) = self.cell_basis(rho);
