@@ -76,7 +76,9 @@ pub use direction::DirectionPreserving;
 pub use feed_forward::subtract_feed_forward;
 pub use four_adjacent::FourAdjacent;
 pub use regularised::Regularised;
-pub use robot_scales::{DEFAULT_SHORTFALL_COST_W, FALLBACK_SCALE_TOLERANCE, RobotScales};
+pub use robot_scales::{
+    CROWDED_STREAK_SCALE, DEFAULT_SHORTFALL_COST_W, FALLBACK_SCALE_TOLERANCE, RobotScales,
+};
 pub use sparse_l1::SparseL1;
 
 pub use min_power::{InfeasiblePolicy, MinPower};

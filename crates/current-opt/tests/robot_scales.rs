@@ -243,3 +243,43 @@ fn a_priority_must_be_finite_and_positive() {
     }
     assert!(ours.set_priorities(&[1.0, 3.0]).is_ok());
 }
+
+/// A crowded swarm stays crowded: right after an allocation whose smallest scale is below
+/// `CROWDED_STREAK_SCALE`, the attempt as asked is skipped (fewer Newton steps, the same
+/// scales). A demand that has become reachable then gets scales just below 1 once, and the
+/// min-power currents from the next allocation on.
+#[test]
+fn a_crowded_streak_skips_the_attempt_as_asked() {
+    let mut crowded = swarm_case(3, 16, 16);
+    crowded.scale_demands(3.0);
+    let mut ours = RobotScales::new();
+    let first = ours.allocate_report(&crowded.request()).unwrap();
+    let AllocationOutcome::Scaled { alpha } = first.allocation.outcome else {
+        panic!("not crowded: {:?}", first.allocation.outcome);
+    };
+    assert!(alpha < current_opt::CROWDED_STREAK_SCALE, "{alpha}");
+    let first_scales = ours.scales().to_vec();
+    let again = ours.allocate_report(&crowded.request()).unwrap();
+    assert!(
+        again.iterations < first.iterations,
+        "{} steps, {} before",
+        again.iterations,
+        first.iterations
+    );
+    for (a, b) in ours.scales().iter().zip(&first_scales) {
+        assert!((a - b).abs() <= 1e-6, "{a} vs {b}");
+    }
+    let reachable = swarm_case(3, 16, 16);
+    let once = ours.allocate(&reachable.request()).unwrap();
+    let AllocationOutcome::Scaled { alpha } = once.outcome else {
+        panic!(
+            "the streak's allocation was not skipped: {:?}",
+            once.outcome
+        );
+    };
+    assert!(alpha > 0.9, "{alpha}");
+    assert_eq!(
+        ours.allocate(&reachable.request()).unwrap().outcome,
+        AllocationOutcome::Exact
+    );
+}
