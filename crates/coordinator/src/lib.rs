@@ -9,7 +9,7 @@
 //!
 //! Solvers ([`Solver`]): [`lacam`] (complete; PIBT as its successor generator), LaCAM* (anytime
 //! improvement), [`pibt`] alone, and [`prioritized`] planning as a baseline. [`adg`] executes a
-//! plan on robots that run late or early; [`bench`] runs MovingAI benchmark files. The per-goal
+//! plan on robots that run late or early; [`bench`](mod@bench) runs MovingAI benchmark files. The per-goal
 //! distance fields ([`DistanceTable`]) are kept exact incrementally when static obstacles
 //! appear or disappear ([`DistanceTable::apply`], a goal-rooted LPA*), for [`adg::repair_with`].
 //!

@@ -234,9 +234,9 @@ fn wrench_reach(
 /// It knows the columns of the coils driven by the currents it was built for (a far one cut
 /// off as zero, as in [`wrench`]), plus any the evaluation produced for free (on a small set
 /// every coil's comes from its column table); [`WrenchColumns::covers`] says whether other
-/// currents drive only coils it knows. A wrench
-/// from it is within [`Magnet::tolerance`] times the largest column force it holds times the
-/// sum of |current| (torque likewise), as [`wrench`]'s.
+/// currents drive only coils it knows. A wrench from it is within [`Magnet::tolerance`] times
+/// the largest column force it holds times the sum of |current| (torque likewise), as
+/// [`wrench`]'s.
 #[derive(Debug, Clone)]
 pub struct WrenchColumns {
     pose: MagnetPose,
@@ -248,7 +248,7 @@ pub struct WrenchColumns {
     /// Held columns in the order the evaluation produced them (the contraction sums in it).
     columns: Vec<(usize, Column)>,
     /// When every column came from its column table: their split at the heading, for
-    /// [`WrenchColumns::turned`].
+    /// [`WrenchColumns::turn`].
     split: Option<TabledSplit>,
 }
 

@@ -973,8 +973,8 @@ impl LoadColumns {
 
 /// The true magnetic wrench on robot `k` of `bodies` (model and true pose of every robot): the
 /// exact field of the currents flowing on its magnet plus the other robots' dipoles. Robot
-/// `k`'s columns in `kept` are used where they are at its pose and hold every driven coil, and
-/// replaced else.
+/// `k`'s columns in `kept` are used where they know every driven coil and are at its pose (or
+/// at its centroid, turned to its heading), and replaced else.
 ///
 /// # Errors
 /// When the field cannot be evaluated.

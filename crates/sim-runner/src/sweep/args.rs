@@ -25,7 +25,7 @@ pub struct SweepArgs {
     /// Worker threads (0: every core).
     #[arg(long, default_value_t = 0)]
     pub jobs: usize,
-    /// Output directory (default: out/sweep/<file stem>).
+    /// Output directory (default: out/sweep/STEM, STEM the scenario file name without extension).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Run only the K-th of N slices of the run list (1 <= K <= N).
