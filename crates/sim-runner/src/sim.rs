@@ -1950,6 +1950,41 @@ mod tests {
         assert!(dropped.is_empty());
     }
 
+    /// The world's kept columns (`LoadColumns`) are invisible: on fig8's tabled rig, a load
+    /// at the same pose with new currents (reused), at a new heading (turned) and at a new
+    /// centroid (fresh) is, bit for bit, the wrench evaluated afresh plus the other robot's.
+    #[test]
+    fn kept_load_columns_give_the_fresh_loads() {
+        let scenario = Scenario::parse(
+            include_str!("../../../scenarios/fig8_three_robots_64coil.ron"),
+            "fig8",
+        )
+        .unwrap();
+        let mut rig = coil_rig(&scenario.coil_system).unwrap();
+        attach_field_tables(&scenario, &mut rig).unwrap();
+        let model =
+            crate::build::robot_model_uncalibrated(crate::scenario::RobotKind::NdFeB).unwrap();
+        let n = rig.coils.len();
+        let a: Vec<f64> = (0..n).map(|i| 0.3 * (i as f64 * 0.7).sin()).collect();
+        let b: Vec<f64> = (0..n).map(|i| 0.2 * (i as f64 * 1.3).cos()).collect();
+        let here = Pose2::new(Vec2::new(0.4e-3, -0.9e-3), 0.2);
+        let other = Pose2::new(Vec2::new(-1.2e-3, 0.5e-3), 1.0);
+        let turned = Pose2::new(here.p_world, 0.25);
+        let moved = Pose2::new(here.p_world + Vec2::new(3e-6, 0.0), 0.25);
+        let kept = LoadColumns::new(2);
+        for (currents, pose) in [(&a, here), (&b, here), (&b, turned), (&a, moved)] {
+            let bodies = [(&model, pose), (&model, other)];
+            let got = magnetic_wrench(&rig, currents, &bodies, 0, &kept).unwrap();
+            let magnet_pose = model.magnet_pose(pose.p_world, pose.heading_rad);
+            let mut want =
+                magfield::wrench(&rig.coils, currents, &model.magnet, &magnet_pose).unwrap();
+            let iw = robot_robot_wrench(&model, other, &model, pose);
+            want.force_world_n += iw.force_world_n;
+            want.torque_world_nm += iw.torque_world_nm;
+            assert_eq!(got, want, "{pose:?}");
+        }
+    }
+
     /// A robot over the 32 x 32 array: the coils pruned from its force rows are most of the
     /// array, each within the tolerance of the largest column, and the rest (and every field
     /// and torque row) are untouched.
