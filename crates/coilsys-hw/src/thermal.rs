@@ -67,6 +67,15 @@ impl ThermalModel {
         (a, b)
     }
 
+    /// The rate of change of the temperature at `temperature_c` under `current_a`, K/s. With
+    /// a constant current the temperature moves monotonically, in this direction, towards the
+    /// steady state (or away, past thermal runaway).
+    #[must_use]
+    pub fn rate_c_per_s(&self, r_ref_ohm: f64, temperature_c: f64, current_a: f64) -> f64 {
+        let (a, b) = self.linear_coefficients(r_ref_ohm, current_a);
+        a + b * temperature_c
+    }
+
     /// Temperature after `dt_s` at a constant `current_a`, starting from `temperature_c`.
     ///
     /// Exact: `T(dt) = T0 + (a + b T0) dt phi(b dt)` with `phi(x) = (e^x - 1) / x`, which is
@@ -154,6 +163,22 @@ mod tests {
         assert!((ss - m.max_c).abs() < 1e-9, "{ss}");
         let t = m.step(2.69, 25.0, i, 1e3 * m.time_constant_s());
         assert!((t - ss).abs() < 1e-9, "{t} vs {ss}");
+    }
+
+    /// The rate is the equation's right-hand side, and its sign says where a step goes.
+    #[test]
+    fn the_rate_is_the_right_hand_side_and_points_the_way() {
+        let m = coil();
+        for &(t, i) in &[(30.0, 0.0), (30.0, 0.5), (90.0, 0.5), (25.0, 1.5)] {
+            let rhs = (m.power_w(2.69, t, i) - (t - m.ambient_c) / m.r_th_k_per_w) / m.c_th_j_per_k;
+            let rate = m.rate_c_per_s(2.69, t, i);
+            assert!(
+                (rate - rhs).abs() <= 1e-12 * rhs.abs().max(1.0),
+                "{rate} vs {rhs}"
+            );
+            let moved = m.step(2.69, t, i, 0.05) - t;
+            assert_eq!(moved > 0.0, rate > 0.0, "t {t} i {i}");
+        }
     }
 
     #[test]

@@ -205,12 +205,21 @@ fn largest_safe_current(
     limit_a: f64,
     hint_sq: Option<f64>,
 ) -> f64 {
-    // Temperature excess over the threshold at the end of the tick for a current sqrt(s): it
-    // rises monotonically with |I|.
+    // Temperature excess over the threshold, the hotter of the end of this substep and the end
+    // of the tick, for a current sqrt(s): it rises monotonically with |I|. One exponential an
+    // evaluation: below the held current the substep's end does not depend on s (computed
+    // once); from it on the current is constant over both, the temperature moves
+    // monotonically, and the hotter end is the tick's when it rises (one step of h + dt) and
+    // the substep's when it falls.
+    let t1_held = model.step(r_ohm, t_c, i_held_a, h);
     let excess = |s: f64| {
         let current = s.sqrt();
-        let t1 = model.step(r_ohm, t_c, current.max(i_held_a), h);
-        (t1 - threshold_c).max(model.step(r_ohm, t1, current, dt_s) - threshold_c)
+        if current <= i_held_a {
+            return (t1_held - threshold_c)
+                .max(model.step(r_ohm, t1_held, current, dt_s) - threshold_c);
+        }
+        let rising = model.rate_c_per_s(r_ohm, t_c, current) >= 0.0;
+        model.step(r_ohm, t_c, current, if rising { h + dt_s } else { h }) - threshold_c
     };
     let full = limit_a * limit_a;
     let width = SAFE_CURRENT_RELATIVE_SQUARED * full;
