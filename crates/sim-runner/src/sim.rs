@@ -961,13 +961,29 @@ pub(crate) fn outcome_label(outcome: AllocationOutcome) -> String {
 /// the world last evaluated every moving robot's load, and the next substep only changes the
 /// currents: its first loads are then contractions of these columns, not new integrals. A
 /// robot held by friction turns, and on a small all-tabled set its columns are turned with it
-/// ([`WrenchColumns::turn`]): in fig8 most robot-ticks are of robots waiting their turn.
-pub(crate) struct LoadColumns(Vec<Mutex<Option<WrenchColumns>>>);
+/// ([`WrenchColumns::turn`]): in fig8 most robot-ticks are of robots waiting their turn. The
+/// other robots' pull is kept too, with the poses it was summed at: at a substep's start no
+/// robot has moved since, and a swarm's 99 dipole interactions per robot are not summed again.
+pub(crate) struct LoadColumns(Vec<Mutex<KeptLoad>>);
+
+/// One robot's kept columns and robot-robot wrench ([`LoadColumns`]).
+#[derive(Default)]
+pub(crate) struct KeptLoad {
+    columns: Option<WrenchColumns>,
+    /// Every robot's pose when `pull` was summed.
+    poses: Vec<Pose2>,
+    /// The other robots' wrench on this one at `poses`.
+    pull: Wrench,
+}
 
 impl LoadColumns {
     /// Empty columns for `robots` robots.
     pub(crate) fn new(robots: usize) -> Self {
-        Self((0..robots).map(|_| Mutex::new(None)).collect())
+        Self(
+            (0..robots)
+                .map(|_| Mutex::new(KeptLoad::default()))
+                .collect(),
+        )
     }
 }
 
@@ -994,25 +1010,35 @@ pub(crate) fn magnetic_wrench(
         .unwrap_or_else(std::sync::PoisonError::into_inner);
     // The columns are reused at the same pose, and turned where only the heading moved (a
     // robot that friction holds still turns under its torque).
-    let reusable = match slot.as_mut().filter(|c| c.covers(currents)) {
+    let reusable = match slot.columns.as_mut().filter(|c| c.covers(currents)) {
         Some(c) if *c.pose() == magnet_pose => true,
         Some(c) => c.turn(&model.magnet, &magnet_pose)?,
         None => false,
     };
-    let mut w = match slot.as_ref().filter(|_| reusable) {
+    let mut w = match slot.columns.as_ref().filter(|_| reusable) {
         Some(c) => c.wrench(currents, &model.magnet)?,
         None => {
             let c = WrenchColumns::new(&rig.coils, currents, &model.magnet, &magnet_pose)?;
             let w = c.wrench(currents, &model.magnet)?;
-            *slot = Some(c);
+            slot.columns = Some(c);
             w
         }
     };
-    for (_, (src, src_pose)) in bodies.iter().enumerate().filter(|(j, _)| *j != k) {
-        let iw = robot_robot_wrench(src, *src_pose, model, pose);
-        w.force_world_n += iw.force_world_n;
-        w.torque_world_nm += iw.torque_world_nm;
+    let same_poses =
+        slot.poses.len() == bodies.len() && slot.poses.iter().zip(bodies).all(|(p, (_, q))| p == q);
+    if !same_poses {
+        let mut pull = Wrench::default();
+        for (_, (src, src_pose)) in bodies.iter().enumerate().filter(|(j, _)| *j != k) {
+            let iw = robot_robot_wrench(src, *src_pose, model, pose);
+            pull.force_world_n += iw.force_world_n;
+            pull.torque_world_nm += iw.torque_world_nm;
+        }
+        slot.poses.clear();
+        slot.poses.extend(bodies.iter().map(|(_, q)| *q));
+        slot.pull = pull;
     }
+    w.force_world_n += slot.pull.force_world_n;
+    w.torque_world_nm += slot.pull.torque_world_nm;
     Ok(w)
 }
 
@@ -1950,9 +1976,10 @@ mod tests {
         assert!(dropped.is_empty());
     }
 
-    /// The world's kept columns (`LoadColumns`) are invisible: on fig8's tabled rig, a load
-    /// at the same pose with new currents (reused), at a new heading (turned) and at a new
-    /// centroid (fresh) is, bit for bit, the wrench evaluated afresh plus the other robot's.
+    /// The world's kept columns and pull (`LoadColumns`) are invisible: on fig8's tabled rig,
+    /// a load at the same pose with new currents (reused), at a new heading (turned), at a new
+    /// centroid (fresh) and beside a robot that moved (the pull summed again) is, bit for bit,
+    /// the wrench evaluated afresh plus the other robot's.
     #[test]
     fn kept_load_columns_give_the_fresh_loads() {
         let scenario = Scenario::parse(
@@ -1972,7 +1999,14 @@ mod tests {
         let turned = Pose2::new(here.p_world, 0.25);
         let moved = Pose2::new(here.p_world + Vec2::new(3e-6, 0.0), 0.25);
         let kept = LoadColumns::new(2);
-        for (currents, pose) in [(&a, here), (&b, here), (&b, turned), (&a, moved)] {
+        let away = Pose2::new(other.p_world + Vec2::new(0.0, 50e-6), 1.0);
+        for (currents, pose, other) in [
+            (&a, here, other),
+            (&b, here, other),
+            (&b, turned, other),
+            (&a, moved, other),
+            (&a, moved, away),
+        ] {
             let bodies = [(&model, pose), (&model, other)];
             let got = magnetic_wrench(&rig, currents, &bodies, 0, &kept).unwrap();
             let magnet_pose = model.magnet_pose(pose.p_world, pose.heading_rad);
