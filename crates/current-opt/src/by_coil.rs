@@ -37,24 +37,6 @@ impl ByCoil {
         self.sort_by_coil(n, &coils, &rows, &vals);
     }
 
-    /// Rebuilds from `other`'s entries with `|a_ri| > floors[r]`.
-    pub(crate) fn build_from(&mut self, other: &Self, floors: &[f64]) {
-        let n = other.ptr.len().saturating_sub(1);
-        let mut coils: Vec<usize> = Vec::new();
-        let (mut rows, mut vals) = (Vec::new(), Vec::new());
-        for i in 0..n {
-            let (r_i, v_i) = other.column(i);
-            for (r, v) in r_i.iter().zip(v_i) {
-                if v.abs() > floors[*r] {
-                    coils.push(i);
-                    rows.push(*r);
-                    vals.push(*v);
-                }
-            }
-        }
-        self.sort_by_coil(n, &coils, &rows, &vals);
-    }
-
     /// The compressed columns of the entries `(rows[k], coils[k], vals[k])`, each coil's rows
     /// in the order given (a stable counting sort).
     fn sort_by_coil(&mut self, n: usize, coils: &[usize], rows: &[usize], vals: &[f64]) {
@@ -76,15 +58,6 @@ impl ByCoil {
             self.val[next[*i]] = *v;
             next[*i] += 1;
         }
-    }
-
-    /// The largest |entry| of each of the `m` rows.
-    pub(crate) fn row_max_abs(&self, m: usize) -> Vec<f64> {
-        let mut out = vec![0.0f64; m];
-        for (r, v) in self.row.iter().zip(&self.val) {
-            out[*r] = out[*r].max(v.abs());
-        }
-        out
     }
 
     /// Entries kept.
@@ -170,13 +143,9 @@ mod tests {
                 assert!((gram[r * m + c] - dense).abs() <= 1e-15 * dense.abs().max(1.0));
             }
         }
-        // A floor drops the tiny entry, from the dense matrix or from the kept entries.
-        let mut floored = ByCoil::default();
-        floored.build_from(&by, &[0.0, 1e-6, 0.0]);
-        assert_eq!(floored.nnz(), 6);
-        assert_eq!(floored.column(3), (&[0usize][..], &[0.5][..]));
+        // A floor drops the tiny entry.
         by.build(&a, m, n, &[0.0, 1e-6, 0.0]);
         assert_eq!(by.nnz(), 6);
-        assert_eq!(by.row_max_abs(3), vec![2.0, 3.0, 4.0]);
+        assert_eq!(by.column(3), (&[0usize][..], &[0.5][..]));
     }
 }

@@ -208,34 +208,12 @@ impl DualNewton {
         self.raw_valid = false;
         self.factor_valid = false;
         self.truncated = m >= SPARSE_NEWTON_MIN_ROWS && !self.exact_newton;
-        // Counted first (a read of `A` that stops at the cap): a dense swarm's `A` is not
-        // copied.
-        self.by_coil = m >= SPARSE_NEWTON_MIN_ROWS && !self.dense_products && {
-            let cap = (BY_COIL_MAX_DENSITY * (m * n) as f64) as usize;
-            let mut nonzeros = 0usize;
-            for chunk in p.a[..m * n].chunks(n) {
-                nonzeros += chunk.iter().filter(|v| **v != 0.0).count();
-                if nonzeros > cap {
-                    break;
-                }
-            }
-            nonzeros <= cap
-        };
-        if self.by_coil {
-            self.nz.build(p.a, m, n, &vec![0.0; m]);
-        }
+        // The products go by coil from the second Newton step on: a warm start usually lands
+        // in one, and counting and sorting the nonzeros costs more than one step saves.
+        self.by_coil = false;
+        let by_coil_later = m >= SPARSE_NEWTON_MIN_ROWS && !self.dense_products;
         if self.truncated {
-            if self.by_coil {
-                let floors: Vec<f64> = self
-                    .nz
-                    .row_max_abs(m)
-                    .iter()
-                    .map(|v| SPARSE_NEWTON_DROP * v)
-                    .collect();
-                self.sig.build_from(&self.nz, &floors);
-            } else {
-                self.build_significant(p);
-            }
+            self.build_significant(p);
         }
         self.iterations = 0;
         self.gram_builds = 0;
@@ -337,6 +315,12 @@ impl DualNewton {
                 return KernelStatus::Stalled;
             }
             self.iterations += 1;
+            if by_coil_later && self.iterations == 2 {
+                self.by_coil = sparse_enough(p);
+                if self.by_coil {
+                    self.nz.build(p.a, m, n, &vec![0.0; m]);
+                }
+            }
 
             self.factor_gram(p, eps);
             self.step.copy_from_slice(&self.r);
@@ -812,6 +796,20 @@ fn evaluate(
         g - 0.5 * p.sigma * lam_sq,
         magnitude + 0.5 * p.sigma * lam_sq,
     )
+}
+
+/// Whether at most [`BY_COIL_MAX_DENSITY`] of `p.a` is nonzero (counted row by row, stopping
+/// at the cap: a dense swarm's `A` is read once at most, and not copied).
+fn sparse_enough(p: &KernelProblem<'_>) -> bool {
+    let cap = (BY_COIL_MAX_DENSITY * (p.m * p.n) as f64) as usize;
+    let mut nonzeros = 0usize;
+    for row in p.a[..p.m * p.n].chunks(p.n) {
+        nonzeros += row.iter().filter(|v| **v != 0.0).count();
+        if nonzeros > cap {
+            return false;
+        }
+    }
+    true
 }
 
 /// The entries the Newton matrix is built from by coil: the significant ones `sig` when
