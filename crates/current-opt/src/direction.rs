@@ -80,14 +80,9 @@ impl DirectionPreserving {
     /// Allocates for an already stacked problem.
     #[must_use]
     pub fn allocate_problem(&mut self, problem: &StackedProblem) -> Allocation {
-        self.core.prepare(problem);
-        if self.core.solve_scaled(problem, 1.0, true) == KernelStatus::Converged {
+        if let Some(exact) = self.core.exact(problem) {
             self.iterations = self.core.kernel.iterations;
-            return allocation_of(
-                problem,
-                self.core.kernel.x.clone(),
-                AllocationOutcome::Exact,
-            );
+            return exact;
         }
         if problem.n_rows() >= KERNEL_ONLY_MIN_ROWS {
             return self.search_with_the_kernel(problem);

@@ -40,6 +40,14 @@ pub(crate) struct MinPowerCore {
 }
 
 impl MinPowerCore {
+    /// The demand as asked, exactly, at minimum power, if it is reachable (warm from the last
+    /// solve); `problem` prepared either way. Every allocator tries this first.
+    pub(crate) fn exact(&mut self, problem: &StackedProblem) -> Option<Allocation> {
+        self.prepare(problem);
+        (self.solve_scaled(problem, 1.0, true) == KernelStatus::Converged)
+            .then(|| allocation_of(problem, self.kernel.x.clone(), AllocationOutcome::Exact))
+    }
+
     /// Prepares the row-normalised copy of `problem` (call once per problem).
     pub(crate) fn prepare(&mut self, problem: &StackedProblem) {
         problem.normalised_into(&mut self.scale, &mut self.a_n, &mut self.d_n);
@@ -264,9 +272,8 @@ pub(crate) fn solve_min_power(
     problem: &StackedProblem,
     fallback: InfeasiblePolicy,
 ) -> Allocation {
-    core.prepare(problem);
-    if core.solve_scaled(problem, 1.0, true) == KernelStatus::Converged {
-        return allocation_of(problem, core.kernel.x.clone(), AllocationOutcome::Exact);
+    if let Some(exact) = core.exact(problem) {
+        return exact;
     }
     match fallback {
         InfeasiblePolicy::Hold => allocation_of(

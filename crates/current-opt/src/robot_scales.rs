@@ -186,16 +186,11 @@ impl RobotScales {
         self.fell_back = false;
         self.iterations = 0;
         if self.crowded.take() != Some(problem.n_robots) {
-            self.core.prepare(problem);
-            if self.core.solve_scaled(problem, 1.0, true) == KernelStatus::Converged {
-                self.iterations = self.core.kernel.iterations;
-                return allocation_of(
-                    problem,
-                    self.core.kernel.x.clone(),
-                    AllocationOutcome::Exact,
-                );
-            }
+            let exact = self.core.exact(problem);
             self.iterations = self.core.kernel.iterations;
+            if let Some(exact) = exact {
+                return exact;
+            }
         }
         let mut augmented = std::mem::take(&mut self.augmented);
         self.costs = self.robot_costs(problem.n_robots);
