@@ -248,6 +248,17 @@ pub(crate) enum Reach {
     Cutoff,
 }
 
+/// A finite pose and magnetisation, as every column evaluation needs.
+fn check_input(pose: &MagnetPose, m_world: Vec3) -> Result<(), FieldError> {
+    pose.check()?;
+    if !m_world.is_finite() {
+        return Err(FieldError::NonFinite {
+            what: "magnetisation".into(),
+        });
+    }
+    Ok(())
+}
+
 /// Every coil's column at `pose` for magnetisation `m_world` from the column tables, as
 /// [`columns`] takes them on a small all-tabled set, with their split at the heading
 /// ([`TabledSplit`]); `None` where [`columns`] would not take every column from a table.
@@ -260,12 +271,7 @@ pub(crate) fn tabled_columns(
     pose: &MagnetPose,
     m_world: Vec3,
 ) -> Result<Option<(TabledSplit, Vec<Column>)>, FieldError> {
-    pose.check()?;
-    if !m_world.is_finite() {
-        return Err(FieldError::NonFinite {
-            what: "magnetisation".into(),
-        });
-    }
+    check_input(pose, m_world)?;
     if !coils.has_column_tables() {
         return Ok(None);
     }
@@ -289,12 +295,7 @@ pub(crate) fn turned_columns(
     pose: &MagnetPose,
     m_world: Vec3,
 ) -> Result<Option<Vec<Column>>, FieldError> {
-    pose.check()?;
-    if !m_world.is_finite() {
-        return Err(FieldError::NonFinite {
-            what: "magnetisation".into(),
-        });
-    }
+    check_input(pose, m_world)?;
     if pose.p_world != split.served.p_world || *magnet.body() != split.served.body {
         return Ok(None);
     }
@@ -364,12 +365,7 @@ pub(crate) fn columns(
     reach: Reach,
     emit: &mut impl FnMut(usize, &Column),
 ) -> Result<(), FieldError> {
-    pose.check()?;
-    if !m_world.is_finite() {
-        return Err(FieldError::NonFinite {
-            what: "magnetisation".into(),
-        });
-    }
+    check_input(pose, m_world)?;
     let p = pose.p_world;
     let moment = m_world * magnet.volume_m3();
     let (faces, rho_mag) = match *magnet.body() {
@@ -903,8 +899,8 @@ fn serving_table<'a>(
 ) -> Option<(&'a ColumnTable, f64)> {
     let z = p.z - coils.coils()[i].center_world().z;
     coils
-        .column_tables(i)
-        .find_map(|t| Some((t, t.serves(&q.body, q.m_body, z)?)))
+        .column_table_ids(i)
+        .find_map(|(_, t)| Some((&**t, t.serves(&q.body, q.m_body, z)?)))
 }
 
 /// The bounds on `t`'s force, torque and field at magnetisation `factor` times its own.

@@ -278,16 +278,6 @@ impl CoilSet {
         self.column_tables = ColumnTables::default();
     }
 
-    /// The column tables coil `i` may use.
-    pub(crate) fn column_tables(&self, i: usize) -> impl Iterator<Item = &ColumnTable> {
-        self.column_tables
-            .per_coil
-            .get(i)
-            .into_iter()
-            .flatten()
-            .map(|&id| &*self.column_tables.tables[id])
-    }
-
     /// The column tables coil `i` may use, with their ids in the set (shared tables share an
     /// id).
     pub(crate) fn column_table_ids(
