@@ -99,9 +99,6 @@ impl StackedProblem {
                     act.n_coils()
                 )));
             }
-            if !act.is_finite() {
-                return Err(non_finite(format!("robot {k}: actuation")));
-            }
             for (t, &(kind, value)) in robot.targets.iter().enumerate() {
                 if !value.is_finite() {
                     return Err(non_finite(format!("robot {k}: target {kind:?}")));
@@ -109,9 +106,15 @@ impl StackedProblem {
                 if robot.targets[..t].iter().any(|(other, _)| *other == kind) {
                     return Err(shape(format!("robot {k}: target {kind:?} given twice")));
                 }
-                let row = act
-                    .row_of(kind)
+                let r = act
+                    .row_index(kind)
                     .ok_or_else(|| shape(format!("robot {k}: target {kind:?} not in actuation")))?;
+                // Only the rows the problem uses are checked: a swarm's actuations carry rows
+                // (torques, the field's other components) no target asks for.
+                if !act.row_is_finite(r) {
+                    return Err(non_finite(format!("robot {k}: actuation row {kind:?}")));
+                }
+                let row = act.row(r);
                 self.a.extend_from_slice(row);
                 self.d.push(value);
                 self.kinds.push(kind);

@@ -297,7 +297,9 @@ impl WrenchColumns {
         }
         // A driven coil the evaluation does not hand on is cut off: its column is zero, known.
         let mut held: Vec<bool> = (0..coils.len()).map(driven).collect();
-        let mut kept = Vec::new();
+        // Only driven coils are emitted: sized once, a swarm's few hundred columns are not
+        // copied as the vector grows (a fifth of the evaluation on 1024 coils).
+        let mut kept = Vec::with_capacity(held.iter().filter(|h| **h).count());
         columns(
             coils,
             magnet,

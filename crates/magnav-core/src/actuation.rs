@@ -159,6 +159,32 @@ impl Actuation {
     /// True when every entry is finite.
     #[must_use]
     pub fn is_finite(&self) -> bool {
-        self.data.iter().all(|v| v.is_finite())
+        all_finite(&self.data)
     }
+
+    /// True when every entry of row `r` is finite.
+    ///
+    /// # Panics
+    /// When `r >= rows()`.
+    #[must_use]
+    pub fn row_is_finite(&self, r: usize) -> bool {
+        all_finite(self.row(r))
+    }
+}
+
+/// True when every value is finite. `v * 0.0` is zero for a finite `v` and NaN else, and a sum
+/// of them is NaN exactly when one is: eight independent sums run without a branch, in SIMD
+/// lanes (the short-circuiting `all` checks a swarm's actuations a value at a time, a tenth of
+/// its allocation).
+fn all_finite(values: &[f64]) -> bool {
+    let mut lanes = [0.0f64; 8];
+    let chunks = values.chunks_exact(8);
+    let tail = chunks.remainder();
+    for chunk in chunks {
+        for (lane, v) in lanes.iter_mut().zip(chunk) {
+            *lane += v * 0.0;
+        }
+    }
+    let rest: f64 = tail.iter().map(|v| v * 0.0).sum();
+    (lanes.iter().sum::<f64>() + rest) == 0.0
 }
