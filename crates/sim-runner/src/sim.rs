@@ -15,13 +15,13 @@
 //! The controller only sees tracker output; the world only uses the currents actually applied.
 
 use std::collections::BTreeSet;
-use std::sync::Mutex;
+use std::sync::{Mutex, OnceLock};
 
 use controller::{
     AlphaBeta, AlphaBetaFilter, AppliedLoads, MeasurementFilter, PidConfig, PidController,
     PlantModel, suggest_config,
 };
-use magfield::{CoilSet, MagnetState, Wrench, WrenchColumns, actuation, magnet_interaction};
+use magfield::{CoilSet, Wrench, WrenchColumns, actuation};
 use magnav_core::{
     Actuation, AllocationOutcome, AllocationRequest, Cell, CellChange, ControlInput, Controller,
     CurrentAllocator, Planner, Pose2, RobotDemand, RobotState, RowKind, Vec2, Vec3,
@@ -523,41 +523,76 @@ fn scaled_to_capacity(
 }
 
 /// The magnetic force and torque robot `src` exerts on robot `dst` (point dipoles).
-///
-/// Without a contact model the bodies can overlap in the simulation, where the dipole-dipole
-/// force (which grows as 1/r^4) would fling them apart; the separation used is never less than
-/// the distance at which the bodies would touch, which is as close as real bodies get.
+#[cfg(test)]
 fn robot_robot_wrench(
     src: &RobotModel,
     src_pose: Pose2,
     dst: &RobotModel,
     dst_pose: Pose2,
 ) -> magfield::Wrench {
-    let touch = 0.5 * (src.size_m.x.min(src.size_m.y) + dst.size_m.x.min(dst.size_m.y));
-    let r = dst_pose.p_world - src_pose.p_world;
-    let p_src = if r.length() < touch {
-        let dir = if r.length() > 0.0 {
-            r / r.length()
+    RobotDipole::of(src, src_pose).pull_on(&RobotDipole::of(dst, dst_pose))
+}
+
+/// A robot's magnet as the point dipole the robot-robot forces use: the moment of its
+/// actuation magnetisation (it does not depend on where the body is), at its centroid.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RobotDipole {
+    p_world: Vec2,
+    z_m: f64,
+    moment_world: Vec3,
+    /// The body's narrower side, m.
+    width_m: f64,
+}
+
+impl RobotDipole {
+    pub(crate) fn of(model: &RobotModel, pose: Pose2) -> Self {
+        let magnet_pose = model.magnet_pose(pose.p_world, pose.heading_rad);
+        Self {
+            p_world: pose.p_world,
+            z_m: model.magnet_z_m,
+            moment_world: model.magnet.actuation_magnetization_world(&magnet_pose)
+                * model.interaction_magnet.volume_m3(),
+            width_m: model.size_m.x.min(model.size_m.y),
+        }
+    }
+
+    /// Every robot's dipole, each computed once: a swarm's pair sums then take a dipole field
+    /// per pair, not two poses and two rotations.
+    pub(crate) fn all(bodies: &[(&RobotModel, Pose2)]) -> Vec<Self> {
+        bodies.iter().map(|(m, p)| Self::of(m, *p)).collect()
+    }
+
+    /// The force and torque (about `dst`'s centroid) this dipole exerts on `dst`, as
+    /// [`magfield::magnet_interaction`] of the two point dipoles.
+    ///
+    /// Without a contact model the bodies can overlap in the simulation, where the
+    /// dipole-dipole force (which grows as 1/r^4) would fling them apart; the separation used
+    /// is never less than the distance at which the bodies would touch, which is as close as
+    /// real bodies get.
+    fn pull_on(&self, dst: &Self) -> magfield::Wrench {
+        let touch = 0.5 * (self.width_m + dst.width_m);
+        let r = dst.p_world - self.p_world;
+        let p_src = if r.length() < touch {
+            let dir = if r.length() > 0.0 {
+                r / r.length()
+            } else {
+                Vec2::X
+            };
+            dst.p_world - dir * touch
         } else {
-            Vec2::X
+            self.p_world
         };
-        dst_pose.p_world - dir * touch
-    } else {
-        src_pose.p_world
-    };
-    let sp = src.magnet_pose(p_src, src_pose.heading_rad);
-    let dp = dst.magnet_pose(dst_pose.p_world, dst_pose.heading_rad);
-    let source = MagnetState {
-        magnet: &src.interaction_magnet,
-        pose: sp,
-        magnetization_world: src.magnet.actuation_magnetization_world(&sp),
-    };
-    let target = MagnetState {
-        magnet: &dst.interaction_magnet,
-        pose: dp,
-        magnetization_world: dst.magnet.actuation_magnetization_world(&dp),
-    };
-    magnet_interaction(&source, &target).unwrap_or_default()
+        let r_world = dst.p_world.extend(dst.z_m) - p_src.extend(self.z_m);
+        // Only a non-finite pose fails here (the separation is at least `touch`).
+        let Ok(s) = magfield::dipole_field(self.moment_world, r_world) else {
+            return magfield::Wrench::default();
+        };
+        let f = s.grad * dst.moment_world;
+        magfield::Wrench {
+            force_world_n: f,
+            torque_world_nm: dst.moment_world.cross(s.b),
+        }
+    }
 }
 
 /// The point of the polyline `path` nearest to `p`: its distance from `p` and its arc length
@@ -937,11 +972,11 @@ pub(crate) fn feed_forward_robot_robot(
     if bodies.len() < 2 {
         return;
     }
+    let dipoles = RobotDipole::all(bodies);
     for (k, demand) in demands.iter_mut().enumerate() {
-        let (dst, dst_pose) = bodies[k];
         let mut known = Vec3::ZERO;
-        for (_, (src, src_pose)) in bodies.iter().enumerate().filter(|(j, _)| *j != k) {
-            known += robot_robot_wrench(src, *src_pose, dst, dst_pose).force_world_n;
+        for (_, src) in dipoles.iter().enumerate().filter(|(j, _)| *j != k) {
+            known += src.pull_on(&dipoles[k]).force_world_n;
         }
         current_opt::subtract_feed_forward(demand, known);
     }
@@ -999,7 +1034,7 @@ pub(crate) fn magnetic_wrench(
     currents: &[f64],
     bodies: &[(&RobotModel, Pose2)],
     k: usize,
-    kept: &LoadColumns,
+    (kept, dipoles): (&LoadColumns, &OnceLock<Vec<RobotDipole>>),
 ) -> Result<magfield::Wrench, magnav_core::FieldError> {
     let (model, pose) = bodies[k];
     let magnet_pose = model.magnet_pose(pose.p_world, pose.heading_rad);
@@ -1028,8 +1063,9 @@ pub(crate) fn magnetic_wrench(
         slot.poses.len() == bodies.len() && slot.poses.iter().zip(bodies).all(|(p, (_, q))| p == q);
     if !same_poses {
         let mut pull = Wrench::default();
-        for (_, (src, src_pose)) in bodies.iter().enumerate().filter(|(j, _)| *j != k) {
-            let iw = robot_robot_wrench(src, *src_pose, model, pose);
+        let dipoles = dipoles.get_or_init(|| RobotDipole::all(bodies));
+        for (_, src) in dipoles.iter().enumerate().filter(|(j, _)| *j != k) {
+            let iw = src.pull_on(&dipoles[k]);
             pull.force_world_n += iw.force_world_n;
             pull.torque_world_nm += iw.torque_world_nm;
         }
@@ -1052,8 +1088,10 @@ pub(crate) fn refresh_robot_loads(
     (t_s, kept): (f64, &LoadColumns),
 ) -> Result<(), SimError> {
     let which: Vec<usize> = (0..bodies.len()).filter(|&k| stale[k]).collect();
+    // Summed once for every robot whose pull is stale.
+    let dipoles = OnceLock::new();
     let fresh = per_robot(which.len(), |j| {
-        magnetic_wrench(rig, currents, bodies, which[j], kept)
+        magnetic_wrench(rig, currents, bodies, which[j], (kept, &dipoles))
     })
     .map_err(|e| SimError::Runtime {
         t_s,
@@ -2008,7 +2046,8 @@ mod tests {
             (&a, moved, away),
         ] {
             let bodies = [(&model, pose), (&model, other)];
-            let got = magnetic_wrench(&rig, currents, &bodies, 0, &kept).unwrap();
+            let got =
+                magnetic_wrench(&rig, currents, &bodies, 0, (&kept, &OnceLock::new())).unwrap();
             let magnet_pose = model.magnet_pose(pose.p_world, pose.heading_rad);
             let mut want =
                 magfield::wrench(&rig.coils, currents, &model.magnet, &magnet_pose).unwrap();
@@ -2016,6 +2055,50 @@ mod tests {
             want.force_world_n += iw.force_world_n;
             want.torque_world_nm += iw.torque_world_nm;
             assert_eq!(got, want, "{pose:?}");
+        }
+    }
+
+    /// The robot-robot pull from dipoles computed once is, bit for bit, the interaction of the
+    /// two point-dipole magnets posed afresh, for hard and soft robots at headings and
+    /// separations all round; where the bodies overlap, the source sits at touching distance.
+    #[test]
+    fn dipole_pull_is_the_point_dipoles_interaction() {
+        use crate::scenario::RobotKind;
+        for kind in [RobotKind::NdFeB, RobotKind::NickelSu8] {
+            let model = crate::build::robot_model_uncalibrated(kind).unwrap();
+            let interaction = |src: Pose2, dst: Pose2| {
+                let state = |p: Pose2| {
+                    let pose = model.magnet_pose(p.p_world, p.heading_rad);
+                    magfield::MagnetState {
+                        magnet: &model.interaction_magnet,
+                        pose,
+                        magnetization_world: model.magnet.actuation_magnetization_world(&pose),
+                    }
+                };
+                magfield::magnet_interaction(&state(src), &state(dst)).unwrap()
+            };
+            let dst = Pose2::new(Vec2::new(0.1e-3, -0.2e-3), 0.3);
+            for k in 0..24 {
+                let angle = f64::from(k) * 0.61;
+                let d = 0.3e-3 * (1.0 + f64::from(k % 5));
+                let src = Pose2::new(
+                    dst.p_world + Vec2::new(angle.cos(), angle.sin()) * d,
+                    f64::from(k) * 0.37,
+                );
+                let got = RobotDipole::of(&model, src).pull_on(&RobotDipole::of(&model, dst));
+                let want = interaction(src, dst);
+                assert_eq!(got.force_world_n, want.force_world_n, "{kind:?} {k}");
+                assert_eq!(got.torque_world_nm, want.torque_world_nm, "{kind:?} {k}");
+            }
+            // Overlapping: the pull is that of the source moved out to touching distance.
+            let touch = model.size_m.x.min(model.size_m.y);
+            let src = Pose2::new(dst.p_world + Vec2::new(0.2 * touch, 0.0), 1.1);
+            let at_touch = Pose2::new(dst.p_world + Vec2::new(touch, 0.0), 1.1);
+            let got = RobotDipole::of(&model, src).pull_on(&RobotDipole::of(&model, dst));
+            let want = interaction(at_touch, dst);
+            let scale = want.force_world_n.length();
+            assert!(scale > 0.0);
+            assert!((got.force_world_n - want.force_world_n).length() <= 1e-12 * scale);
         }
     }
 
