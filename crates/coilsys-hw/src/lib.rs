@@ -54,7 +54,7 @@ pub use safety::{SafetyConfig, SafetyEvent, SafetyEventKind, SafetyGuard, TripCa
 #[cfg(feature = "serial")]
 pub use serial_driver::{SerialDriver, SerialDriverConfig, SerialStream, SerialTransport};
 pub use session::{LinkConfig, LinkStats, ProtocolDriver, fresh_session_id};
-pub use sim_driver::{SimDriver, SimDriverConfig, first_order_mean, first_order_step};
+pub use sim_driver::{LagFactors, SimDriver, SimDriverConfig, first_order_mean, first_order_step};
 pub use sim_tracker::{SimTracker, TrackerConfig};
 pub use tcp_driver::{TcpDriver, TcpDriverConfig};
 pub use thermal::ThermalModel;

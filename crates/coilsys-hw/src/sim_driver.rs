@@ -50,20 +50,7 @@ impl SimDriverConfig {
 /// the step (what heats the coil), both exact for a constant target.
 #[must_use]
 pub fn first_order_step(current_a: f64, target_a: f64, tau_s: f64, dt_s: f64) -> (f64, f64) {
-    if dt_s <= 0.0 {
-        return (current_a, current_a * current_a);
-    }
-    if tau_s <= 0.0 {
-        return (target_a, target_a * target_a);
-    }
-    let d0 = current_a - target_a;
-    let x = dt_s / tau_s;
-    let decay = (-x).exp();
-    // I(t) = Ic + d0 e^{-t/tau}; integrate I^2 over [0, dt] and divide by dt.
-    let m1 = -(-x).exp_m1() / x;
-    let m2 = -(-2.0 * x).exp_m1() / (2.0 * x);
-    let mean_sq = target_a * target_a + 2.0 * target_a * d0 * m1 + d0 * d0 * m2;
-    (target_a + d0 * decay, mean_sq.max(0.0))
+    LagFactors::new(tau_s, dt_s).step(current_a, target_a)
 }
 
 /// The mean current over `dt_s` of a first-order lag from `current_a` towards `target_a`, A:
@@ -71,16 +58,88 @@ pub fn first_order_step(current_a: f64, target_a: f64, tau_s: f64, dt_s: f64) ->
 /// Exact for a constant target; `target_a` at `tau_s <= 0`, `current_a` at `dt_s <= 0`.
 #[must_use]
 pub fn first_order_mean(current_a: f64, target_a: f64, tau_s: f64, dt_s: f64) -> f64 {
-    if dt_s <= 0.0 {
-        return current_a;
+    LagFactors::new(tau_s, dt_s).mean(current_a, target_a)
+}
+
+/// The exponentials of a first-order lag of time constant `tau_s` over `dt_s`: computed once,
+/// they serve every coil of that time constant ([`first_order_step`] and [`first_order_mean`]
+/// of each, bit for bit, for three exponentials fewer per coil; identical coils share them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LagFactors {
+    tau_s: f64,
+    dt_s: f64,
+    /// e^{-x}, x = dt / tau.
+    decay: f64,
+    /// (1 - e^{-x}) / x: the mean of e^{-t/tau} over the step.
+    m1: f64,
+    /// (1 - e^{-2x}) / 2x: the mean of e^{-2t/tau}.
+    m2: f64,
+}
+
+impl LagFactors {
+    /// The factors of a lag of time constant `tau_s` over `dt_s` (none are needed, and none
+    /// computed, at `dt_s <= 0` or `tau_s <= 0`).
+    #[must_use]
+    pub fn new(tau_s: f64, dt_s: f64) -> Self {
+        let (mut decay, mut m1, mut m2) = (1.0, 1.0, 1.0);
+        if dt_s > 0.0 && tau_s > 0.0 {
+            let x = dt_s / tau_s;
+            decay = (-x).exp();
+            // (1 - e^{-x}) / x, with no cancellation for small x.
+            m1 = -(-x).exp_m1() / x;
+            m2 = -(-2.0 * x).exp_m1() / (2.0 * x);
+        }
+        Self {
+            tau_s,
+            dt_s,
+            decay,
+            m1,
+            m2,
+        }
     }
-    if tau_s <= 0.0 {
-        return target_a;
+
+    /// The time constant these are for, s.
+    #[must_use]
+    pub fn tau_s(&self) -> f64 {
+        self.tau_s
     }
-    let x = dt_s / tau_s;
-    // (1 - e^{-x}) / x, with no cancellation for small x.
-    let m1 = -(-x).exp_m1() / x;
-    target_a + (current_a - target_a) * m1
+
+    /// As [`first_order_step`].
+    #[must_use]
+    pub fn step(&self, current_a: f64, target_a: f64) -> (f64, f64) {
+        if self.dt_s <= 0.0 {
+            return (current_a, current_a * current_a);
+        }
+        if self.tau_s <= 0.0 {
+            return (target_a, target_a * target_a);
+        }
+        let d0 = current_a - target_a;
+        // I(t) = Ic + d0 e^{-t/tau}; integrate I^2 over [0, dt] and divide by dt.
+        let mean_sq = target_a * target_a + 2.0 * target_a * d0 * self.m1 + d0 * d0 * self.m2;
+        (target_a + d0 * self.decay, mean_sq.max(0.0))
+    }
+
+    /// As [`first_order_mean`].
+    #[must_use]
+    pub fn mean(&self, current_a: f64, target_a: f64) -> f64 {
+        if self.dt_s <= 0.0 {
+            return current_a;
+        }
+        if self.tau_s <= 0.0 {
+            return target_a;
+        }
+        target_a + (current_a - target_a) * self.m1
+    }
+
+    /// These factors if they are for `tau_s` (over the same step), else new ones.
+    #[must_use]
+    pub fn for_tau(self, tau_s: f64) -> Self {
+        if self.tau_s == tau_s {
+            self
+        } else {
+            Self::new(tau_s, self.dt_s)
+        }
+    }
 }
 
 /// A simulated driver. `apply(t, I)` first advances the coils from the previous call to `t`
@@ -175,13 +234,10 @@ impl SimDriver {
         if t_s.is_finite() {
             self.t_s = Some(t_s);
         }
+        let mut lag = LagFactors::new(f64::NAN, dt);
         for i in 0..self.current_a.len() {
-            let (next, mean_sq) = first_order_step(
-                self.current_a[i],
-                self.commanded_a[i],
-                self.config.tau_s[i],
-                dt,
-            );
+            lag = lag.for_tau(self.config.tau_s[i]);
+            let (next, mean_sq) = lag.step(self.current_a[i], self.commanded_a[i]);
             self.current_a[i] = next;
             if let Some(model) = self.config.thermal.get(i) {
                 self.temperature_c[i] = model.step(
@@ -293,6 +349,31 @@ impl CoilDriver for SimDriver {
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Factors carried from one coil to the next are the next coil's own: equal time
+        /// constants share them, a different one gets fresh ones, and each coil's lag is, bit
+        /// for bit, what it would be alone (zero and negative steps and time constants too).
+        #[test]
+        fn carried_lag_factors_are_each_coils_own(
+            taus in prop::collection::vec(prop_oneof![Just(2e-4), Just(5e-4), Just(0.0), 1e-6..1e-2f64], 1..8),
+            dt in prop_oneof![Just(0.0), Just(-1e-3), 1e-5..1e-1f64],
+            c in -2.0..2.0f64,
+            t in -2.0..2.0f64,
+        ) {
+            let mut lag = LagFactors::new(f64::NAN, dt);
+            for &tau in &taus {
+                lag = lag.for_tau(tau);
+                prop_assert_eq!(lag, LagFactors::new(tau, dt));
+                let (alone_i, alone_sq) = first_order_step(c, t, tau, dt);
+                let (i, sq) = lag.step(c, t);
+                prop_assert_eq!(i.to_bits(), alone_i.to_bits());
+                prop_assert_eq!(sq.to_bits(), alone_sq.to_bits());
+                prop_assert_eq!(lag.mean(c, t).to_bits(), first_order_mean(c, t, tau, dt).to_bits());
+            }
+        }
+    }
 
     fn one_coil(tau: f64) -> SimDriver {
         SimDriver::new(SimDriverConfig {

@@ -9,10 +9,7 @@
 //! ([`HardwareLoop::limits_for_next_tick`]): the guard then never has to intervene, and if it does
 //! (a bug, a model mismatch) that is an event in the log.
 
-use coilsys_hw::{
-    SafetyConfig, SafetyEvent, SafetyGuard, SimDriver, SimDriverConfig, first_order_mean,
-    first_order_step,
-};
+use coilsys_hw::{LagFactors, SafetyConfig, SafetyEvent, SafetyGuard, SimDriver, SimDriverConfig};
 use magnav_core::{CoilDriver, CoilLimits};
 
 use crate::build::CoilRig;
@@ -68,15 +65,14 @@ impl HardwareLoop {
     /// tick on the last tick's currents (`regression_the_first_substep_flows_the_new_command`).
     #[must_use]
     pub fn over_substep(&self, start_a: &[f64], h_s: f64) -> (Vec<f64>, Vec<f64>) {
+        let mut lag = LagFactors::new(f64::NAN, h_s);
         start_a
             .iter()
             .zip(self.guard.sent_a())
             .zip(&self.tau_s)
             .map(|((&i0, &target), &tau)| {
-                (
-                    first_order_mean(i0, target, tau, h_s),
-                    first_order_step(i0, target, tau, h_s).1,
-                )
+                lag = lag.for_tau(tau);
+                (lag.mean(i0, target), lag.step(i0, target).1)
             })
             .unzip()
     }
