@@ -1,7 +1,8 @@
 //! Tiny dense kernels for the m x m systems (m = 3 .. 30) of the dual Newton method.
 //!
 //! Hand-written because the systems are so small that a general library's dispatch costs more
-//! than the arithmetic.
+//! than the arithmetic. A swarm's systems of hundreds of rows are factored by faer instead
+//! ([`crate::cholesky`]).
 
 /// Dot product with four independent accumulators, so that the compiler can keep the reduction in
 /// SIMD registers (a single running sum is a serial dependency chain it may not reorder).

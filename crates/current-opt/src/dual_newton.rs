@@ -17,9 +17,8 @@
 //! the optimum exactly (the dual is quadratic on that piece). See docs/allocation.md.
 
 use crate::by_coil::ByCoil;
-use crate::dense::{
-    axpy, box_support, cholesky_in_place, cholesky_solve, dot, max_abs, weighted_sq_norm,
-};
+use crate::cholesky::Cholesky;
+use crate::dense::{axpy, box_support, dot, max_abs, weighted_sq_norm};
 
 /// Iteration cap; healthy problems take 1 to 10 steps.
 const MAX_ITERATIONS: usize = 100;
@@ -119,7 +118,7 @@ pub(crate) struct DualNewton {
     /// Lower triangle of `A D H^-1 A^T` for the free set in `gram_free` (no regularisation).
     gram_raw: Vec<f64>,
     /// Cholesky factor of `gram_raw + (sigma + eps) I`.
-    gram: Vec<f64>,
+    factor: Cholesky,
     /// The free set `gram_raw` describes.
     gram_free: Vec<bool>,
     /// Whether the Newton matrix is built from the significant entries (`sig_*`) only (at the
@@ -201,8 +200,6 @@ impl DualNewton {
         self.h_inv.extend(p.h.iter().map(|h| 1.0 / h));
         self.gram_raw.clear();
         self.gram_raw.resize(m * m, 0.0);
-        self.gram.clear();
-        self.gram.resize(m * m, 0.0);
         self.gram_free.clear();
         self.gram_free.resize(n, false);
         self.raw_valid = false;
@@ -324,7 +321,7 @@ impl DualNewton {
 
             self.factor_gram(p, eps);
             self.step.copy_from_slice(&self.r);
-            cholesky_solve(&self.gram, m, &mut self.step);
+            self.factor.solve(&mut self.step);
             let slope: f64 = self.r.iter().zip(&self.step).map(|(a, b)| a * b).sum();
 
             let mut t = 1.0;
@@ -622,11 +619,7 @@ impl DualNewton {
             self.raw_valid = true;
         }
         self.gram_builds += 1;
-        for a in 0..m {
-            self.gram[a * m..a * m + a + 1].copy_from_slice(&self.gram_raw[a * m..a * m + a + 1]);
-            self.gram[a * m + a] += p.sigma + eps;
-        }
-        cholesky_in_place(&mut self.gram, m, eps);
+        self.factor.factor(&self.gram_raw, m, p.sigma + eps, eps);
         self.factor_valid = true;
     }
 
@@ -647,7 +640,7 @@ impl DualNewton {
         }
         for _ in 0..3 {
             self.step.copy_from_slice(&self.r);
-            cholesky_solve(&self.gram, m, &mut self.step);
+            self.factor.solve(&mut self.step);
             self.transposed_product_of_step(p);
             self.trial_x.copy_from_slice(&self.x);
             let mut inside = true;

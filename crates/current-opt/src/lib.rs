@@ -52,6 +52,7 @@
 //! ```
 
 mod by_coil;
+mod cholesky;
 mod config;
 mod constrained;
 mod dense;

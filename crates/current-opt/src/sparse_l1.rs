@@ -2,7 +2,8 @@
 
 use magnav_core::{AllocError, Allocation, AllocationOutcome, AllocationRequest, CurrentAllocator};
 
-use crate::dense::{cholesky_in_place, cholesky_solve, dot};
+use crate::cholesky::Cholesky;
+use crate::dense::dot;
 use crate::min_power::{MinPowerCore, least_squares_allocation};
 use crate::oracle::{OracleAccuracy, OracleStatus, min_l1_clarabel};
 use crate::problem::StackedProblem;
@@ -130,11 +131,12 @@ fn onto_the_face(problem: &StackedProblem, x: &[f64]) -> Option<Vec<f64>> {
     let mut y: Vec<f64> = (0..m)
         .map(|r| (problem.d[r] - dot(problem.row(r), &v)) / norms[r])
         .collect();
-    let mut gram: Vec<f64> = (0..m * m)
+    let gram: Vec<f64> = (0..m * m)
         .map(|k| dot(&basis[k / m], &basis[k % m]))
         .collect();
-    cholesky_in_place(&mut gram, m, 1e-300);
-    cholesky_solve(&gram, m, &mut y);
+    let mut factor = Cholesky::default();
+    factor.factor(&gram, m, 0.0, 1e-300);
+    factor.solve(&mut y);
     for (j, &l) in free.iter().enumerate() {
         v[l] += (0..m).map(|r| basis[r][j] * y[r]).sum::<f64>();
     }
