@@ -410,12 +410,22 @@ pub(crate) fn prune_faint_forces(a: &mut Actuation, tol: f64) {
         .filter_map(|k| a.row_index(k))
         .collect();
     let n = a.n_coils();
-    let norms: Vec<f64> = (0..n).map(|c| a.force_per_ampere(c).length()).collect();
+    // `force_per_ampere` per coil, from the rows read once (it looks each row up per coil).
+    let zero = vec![0.0; n];
+    let component = |k| a.row_of(k).unwrap_or(&zero);
+    let (fx, fy, fz) = (
+        component(RowKind::ForceX),
+        component(RowKind::ForceY),
+        component(RowKind::ForceZ),
+    );
+    let norms: Vec<f64> = (0..n)
+        .map(|c| Vec3::new(fx[c], fy[c], fz[c]).length())
+        .collect();
     let floor = tol * norms.iter().copied().fold(0.0, f64::max);
-    for (c, norm) in norms.iter().enumerate() {
-        if *norm <= floor {
-            for r in &rows {
-                a.row_mut(*r)[c] = 0.0;
+    for r in rows {
+        for (v, norm) in a.row_mut(r).iter_mut().zip(&norms) {
+            if *norm <= floor {
+                *v = 0.0;
             }
         }
     }
