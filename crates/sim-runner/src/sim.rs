@@ -41,7 +41,7 @@ use crate::joint::{JointPlan, PlanReport};
 use crate::scenario::{
     AllocatorSpec, ControllerSpec, Coordination, Scenario, obstacle_polygons, um2,
 };
-use crate::world_step::{SteppedWorld, checked_step};
+use crate::world_step::{IndependentBodies, SteppedWorld, checked_step_each};
 
 /// Why a run could not start or continue.
 #[derive(Debug, Error)]
@@ -206,8 +206,9 @@ pub struct Summary {
     #[serde(default)]
     pub setup_s: f64,
     /// Extra world steps taken because a frozen load would have moved a robot too far from its
-    /// true trajectory: accepted steps beyond one per substep plus rejected tries
-    /// (`world_step::checked_step`).
+    /// true trajectory: accepted steps beyond one per substep plus rejected tries, summed over
+    /// the robots where each robot steps on its own (`world_step::checked_step_each`; the
+    /// formation push steps all bodies together, `world_step::checked_step`).
     #[serde(default)]
     pub world_refinements: u64,
     /// The pushed object's metrics (formation-push scenarios only).
@@ -237,7 +238,7 @@ pub struct RunOutput {
 }
 
 /// The robots' true states during one substep, with what their magnetic loads need, for the
-/// error-controlled step ([`checked_step`]).
+/// error-controlled steps ([`checked_step_each`]).
 #[derive(Clone)]
 struct RobotsWorld<'a> {
     truths: Vec<RobotState>,
@@ -281,20 +282,7 @@ impl SteppedWorld for RobotsWorld<'_> {
     }
 
     fn advance(&mut self, loads: &[Wrench], h_s: f64) -> Result<(), SimError> {
-        for ((truth, model), w) in self.truths.iter_mut().zip(&self.models).zip(loads) {
-            let l = AppliedLoads {
-                force_world: w.force_world_n,
-                torque_z: w.torque_world_nm.z,
-            };
-            *truth = model
-                .dynamics
-                .step(truth, &l, h_s, 1)
-                .map_err(|e| SimError::Runtime {
-                    t_s: self.t_s,
-                    what: e.to_string(),
-                })?;
-        }
-        Ok(())
+        self.advance_each(loads, &vec![h_s; loads.len()])
     }
 
     fn robot_positions(&self) -> Vec<Vec2> {
@@ -306,6 +294,40 @@ impl SteppedWorld for RobotsWorld<'_> {
             .iter()
             .map(|m| m.dynamics.drag().stokes_n_s_per_m())
             .collect()
+    }
+}
+
+/// Robots in liquid move independently given their loads: contacts are events here, never
+/// forces, so each robot takes its own steps ([`checked_step_each`]).
+impl IndependentBodies for RobotsWorld<'_> {
+    fn advance_each(&mut self, loads: &[Wrench], h_s: &[f64]) -> Result<(), SimError> {
+        for (((truth, model), w), &h) in
+            self.truths.iter_mut().zip(&self.models).zip(loads).zip(h_s)
+        {
+            if h == 0.0 {
+                continue;
+            }
+            let l = AppliedLoads {
+                force_world: w.force_world_n,
+                torque_z: w.torque_world_nm.z,
+            };
+            *truth = model
+                .dynamics
+                .step(truth, &l, h, 1)
+                .map_err(|e| SimError::Runtime {
+                    t_s: self.t_s,
+                    what: e.to_string(),
+                })?;
+        }
+        Ok(())
+    }
+
+    fn restore(&mut self, from: &Self, which: &[bool]) {
+        for ((truth, old), w) in self.truths.iter_mut().zip(&from.truths).zip(which) {
+            if *w {
+                *truth = *old;
+            }
+        }
     }
 }
 
@@ -1577,7 +1599,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
                     *first = w.force_world_n.truncate();
                 }
             }
-            refinements += u64::from(checked_step(&mut stepped, &loads, h)?);
+            refinements += u64::from(checked_step_each(&mut stepped, &loads, h)?);
             let truths = stepped.truths;
             for (a, truth) in agents.iter_mut().zip(truths) {
                 a.travelled_m += (truth.pose.p_world - a.truth.pose.p_world).length();

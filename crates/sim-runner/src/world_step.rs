@@ -143,6 +143,109 @@ pub fn checked_step<W: SteppedWorld>(
     }
 }
 
+/// A world whose robots move independently within a step (given its loads, each robot's step
+/// depends on its own state only: no contacts solved between them), so that each can be
+/// stepped on its own ([`checked_step_each`]).
+pub trait IndependentBodies: SteppedWorld {
+    /// Advances robot k by `h_s[k]` under the frozen `loads[k]`; a robot with `h_s[k] == 0.0`
+    /// is left exactly as it is.
+    ///
+    /// # Errors
+    /// As the dynamics.
+    fn advance_each(&mut self, loads: &[Wrench], h_s: &[f64]) -> Result<(), SimError>;
+    /// Puts the robots marked in `which` back to their state in `from`.
+    fn restore(&mut self, from: &Self, which: &[bool]);
+}
+
+/// [`checked_step`] with a step size per robot: each robot's steps are accepted, rejected and
+/// sized by its own error alone, so a robot in a smooth field takes the substep in one step
+/// while its neighbour in a stiff one takes many (with one step size for all, 100 robots would
+/// always have one in a stiff field, and every moving robot would be re-evaluated at its
+/// steps). Returns the extra steps summed over the robots.
+///
+/// The robots step in rounds: each round, every robot with time left takes its next trial step,
+/// and the loads of those that moved are evaluated together (one parallel evaluation). A
+/// robot's load includes the other robots' pull at their poses of that round, which may lie at
+/// other times within the substep (the pull changes by a part in 10^4 of itself over a
+/// substep's micrometres). A world of one robot, or of robots that do not act on each other,
+/// moves each robot bit for bit as [`checked_step`] moves it alone.
+///
+/// # Errors
+/// As [`SteppedWorld::loads`] and [`IndependentBodies::advance_each`].
+pub fn checked_step_each<W: IndependentBodies>(
+    world: &mut W,
+    loads: &[Wrench],
+    h_s: f64,
+) -> Result<u32, SimError> {
+    let shortest = h_s / f64::from(1u32 << MAX_HALVINGS);
+    let drag = world.robot_drag();
+    let n = loads.len();
+    let mut start_loads = loads.to_vec();
+    let mut anchors = world.robot_positions();
+    let (mut left, mut step) = (vec![h_s; n], vec![h_s; n]);
+    let mut done = vec![false; n];
+    let mut extra = 0u32;
+    while done.contains(&false) {
+        let trial: Vec<f64> = (0..n)
+            .map(|k| if done[k] { 0.0 } else { step[k].min(left[k]) })
+            .collect();
+        let before = world.clone();
+        world.advance_each(&start_loads, &trial)?;
+        let positions = world.robot_positions();
+        let stale: Vec<bool> = (0..n)
+            .map(|k| !done[k] && (positions[k] - anchors[k]).length() > CHECK_DISPLACEMENT_M)
+            .collect();
+        let mut end_loads = start_loads.clone();
+        if stale.contains(&true) {
+            world.refresh_loads(&stale, &mut end_loads)?;
+        }
+        let mut rejected = vec![false; n];
+        for k in 0..n {
+            if done[k] {
+                continue;
+            }
+            let last = left[k] - trial[k] <= 1e-9 * h_s;
+            if !stale[k] {
+                if last {
+                    done[k] = true;
+                } else {
+                    left[k] -= trial[k];
+                    extra += 1;
+                }
+                continue;
+            }
+            let error = (end_loads[k].force_world_n - start_loads[k].force_world_n)
+                .truncate()
+                .length()
+                * trial[k]
+                / (2.0 * drag[k]);
+            let factor = if error > 0.0 {
+                (0.9 * (STEP_TOLERANCE_M / error).sqrt()).clamp(0.2, 2.0)
+            } else {
+                2.0
+            };
+            step[k] = (trial[k] * factor).max(shortest);
+            if error > STEP_TOLERANCE_M && trial[k] > shortest * (1.0 + 1e-9) {
+                rejected[k] = true;
+                extra += 1;
+                continue;
+            }
+            if last {
+                done[k] = true;
+                continue;
+            }
+            anchors[k] = positions[k];
+            left[k] -= trial[k];
+            start_loads[k] = end_loads[k];
+            extra += 1;
+        }
+        if rejected.contains(&true) {
+            world.restore(&before, &rejected);
+        }
+    }
+    Ok(extra)
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
@@ -352,6 +455,64 @@ mod tests {
         let (alone, _) = run(-0.15, true);
         assert!((w.x[0] - alone).abs() < 1e-12, "{} vs {alone}", w.x[0]);
         assert!((w.x[0] - 1e-4).abs() < 1e-6, "{}", w.x[0]);
+    }
+
+    impl IndependentBodies for Lines {
+        fn advance_each(&mut self, loads: &[Wrench], h_s: &[f64]) -> Result<(), SimError> {
+            for ((x, load), h) in self.x.iter_mut().zip(loads).zip(h_s) {
+                if *h != 0.0 {
+                    *x += load.force_world_n.x / self.c * h;
+                }
+            }
+            Ok(())
+        }
+        fn restore(&mut self, from: &Self, which: &[bool]) {
+            for ((x, old), w) in self.x.iter_mut().zip(from.x).zip(which) {
+                if *w {
+                    *x = old;
+                }
+            }
+        }
+    }
+
+    proptest::proptest! {
+        /// Stepped each on its own, two robots in fields of any stiffness (restoring or not)
+        /// end every substep bit for bit where [`checked_step`] takes each alone, at the cost of
+        /// each one's own evaluations: a robot in a smooth field is not refined for its
+        /// neighbour.
+        #[test]
+        fn robots_stepped_each_move_as_they_would_alone(
+            k0 in -0.3f64..0.01,
+            k1 in -0.3f64..0.01,
+            x0_um in -300.0f64..300.0,
+            x1_um in -300.0f64..300.0,
+        ) {
+            let c = 9.3e-5;
+            let mut both = Lines {
+                x: [x0_um * 1e-6, x1_um * 1e-6],
+                k: [k0, k1],
+                c,
+                evaluations: std::rc::Rc::default(),
+            };
+            let mut alone: Vec<Line> = [(x0_um, k0), (x1_um, k1)]
+                .iter()
+                .map(|(x, k)| Line { x: x * 1e-6, k: *k, c, evaluations: std::rc::Rc::default() })
+                .collect();
+            for _ in 0..10 {
+                let loads = both.loads().unwrap();
+                checked_step_each(&mut both, &loads, 5e-3).unwrap();
+                for w in &mut alone {
+                    let loads = w.loads().unwrap();
+                    checked_step(w, &loads, 5e-3).unwrap();
+                }
+                for (r, (x, w)) in both.x.iter().zip(&alone).enumerate() {
+                    proptest::prop_assert_eq!(x.to_bits(), w.x.to_bits(), "robot {}", r);
+                }
+            }
+            for (r, (count, w)) in both.evaluations.get().iter().zip(&alone).enumerate() {
+                proptest::prop_assert_eq!(*count, w.evaluations.get(), "robot {}", r);
+            }
+        }
     }
 
     /// A robot that barely moves costs no extra evaluation.
