@@ -13,50 +13,43 @@ pub(crate) struct ByCoil {
     ptr: Vec<usize>,
     row: Vec<usize>,
     val: Vec<f64>,
+    /// Scratch of `build`: where each coil's next entry goes.
+    next: Vec<usize>,
 }
 
 impl ByCoil {
     /// Rebuilds from the row-major `a` (`m x n`), keeping the entries with `|a_ri| > floors[r]`
-    /// (every nonzero for floors of zero). One pass over `a` (into `self.row`/`self.val` by row,
-    /// with the coils in `scratch`), then a counting sort by coil over the kept entries only.
+    /// (every nonzero for floors of zero). Two passes over `a`: one counts each coil's entries
+    /// (a branch-free sum over each row, in SIMD lanes), one writes them where the counts put
+    /// them, row by row, so that each coil's rows come out ascending. No entry is staged: on a
+    /// swarm's 300 x 1124 matrix the staged sort cost a millisecond.
     pub(crate) fn build(&mut self, a: &[f64], m: usize, n: usize, floors: &[f64]) {
-        let mut coils: Vec<usize> = Vec::with_capacity(self.row.len());
-        let (mut rows, mut vals) = (
-            Vec::with_capacity(self.row.len()),
-            Vec::with_capacity(self.row.len()),
-        );
-        for (r, floor) in floors.iter().enumerate().take(m) {
-            for (i, v) in a[r * n..(r + 1) * n].iter().enumerate() {
-                if v.abs() > *floor {
-                    coils.push(i);
-                    rows.push(r);
-                    vals.push(*v);
-                }
-            }
-        }
-        self.sort_by_coil(n, &coils, &rows, &vals);
-    }
-
-    /// The compressed columns of the entries `(rows[k], coils[k], vals[k])`, each coil's rows
-    /// in the order given (a stable counting sort).
-    fn sort_by_coil(&mut self, n: usize, coils: &[usize], rows: &[usize], vals: &[f64]) {
         self.ptr.clear();
         self.ptr.resize(n + 1, 0);
-        for i in coils {
-            self.ptr[i + 1] += 1;
+        for (r, floor) in floors.iter().enumerate().take(m) {
+            for (count, v) in self.ptr[1..].iter_mut().zip(&a[r * n..(r + 1) * n]) {
+                *count += usize::from(v.abs() > *floor);
+            }
         }
         for i in 0..n {
             self.ptr[i + 1] += self.ptr[i];
         }
+        let nnz = self.ptr[n];
         self.row.clear();
-        self.row.resize(coils.len(), 0);
+        self.row.resize(nnz, 0);
         self.val.clear();
-        self.val.resize(coils.len(), 0.0);
-        let mut next = self.ptr[..n].to_vec();
-        for ((i, r), v) in coils.iter().zip(rows).zip(vals) {
-            self.row[next[*i]] = *r;
-            self.val[next[*i]] = *v;
-            next[*i] += 1;
+        self.val.resize(nnz, 0.0);
+        self.next.clear();
+        self.next.extend_from_slice(&self.ptr[..n]);
+        for (r, floor) in floors.iter().enumerate().take(m) {
+            for (i, v) in a[r * n..(r + 1) * n].iter().enumerate() {
+                if v.abs() > *floor {
+                    let at = self.next[i];
+                    self.row[at] = r;
+                    self.val[at] = *v;
+                    self.next[i] = at + 1;
+                }
+            }
         }
     }
 
