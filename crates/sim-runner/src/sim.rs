@@ -755,6 +755,35 @@ fn body_polygon(model: &RobotModel, pose: &Pose2) -> Polygon {
     )
 }
 
+/// A disc that holds a polygon: centred on its vertices' mean, through its farthest vertex.
+#[derive(Debug, Clone, Copy)]
+struct Disc {
+    center: Vec2,
+    radius: f64,
+}
+
+impl Disc {
+    fn around(polygon: &Polygon) -> Self {
+        let n = polygon.points.len().max(1) as f64;
+        let center = polygon.points.iter().copied().sum::<Vec2>() / n;
+        let radius = polygon
+            .points
+            .iter()
+            .map(|p| (*p - center).length())
+            .fold(0.0, f64::max);
+        Self { center, radius }
+    }
+
+    /// False only where the discs are apart by more than rounding: the polygons inside them
+    /// then cannot overlap.
+    fn may_meet(&self, other: &Self) -> bool {
+        let reach = (self.radius + other.radius) * (1.0 + 1e-9);
+        // NaN either side meets: the polygon test decides (as it did for every pair).
+        let apart = (self.center - other.center).length();
+        apart <= reach || apart.is_nan() || reach.is_nan()
+    }
+}
+
 /// Separating-axis test of two convex polygons.
 pub(crate) fn polygons_overlap(a: &Polygon, b: &Polygon) -> bool {
     let separated_by = |p: &Polygon, q: &Polygon| {
@@ -1619,28 +1648,39 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             .iter()
             .map(|m| Rect::centered(moving_center(&m.path, t + dt), um2(m.size_um)).to_polygon())
             .collect();
+        // A swarm has thousands of pairs a tick: those whose bounding discs are apart cannot
+        // touch, and a pair's name is written only for an event.
+        let discs: Vec<Disc> = bodies.iter().map(Disc::around).collect();
+        let obstacle_discs: Vec<Disc> = obstacles.iter().map(Disc::around).collect();
+        let moving_discs: Vec<Disc> = moving.iter().map(Disc::around).collect();
         for k in 0..n {
-            let others: Vec<(usize, &Polygon, String)> = (0..n)
-                .filter(|j| *j > k)
-                .map(|j| (j, &bodies[j], format!("robot {}", agents[j].name)))
+            let others = (k + 1..n)
+                .map(|j| (j, &bodies[j], &discs[j]))
                 .chain(
                     obstacles
                         .iter()
+                        .zip(&obstacle_discs)
                         .enumerate()
-                        .map(|(o, p)| (n + o, p, format!("obstacle {}", o + 1))),
+                        .map(|(o, (p, d))| (n + o, p, d)),
                 )
-                .chain(moving.iter().enumerate().map(|(o, p)| {
-                    (
-                        n + obstacles.len() + o,
-                        p,
-                        format!("moving obstacle {}", o + 1),
-                    )
-                }))
-                .collect();
-            for (slot, poly, what) in others {
-                let touching = polygons_overlap(&bodies[k], poly);
+                .chain(
+                    moving
+                        .iter()
+                        .zip(&moving_discs)
+                        .enumerate()
+                        .map(|(o, (p, d))| (n + obstacles.len() + o, p, d)),
+                );
+            for (slot, poly, disc) in others {
+                let touching = discs[k].may_meet(disc) && polygons_overlap(&bodies[k], poly);
                 if touching && !agents[k].in_collision[slot] {
                     collisions += 1;
+                    let what = if slot < n {
+                        format!("robot {}", agents[slot].name)
+                    } else if slot < n + obstacles.len() {
+                        format!("obstacle {}", slot - n + 1)
+                    } else {
+                        format!("moving obstacle {}", slot - n - obstacles.len() + 1)
+                    };
                     events.push(Event {
                         t_s: t + dt,
                         kind: "collision".into(),
@@ -2087,6 +2127,26 @@ mod tests {
             want.force_world_n += iw.force_world_n;
             want.torque_world_nm += iw.torque_world_nm;
             assert_eq!(got, want, "{pose:?}");
+        }
+    }
+
+    proptest::proptest! {
+        /// Two robot bodies anywhere, at any headings: wherever the polygons overlap, their
+        /// bounding discs meet, so skipping the pairs whose discs are apart loses no contact.
+        #[test]
+        fn bodies_that_touch_have_meeting_discs(
+            x in -400e-6f64..400e-6, y in -400e-6f64..400e-6,
+            h0 in -3.2f64..3.2, h1 in -3.2f64..3.2,
+        ) {
+            let model =
+                crate::build::robot_model_uncalibrated(crate::scenario::RobotKind::NickelSu8).unwrap();
+            let a = body_polygon(&model, &Pose2::new(Vec2::ZERO, h0));
+            let b = body_polygon(&model, &Pose2::new(Vec2::new(x, y), h1));
+            if polygons_overlap(&a, &b) {
+                proptest::prop_assert!(Disc::around(&a).may_meet(&Disc::around(&b)));
+            }
+            let far = body_polygon(&model, &Pose2::new(Vec2::new(x + 1e-3, y), h1));
+            proptest::prop_assert!(!polygons_overlap(&a, &far) || Disc::around(&a).may_meet(&Disc::around(&far)));
         }
     }
 
