@@ -113,15 +113,9 @@ pub fn checked_step<W: SteppedWorld>(
             .zip(&drag)
             .zip(&stale)
             .filter(|(_, stale)| **stale)
-            .map(|(((a, b), c), _)| {
-                (a.force_world_n - b.force_world_n).truncate().length() * trial / (2.0 * c)
-            })
+            .map(|(((end, start), c), _)| local_error(end, start, trial, *c))
             .fold(0.0, f64::max);
-        let factor = if error > 0.0 {
-            (0.9 * (STEP_TOLERANCE_M / error).sqrt()).clamp(0.2, 2.0)
-        } else {
-            2.0
-        };
+        let factor = step_factor(error);
         if error > STEP_TOLERANCE_M && trial > shortest * (1.0 + 1e-9) {
             *world = before;
             step = (trial * factor).max(shortest);
@@ -140,6 +134,26 @@ pub fn checked_step<W: SteppedWorld>(
         left -= trial;
         start_loads = end_loads;
         extra += 1;
+    }
+}
+
+/// The local error of a forward Euler step of `h_s` from the `start` load to the `end` load,
+/// for a robot of drag `drag_n_s_per_m`, m.
+fn local_error(end: &Wrench, start: &Wrench, h_s: f64, drag_n_s_per_m: f64) -> f64 {
+    (end.force_world_n - start.force_world_n)
+        .truncate()
+        .length()
+        * h_s
+        / (2.0 * drag_n_s_per_m)
+}
+
+/// The next step's length over this one's after a step of local error `error`: first-order
+/// step control, between a fifth and twice.
+fn step_factor(error: f64) -> f64 {
+    if error > 0.0 {
+        (0.9 * (STEP_TOLERANCE_M / error).sqrt()).clamp(0.2, 2.0)
+    } else {
+        2.0
     }
 }
 
@@ -214,17 +228,8 @@ pub fn checked_step_each<W: IndependentBodies>(
                 }
                 continue;
             }
-            let error = (end_loads[k].force_world_n - start_loads[k].force_world_n)
-                .truncate()
-                .length()
-                * trial[k]
-                / (2.0 * drag[k]);
-            let factor = if error > 0.0 {
-                (0.9 * (STEP_TOLERANCE_M / error).sqrt()).clamp(0.2, 2.0)
-            } else {
-                2.0
-            };
-            step[k] = (trial[k] * factor).max(shortest);
+            let error = local_error(&end_loads[k], &start_loads[k], trial[k], drag[k]);
+            step[k] = (trial[k] * step_factor(error)).max(shortest);
             if error > STEP_TOLERANCE_M && trial[k] > shortest * (1.0 + 1e-9) {
                 rejected[k] = true;
                 extra += 1;
