@@ -234,6 +234,7 @@ impl SimDriver {
         if t_s.is_finite() {
             self.t_s = Some(t_s);
         }
+        // A NaN time constant matches none: the first coil's factors are made afresh.
         let mut lag = LagFactors::new(f64::NAN, dt);
         for i in 0..self.current_a.len() {
             lag = lag.for_tau(self.config.tau_s[i]);

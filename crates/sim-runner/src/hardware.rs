@@ -65,6 +65,7 @@ impl HardwareLoop {
     /// tick on the last tick's currents (`regression_the_first_substep_flows_the_new_command`).
     #[must_use]
     pub fn over_substep(&self, start_a: &[f64], h_s: f64) -> (Vec<f64>, Vec<f64>) {
+        // A NaN time constant matches none: the first coil's factors are made afresh.
         let mut lag = LagFactors::new(f64::NAN, h_s);
         start_a
             .iter()
