@@ -272,7 +272,28 @@ impl RobotScales {
 fn augment_into(problem: &StackedProblem, w: &[f64], out: &mut StackedProblem) {
     let (n, robots) = (problem.n_coils, problem.n_robots);
     let amperes = shortfall_units(problem);
-    out.clone_from(problem);
+    // Every field but `a`, which is written below with its extra columns (cloning it too
+    // copied a swarm's 300 x 1024 entries once more a tick).
+    let StackedProblem {
+        n_coils: _,
+        a: _,
+        d,
+        kinds,
+        robot_of_row,
+        n_robots,
+        lower_a,
+        upper_a,
+        resistance_ohm,
+        previous_a,
+    } = problem;
+    out.d.clone_from(d);
+    out.kinds.clone_from(kinds);
+    out.robot_of_row.clone_from(robot_of_row);
+    out.n_robots = *n_robots;
+    out.lower_a.clone_from(lower_a);
+    out.upper_a.clone_from(upper_a);
+    out.resistance_ohm.clone_from(resistance_ohm);
+    out.previous_a.clone_from(previous_a);
     out.n_coils = n + robots;
     out.a.clear();
     for r in 0..problem.n_rows() {
