@@ -1572,9 +1572,16 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             targets.push(a.model.targets(f, heading));
             forces.push(f);
         }
-        // Each robot's actuation is independent of the others'.
+        // Each robot's actuation is independent of the others' (a swarm's pruned with it).
+        let swarm = targets.iter().map(Vec::len).sum::<usize>() >= SWARM_ROWS;
         let actuations: Vec<Actuation> = per_robot(agents.len(), |k| {
-            actuation(&rig.coils, &agents[k].model.magnet, &poses[k])
+            let magnet = &agents[k].model.magnet;
+            actuation(&rig.coils, magnet, &poses[k]).map(|mut a| {
+                if swarm {
+                    prune_faint_forces(&mut a, magnet.tolerance());
+                }
+                a
+            })
         })
         .map_err(|e| SimError::Runtime {
             t_s: t,
@@ -1585,11 +1592,6 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
             .zip(targets)
             .map(|(actuation, targets)| RobotDemand { actuation, targets })
             .collect();
-        if demands.iter().map(|d| d.targets.len()).sum::<usize>() >= SWARM_ROWS {
-            for (d, a) in demands.iter_mut().zip(agents.iter()) {
-                prune_faint_forces(&mut d.actuation, a.model.magnet.tolerance());
-            }
-        }
         // Known robot-robot forces (from the measured poses) are fed forward.
         let believed: Vec<(&RobotModel, Pose2)> = agents
             .iter()
