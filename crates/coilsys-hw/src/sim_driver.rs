@@ -78,11 +78,11 @@ pub struct LagFactors {
 
 impl LagFactors {
     /// The factors of a lag of time constant `tau_s` over `dt_s` (none are needed, and none
-    /// computed, at `dt_s <= 0` or `tau_s <= 0`).
+    /// computed, at `dt_s <= 0` or `tau_s <= 0`; a NaN makes them NaN, as it makes the lag).
     #[must_use]
     pub fn new(tau_s: f64, dt_s: f64) -> Self {
         let (mut decay, mut m1, mut m2) = (1.0, 1.0, 1.0);
-        if dt_s > 0.0 && tau_s > 0.0 {
+        if dt_s.is_nan() || tau_s.is_nan() || (dt_s > 0.0 && tau_s > 0.0) {
             let x = dt_s / tau_s;
             decay = (-x).exp();
             // (1 - e^{-x}) / x, with no cancellation for small x.
@@ -96,12 +96,6 @@ impl LagFactors {
             m1,
             m2,
         }
-    }
-
-    /// The time constant these are for, s.
-    #[must_use]
-    pub fn tau_s(&self) -> f64 {
-        self.tau_s
     }
 
     /// As [`first_order_step`].
@@ -351,6 +345,18 @@ mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
     use proptest::prelude::*;
+
+    /// Regression: the first shared factors treated a NaN step or time constant as "no lag"
+    /// and gave the finite starting current; the current must come out NaN, as it did before
+    /// them (the heating mean square is clamped at zero, as it always was).
+    #[test]
+    fn regression_a_nan_step_or_time_constant_gives_a_nan_lag() {
+        for (tau, dt) in [(f64::NAN, 1e-3), (1e-3, f64::NAN)] {
+            let (i, _) = first_order_step(0.5, 1.0, tau, dt);
+            assert!(i.is_nan(), "tau {tau} dt {dt}: {i}");
+            assert!(first_order_mean(0.5, 1.0, tau, dt).is_nan());
+        }
+    }
 
     proptest! {
         /// Factors carried from one coil to the next are the next coil's own: equal time

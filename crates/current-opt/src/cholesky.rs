@@ -229,8 +229,8 @@ mod tests {
             row_loop(&g, m, shift, 1e-300).solve(&mut want);
             let scale = x.iter().map(|v| v.abs()).fold(0.0, f64::max);
             for i in 0..m {
-                prop_assert!((got[i] - x[i]).abs() <= 1e-7 * scale, "{i}: {} vs {}", got[i], x[i]);
-                prop_assert!((got[i] - want[i]).abs() <= 1e-7 * scale);
+                prop_assert!((got[i] - x[i]).abs() <= 1e-11 * scale, "{i}: {} vs {}", got[i], x[i]);
+                prop_assert!((got[i] - want[i]).abs() <= 1e-11 * scale);
             }
         }
     }

@@ -554,17 +554,6 @@ fn scaled_to_capacity(
     }
 }
 
-/// The magnetic force and torque robot `src` exerts on robot `dst` (point dipoles).
-#[cfg(test)]
-fn robot_robot_wrench(
-    src: &RobotModel,
-    src_pose: Pose2,
-    dst: &RobotModel,
-    dst_pose: Pose2,
-) -> magfield::Wrench {
-    RobotDipole::of(src, src_pose).pull_on(&RobotDipole::of(dst, dst_pose))
-}
-
 /// A robot's magnet as the point dipole the robot-robot forces use: the moment of its
 /// actuation magnetisation (it does not depend on where the body is), at its centroid.
 #[derive(Debug, Clone, Copy)]
@@ -1208,6 +1197,8 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
     let wall_start = std::time::Instant::now();
     let mut rig = coil_rig(&scenario.coil_system).map_err(SimError::Build)?;
     let obstacles = obstacle_polygons(scenario);
+    // Bounding discs of the static obstacles, for the collision pairs (below).
+    let obstacle_discs: Vec<Disc> = obstacles.iter().map(Disc::around).collect();
     let dt = 1.0 / scenario.rates.control_hz;
     let plan_every = (scenario.rates.control_hz / scenario.rates.planner_hz)
         .round()
@@ -1653,7 +1644,6 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         // A swarm has thousands of pairs a tick: those whose bounding discs are apart cannot
         // touch, and a pair's name is written only for an event.
         let discs: Vec<Disc> = bodies.iter().map(Disc::around).collect();
-        let obstacle_discs: Vec<Disc> = obstacles.iter().map(Disc::around).collect();
         let moving_discs: Vec<Disc> = moving.iter().map(Disc::around).collect();
         for k in 0..n {
             let others = (k + 1..n)
@@ -2125,7 +2115,7 @@ mod tests {
             let magnet_pose = model.magnet_pose(pose.p_world, pose.heading_rad);
             let mut want =
                 magfield::wrench(&rig.coils, currents, &model.magnet, &magnet_pose).unwrap();
-            let iw = robot_robot_wrench(&model, other, &model, pose);
+            let iw = RobotDipole::of(&model, other).pull_on(&RobotDipole::of(&model, pose));
             want.force_world_n += iw.force_world_n;
             want.torque_world_nm += iw.torque_world_nm;
             assert_eq!(got, want, "{pose:?}");
@@ -2134,7 +2124,8 @@ mod tests {
 
     proptest::proptest! {
         /// Two robot bodies anywhere, at any headings: wherever the polygons overlap, their
-        /// bounding discs meet, so skipping the pairs whose discs are apart loses no contact.
+        /// bounding discs meet, so skipping the pairs whose discs are apart loses no contact;
+        /// and bodies a millimetre further apart are skipped.
         #[test]
         fn bodies_that_touch_have_meeting_discs(
             x in -400e-6f64..400e-6, y in -400e-6f64..400e-6,
@@ -2148,7 +2139,7 @@ mod tests {
                 proptest::prop_assert!(Disc::around(&a).may_meet(&Disc::around(&b)));
             }
             let far = body_polygon(&model, &Pose2::new(Vec2::new(x + 1e-3, y), h1));
-            proptest::prop_assert!(!polygons_overlap(&a, &far) || Disc::around(&a).may_meet(&Disc::around(&far)));
+            proptest::prop_assert!(!Disc::around(&a).may_meet(&Disc::around(&far)));
         }
     }
 
