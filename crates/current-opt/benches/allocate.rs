@@ -187,6 +187,7 @@ fn compare(c: &mut Criterion, name: &str, setup: &Setup, expect_active: Option<b
     let ticks = drifting(setup);
     let requests = tick_requests(setup, &ticks);
     let mut warm = MinPower::new();
+    warm.set_warm_start(true);
     let mut steps = 0;
     for r in &requests {
         assert_eq!(
@@ -258,6 +259,7 @@ fn swarm(c: &mut Criterion) {
             b.iter(|| black_box(cold.allocate(black_box(&request)).unwrap()));
         });
         let mut warm = MinPower::new();
+        warm.set_warm_start(true);
         warm.set_sparse_newton(sparse);
         let mut steps = 0;
         for r in &requests {

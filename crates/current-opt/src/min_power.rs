@@ -28,11 +28,14 @@ pub(crate) struct MinPowerCore {
     d_scaled: Vec<f64>,
     zeros: Vec<f64>,
     h_ls: Vec<f64>,
-    /// Multipliers of the last converged min-power solve: the next solve starts there (the
-    /// controller asks every tick for a similar demand, so the active set is usually unchanged).
+    /// Multipliers of the last clean min-power solve, where a warm solve starts.
     warm_lambda: Vec<f64>,
-    /// Start every solve from zero instead (reproducible, history-free answers).
-    pub(crate) cold_start: bool,
+    /// Whether [`Self::exact`] starts from `warm_lambda` (the last call's optimum) instead of
+    /// zero. Off by default: from zero every coil is free and the first Newton step is the
+    /// unconstrained min-power solution, while the last tick's saturated coils leave the Newton
+    /// matrix blind to them, and in a closed loop its steps came out short (docs/allocation.md,
+    /// "Cold starts").
+    pub(crate) warm_start: bool,
     /// The linear term `c` of the objective `1/2 sum R x^2 - c.x` of [`Self::solve_scaled`]
     /// (empty: zero, plain min power).
     pub(crate) linear: Vec<f64>,
@@ -40,11 +43,12 @@ pub(crate) struct MinPowerCore {
 }
 
 impl MinPowerCore {
-    /// The demand as asked, exactly, at minimum power, if it is reachable (warm from the last
-    /// solve); `problem` prepared either way. Every allocator tries this first.
+    /// The demand as asked, exactly, at minimum power, if it is reachable (from zero, or warm
+    /// from the last clean solve with `warm_start`); `problem` prepared either way. Every
+    /// allocator tries this first.
     pub(crate) fn exact(&mut self, problem: &StackedProblem) -> Option<Allocation> {
         self.prepare(problem);
-        (self.solve_scaled(problem, 1.0, true) == KernelStatus::Converged)
+        (self.solve_scaled(problem, 1.0, self.warm_start) == KernelStatus::Converged)
             .then(|| allocation_of(problem, self.kernel.x.clone(), AllocationOutcome::Exact))
     }
 
@@ -56,7 +60,7 @@ impl MinPowerCore {
     }
 
     /// Exact min power for the demand `alpha d`; the currents are left in `self.kernel.x`.
-    /// `warm` lets the solve start from the last clean optimum (unless `cold_start` is set).
+    /// `warm` starts the solve from the last clean optimum (if there is one), else from zero.
     pub(crate) fn solve_scaled(
         &mut self,
         problem: &StackedProblem,
@@ -65,7 +69,7 @@ impl MinPowerCore {
     ) -> KernelStatus {
         self.d_scaled.clear();
         self.d_scaled.extend(self.d_n.iter().map(|v| alpha * v));
-        let start = (warm && !self.cold_start).then_some(self.warm_lambda.as_slice());
+        let start = warm.then_some(self.warm_lambda.as_slice());
         let status = self.kernel.solve_from(
             &KernelProblem {
                 m: problem.n_rows(),
@@ -203,11 +207,12 @@ impl MinPower {
         }
     }
 
-    /// Whether each solve starts from the previous call's multipliers (default `true`). Warm and
-    /// cold starts reach the same optimum (to rounding); a cold start makes every answer
-    /// independent of the call history.
+    /// Whether each solve starts from the previous call's multipliers (default `false`: from
+    /// zero). Warm and cold starts reach the same optimum (to rounding). A cold start makes every
+    /// answer independent of the call history, and in the runner's closed loops it was also the
+    /// faster one (docs/allocation.md, "Cold starts").
     pub fn set_warm_start(&mut self, warm: bool) {
-        self.core.cold_start = !warm;
+        self.core.warm_start = warm;
     }
 
     /// Whether problems with many rows may build the Newton matrix from their significant entries

@@ -44,9 +44,10 @@ use crate::report::{AllocationReport, allocation_of, report_of};
 /// swarm stays crowded from one tick to the next, and certifying again that the demand is out
 /// of reach cost as much as the scaled solve itself (12 of 30 ms at the median on the 100-robot
 /// run). Should the demand have become reachable, the scaled solve gives every robot a scale
-/// just below 1 for that one allocation, and the next one tries the demand as asked again. Should the shortfall solve stall (warm, then cold), one certified common scale
-/// for all as [`DirectionPreserving`] finds it; when not even zero force is reachable (slew
-/// bounds), its least-squares fallback.
+/// just below 1 for that one allocation, and the next one tries the demand as asked again.
+/// Both solves start from zero. Should the shortfall solve stall (from zero, then warm from the
+/// last clean optimum), one certified common scale for all as [`DirectionPreserving`] finds it;
+/// when not even zero force is reachable (slew bounds), its least-squares fallback.
 #[derive(Debug, Clone)]
 pub struct RobotScales {
     problem: StackedProblem,
@@ -205,11 +206,13 @@ impl RobotScales {
                 .zip(&self.costs)
                 .map(|(c, w)| w / c),
         );
-        let mut status = self.shortfall.solve_scaled(&augmented, 1.0, true);
+        // From zero (see `MinPowerCore::warm_start`): warm from the last tick's optimum took
+        // 11 Newton steps at the median on the 100-robot run, against 8 from zero.
+        let mut status = self.shortfall.solve_scaled(&augmented, 1.0, false);
         self.iterations += self.shortfall.kernel.iterations;
         if status != KernelStatus::Converged {
-            // A warm start from a distant tick's multipliers can stall where a cold one does not.
-            status = self.shortfall.solve_scaled(&augmented, 1.0, false);
+            // Where the start from zero stalls, the last clean optimum is a different start.
+            status = self.shortfall.solve_scaled(&augmented, 1.0, true);
             self.iterations += self.shortfall.kernel.iterations;
         }
         self.augmented = augmented;

@@ -275,12 +275,13 @@ fn regression_huge_multipliers_do_not_excuse_a_residual() {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
 
-    /// Warm starts (the default) change the path, not the answer: along a drifting demand, a
-    /// persistent allocator agrees with a cold one on every tick.
+    /// Warm starts (an option) change the path, not the answer: along a drifting demand, a
+    /// persistent warm allocator agrees with a cold one on every tick.
     #[test]
     fn warm_start_matches_cold_start_along_a_drifting_demand(seed in any::<u64>(), n in prop::sample::select(vec![4usize, 16, 64]), slew in any::<bool>()) {
         let base = random_case(seed, n, 3, 1, false, slew, Demand::Reachable);
         let mut warm = MinPower::new();
+        warm.set_warm_start(true);
         let mut cold = MinPower::new();
         cold.set_warm_start(false);
         for tick in 0..12 {
@@ -299,6 +300,25 @@ proptest! {
                 let diff = norm(&a.currents_a.iter().zip(&b.currents_a).map(|(x, y)| x - y).collect::<Vec<_>>());
                 prop_assert!(diff <= 1e-7 * norm(&b.currents_a).max(1e-6), "tick {}: warm and cold differ by {}", tick, diff);
             }
+        }
+    }
+
+    /// By default every solve starts from zero, so an answer does not depend on the calls
+    /// before it: along a drifting demand, one persistent allocator gives bit for bit what a
+    /// fresh allocator gives for each tick alone.
+    #[test]
+    fn answers_do_not_depend_on_the_call_history(seed in any::<u64>(), n in prop::sample::select(vec![4usize, 16, 64]), slew in any::<bool>()) {
+        let base = random_case(seed, n, 3, 1, false, slew, Demand::Reachable);
+        let mut persistent = MinPower::new();
+        for tick in 0..12 {
+            let mut case = base.clone();
+            let scale = 1.15f64.powi(tick);
+            for robot in &mut case.robots {
+                for t in &mut robot.targets { t.1 *= scale; }
+            }
+            let a = persistent.allocate(&case.request()).unwrap();
+            let b = MinPower::new().allocate(&case.request()).unwrap();
+            prop_assert_eq!(a, b, "tick {}", tick);
         }
     }
 }
