@@ -24,6 +24,20 @@ impl ByCoil {
     /// them, row by row, so that each coil's rows come out ascending. No entry is staged: on a
     /// swarm's 300 x 1124 matrix the staged sort cost a millisecond.
     pub(crate) fn build(&mut self, a: &[f64], m: usize, n: usize, floors: &[f64]) {
+        self.build_within(a, m, n, floors, usize::MAX);
+    }
+
+    /// [`Self::build`] if at most `max_entries` entries are kept; else `false` after the
+    /// counting pass alone (the rows are then left unwritten and the structure must not be
+    /// used).
+    pub(crate) fn build_within(
+        &mut self,
+        a: &[f64],
+        m: usize,
+        n: usize,
+        floors: &[f64],
+        max_entries: usize,
+    ) -> bool {
         self.ptr.clear();
         self.ptr.resize(n + 1, 0);
         for (r, floor) in floors.iter().enumerate().take(m) {
@@ -35,6 +49,9 @@ impl ByCoil {
             self.ptr[i + 1] += self.ptr[i];
         }
         let nnz = self.ptr[n];
+        if nnz > max_entries {
+            return false;
+        }
         self.row.clear();
         self.row.resize(nnz, 0);
         self.val.clear();
@@ -51,6 +68,36 @@ impl ByCoil {
                 }
             }
         }
+        true
+    }
+
+    /// Rebuilds from `from`'s entries with `|a_ri| > floors[r]`: the same as [`Self::build`]
+    /// from the dense matrix `from` was built from, at the cost of `from`'s entries.
+    pub(crate) fn keep_above(&mut self, from: &ByCoil, floors: &[f64]) {
+        let n = from.ptr.len().saturating_sub(1);
+        self.ptr.clear();
+        self.row.clear();
+        self.val.clear();
+        self.ptr.push(0);
+        for i in 0..n {
+            let (rows, vals) = from.column(i);
+            for (r, v) in rows.iter().zip(vals) {
+                if v.abs() > floors[*r] {
+                    self.row.push(*r);
+                    self.val.push(*v);
+                }
+            }
+            self.ptr.push(self.row.len());
+        }
+    }
+
+    /// `max_i |a_ri|` of every row `r < m` (0 for a row without entries).
+    pub(crate) fn row_max_abs(&self, m: usize) -> Vec<f64> {
+        let mut out = vec![0.0f64; m];
+        for (r, v) in self.row.iter().zip(&self.val) {
+            out[*r] = out[*r].max(v.abs());
+        }
+        out
     }
 
     /// Entries kept.
@@ -136,9 +183,20 @@ mod tests {
                 assert!((gram[r * m + c] - dense).abs() <= 1e-15 * dense.abs().max(1.0));
             }
         }
-        // A floor drops the tiny entry.
-        by.build(&a, m, n, &[0.0, 1e-6, 0.0]);
+        assert_eq!(by.row_max_abs(m), vec![2.0, 3.0, 4.0]);
+        // A floor drops the tiny entry, from the dense matrix or from its nonzeros.
+        let floors = [0.0, 1e-6, 0.0];
+        let mut kept = ByCoil::default();
+        kept.keep_above(&by, &floors);
+        by.build(&a, m, n, &floors);
         assert_eq!(by.nnz(), 6);
         assert_eq!(by.column(3), (&[0usize][..], &[0.5][..]));
+        for i in 0..n {
+            assert_eq!(kept.column(i), by.column(i));
+        }
+        // Too many entries: the build stops after counting.
+        assert!(!by.build_within(&a, m, n, &[0.0; 3], 6));
+        assert!(by.build_within(&a, m, n, &[0.0; 3], 7));
+        assert_eq!(by.nnz(), 7);
     }
 }

@@ -205,10 +205,18 @@ impl DualNewton {
         self.raw_valid = false;
         self.factor_valid = false;
         self.truncated = m >= SPARSE_NEWTON_MIN_ROWS && !self.exact_newton;
-        // The products go by coil from the second Newton step on: a warm start usually lands
-        // in one, and counting and sorting the nonzeros costs more than one step saves.
-        self.by_coil = false;
-        let by_coil_later = m >= SPARSE_NEWTON_MIN_ROWS && !self.dense_products;
+        // Many rows: the products go by coil from the first step when `A` is sparse enough.
+        // The nonzeros' count is the build's first pass, so a dense `A` is read once and not
+        // copied.
+        self.by_coil = m >= SPARSE_NEWTON_MIN_ROWS
+            && !self.dense_products
+            && self.nz.build_within(
+                p.a,
+                m,
+                n,
+                &vec![0.0; m],
+                (BY_COIL_MAX_DENSITY * (m * n) as f64) as usize,
+            );
         if self.truncated {
             self.build_significant(p);
         }
@@ -312,12 +320,6 @@ impl DualNewton {
                 return KernelStatus::Stalled;
             }
             self.iterations += 1;
-            if by_coil_later && self.iterations == 2 {
-                self.by_coil = sparse_enough(p);
-                if self.by_coil {
-                    self.nz.build(p.a, m, n, &vec![0.0; m]);
-                }
-            }
 
             self.factor_gram(p, eps);
             self.step.copy_from_slice(&self.r);
@@ -523,6 +525,13 @@ impl DualNewton {
     /// The significant entries of `p.a` by coil (see [`DualNewton`]).
     fn build_significant(&mut self, p: &KernelProblem<'_>) {
         let (m, n) = (p.m, p.n);
+        if self.by_coil {
+            // From the nonzeros: a sixth of the dense matrix's entries on a swarm.
+            let mut floors = self.nz.row_max_abs(m);
+            floors.iter_mut().for_each(|f| *f *= SPARSE_NEWTON_DROP);
+            self.sig.keep_above(&self.nz, &floors);
+            return;
+        }
         let floors: Vec<f64> = (0..m)
             .map(|r| SPARSE_NEWTON_DROP * max_abs(&p.a[r * n..(r + 1) * n]))
             .collect();
@@ -789,20 +798,6 @@ fn evaluate(
         g - 0.5 * p.sigma * lam_sq,
         magnitude + 0.5 * p.sigma * lam_sq,
     )
-}
-
-/// Whether at most [`BY_COIL_MAX_DENSITY`] of `p.a` is nonzero (counted row by row, stopping
-/// at the cap: a dense swarm's `A` is read once at most, and not copied).
-fn sparse_enough(p: &KernelProblem<'_>) -> bool {
-    let cap = (BY_COIL_MAX_DENSITY * (p.m * p.n) as f64) as usize;
-    let mut nonzeros = 0usize;
-    for row in p.a[..p.m * p.n].chunks(p.n) {
-        nonzeros += row.iter().filter(|v| **v != 0.0).count();
-        if nonzeros > cap {
-            return false;
-        }
-    }
-    true
 }
 
 /// The entries the Newton matrix is built from by coil: the significant ones `sig` when
