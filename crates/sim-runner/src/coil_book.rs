@@ -295,7 +295,7 @@ impl CoilBook {
         self.robot_scales.clear();
         if rows >= crate::sim::SWARM_ROWS {
             if self.swarm.last_fell_back() {
-                // The dear ticks of a swarm: the shortfall solve stalled warm and cold.
+                // The dear ticks of a swarm: the shortfall solve stalled from zero and warm.
                 events.push(Event {
                     t_s: t,
                     kind: "swarm_fallback".into(),
