@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::dense::{axpy, box_support, dot};
 use crate::dual_newton::{DualNewton, KernelProblem, KernelStatus};
-use crate::problem::StackedProblem;
+use crate::problem::{StackedProblem, push_normalised_row};
 use crate::report::{AllocationReport, allocation_of, report_of};
 
 /// What an exact allocator returns when no admissible currents meet the demand.
@@ -57,6 +57,28 @@ impl MinPowerCore {
         problem.normalised_into(&mut self.scale, &mut self.a_n, &mut self.d_n);
         self.zeros.clear();
         self.zeros.resize(problem.n_coils, 0.0);
+    }
+
+    /// [`Self::prepare`] for the `m x width` problem whose rows `row(r, buffer)` writes into
+    /// `buffer` one at a time (returning the row's target), when the matrix itself is not
+    /// needed: each row is normalised while it is in cache, and no `m x width` matrix is written
+    /// and read back.
+    pub(crate) fn prepare_rows(
+        &mut self,
+        m: usize,
+        width: usize,
+        mut row: impl FnMut(usize, &mut [f64]) -> f64,
+    ) {
+        self.scale.clear();
+        self.a_n.clear();
+        self.d_n.clear();
+        let mut buffer = vec![0.0; width];
+        for r in 0..m {
+            let d = row(r, &mut buffer);
+            push_normalised_row(&buffer, d, &mut self.scale, &mut self.a_n, &mut self.d_n);
+        }
+        self.zeros.clear();
+        self.zeros.resize(width, 0.0);
     }
 
     /// Exact min power for the demand `alpha d`; the currents are left in `self.kernel.x`.

@@ -262,12 +262,7 @@ impl StackedProblem {
         a_out.clear();
         d_out.clear();
         for r in 0..self.n_rows() {
-            let row = self.row(r);
-            let s = dot(row, row).sqrt();
-            let s = if s > 0.0 { s } else { 1.0 };
-            scale_out.push(s);
-            a_out.extend(row.iter().map(|v| v / s));
-            d_out.push(self.d[r] / s);
+            push_normalised_row(self.row(r), self.d[r], scale_out, a_out, d_out);
         }
         debug_assert_eq!(a_out.len(), self.n_rows() * n);
     }
@@ -281,6 +276,27 @@ impl StackedProblem {
         }
         out
     }
+}
+
+/// Appends `row / s`, `d / s` and `s` to the outputs of [`StackedProblem::normalised_into`],
+/// with `s` the row's norm (1 for a zero row).
+pub(crate) fn push_normalised_row(
+    row: &[f64],
+    d: f64,
+    scale_out: &mut Vec<f64>,
+    a_out: &mut Vec<f64>,
+    d_out: &mut Vec<f64>,
+) {
+    let s = dot(row, row).sqrt();
+    let s = if s > 0.0 { s } else { 1.0 };
+    scale_out.push(s);
+    // In place after a copy: the division loop vectorises, where a mapped `extend` did not.
+    let start = a_out.len();
+    a_out.extend_from_slice(row);
+    for v in &mut a_out[start..] {
+        *v /= s;
+    }
+    d_out.push(d / s);
 }
 
 fn check_limits(l: usize, limits: &CoilLimits, previous: f64) -> Result<(), AllocError> {

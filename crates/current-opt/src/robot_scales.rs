@@ -195,8 +195,7 @@ impl RobotScales {
         }
         let mut augmented = std::mem::take(&mut self.augmented);
         self.costs = self.robot_costs(problem.n_robots);
-        scale_form_into(problem, &self.costs, &mut augmented);
-        self.shortfall.prepare(&augmented);
+        prepare_scale_form(problem, &self.costs, &mut augmented, &mut self.shortfall);
         let n = problem.n_coils;
         self.shortfall.linear.clear();
         self.shortfall.linear.resize(n, 0.0);
@@ -274,9 +273,24 @@ impl RobotScales {
 /// the row-normalised rows the kernel works on.
 fn augment_into(problem: &StackedProblem, w: &[f64], out: &mut StackedProblem) {
     let (n, robots) = (problem.n_coils, problem.n_robots);
+    let amperes = augment_all_but_a(problem, w, out);
+    out.a.clear();
+    for r in 0..problem.n_rows() {
+        out.a.extend_from_slice(problem.row(r));
+        let at = out.a.len();
+        out.a.resize(at + robots, 0.0);
+        let k = problem.robot_of_row[r];
+        out.a[at + k] = problem.d[r] / amperes[k];
+    }
+    debug_assert_eq!(out.a.len(), problem.n_rows() * (n + robots));
+}
+
+/// Every field of [`augment_into`]'s problem but its matrix (left empty); returns the
+/// shortfall units `c_k`.
+fn augment_all_but_a(problem: &StackedProblem, w: &[f64], out: &mut StackedProblem) -> Vec<f64> {
+    let (n, robots) = (problem.n_coils, problem.n_robots);
     let amperes = shortfall_units(problem);
-    // Every field but `a`, which is written below with its extra columns (cloning it too
-    // copied a swarm's 300 x 1024 entries once more a tick).
+    // Every field but `a` (cloning it copied a swarm's 300 x 1024 entries once more a tick).
     let StackedProblem {
         n_coils: _,
         a: _,
@@ -299,34 +313,41 @@ fn augment_into(problem: &StackedProblem, w: &[f64], out: &mut StackedProblem) {
     out.previous_a.clone_from(previous_a);
     out.n_coils = n + robots;
     out.a.clear();
-    for r in 0..problem.n_rows() {
-        out.a.extend_from_slice(problem.row(r));
-        let at = out.a.len();
-        out.a.resize(at + robots, 0.0);
-        let k = problem.robot_of_row[r];
-        out.a[at + k] = problem.d[r] / amperes[k];
-    }
     out.lower_a.resize(n + robots, 0.0);
     out.upper_a.extend_from_slice(&amperes);
     out.resistance_ohm
         .extend(amperes.iter().zip(w).map(|(c, w)| w / (c * c)));
     out.previous_a.resize(n + robots, 0.0);
+    amperes
 }
 
-/// Writes into `out` the form the kernel solves: the same problem in the scales `s_k = 1 - t_k`
-/// instead of the shortfalls, `A I - D s = 0` with `u_k = c_k s_k` in `[0, c_k]` and the
+/// Prepares `core` for the form the kernel solves: the same problem in the scales `s_k = 1 -
+/// t_k` instead of the shortfalls, `A I - D s = 0` with `u_k = c_k s_k` in `[0, c_k]` and the
 /// objective `sum R I^2 + w sum (1 - u_k / c_k)^2`, whose linear part the caller sets. A robot
 /// asked a million times its reach gets a scale near 1e-6: as `1 - t_k` it would be the
 /// difference of two numbers near 1 and lose its digits, as `u_k / c_k` it keeps them.
-fn scale_form_into(problem: &StackedProblem, w: &[f64], out: &mut StackedProblem) {
-    augment_into(problem, w, out);
-    let (n, robots) = (problem.n_coils, problem.n_robots);
-    let width = n + robots;
-    for r in 0..problem.n_rows() {
-        let k = problem.robot_of_row[r];
-        out.a[r * width + n + k] *= -1.0;
-    }
+///
+/// `out` gets the form's bounds, resistances and (zero) targets but no matrix: the kernel
+/// reads `core`'s row-normalised copy only, which is written row by row (writing the
+/// 300 x 1124 matrix of a swarm and reading it back to normalise were two passes of a
+/// millisecond together).
+fn prepare_scale_form(
+    problem: &StackedProblem,
+    w: &[f64],
+    out: &mut StackedProblem,
+    core: &mut MinPowerCore,
+) {
+    let amperes = augment_all_but_a(problem, w, out);
     out.d.iter_mut().for_each(|v| *v = 0.0);
+    let n = problem.n_coils;
+    // Row r of the scale form: A's row, then -d_r / c_k in robot k's column; its target is 0.
+    core.prepare_rows(problem.n_rows(), out.n_coils, |r, row| {
+        row[..n].copy_from_slice(problem.row(r));
+        row[n..].fill(0.0);
+        let k = problem.robot_of_row[r];
+        row[n + k] = -(problem.d[r] / amperes[k]);
+        0.0
+    });
 }
 
 /// Per robot, `c_k` of [`augment_into`]: its largest demand over its largest actuation entry
