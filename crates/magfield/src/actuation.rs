@@ -84,7 +84,23 @@ pub fn actuation(
     magnet: &Magnet,
     pose: &MagnetPose,
 ) -> Result<Actuation, FieldError> {
-    actuation_reach(coils, magnet, pose, Reach::Cutoff)
+    let mut a = Actuation::zeros(Vec::new(), 0);
+    actuation_reach(coils, magnet, pose, Reach::Cutoff, &mut a)?;
+    Ok(a)
+}
+
+/// [`actuation`] written into `out`, whose allocation is reused ([`Actuation::reset`]): the
+/// same map, for a loop that maps every robot every tick.
+///
+/// # Errors
+/// As [`actuation`] (`out` is then unspecified).
+pub fn actuation_into(
+    coils: &CoilSet,
+    magnet: &Magnet,
+    pose: &MagnetPose,
+    out: &mut Actuation,
+) -> Result<(), FieldError> {
+    actuation_reach(coils, magnet, pose, Reach::Cutoff, out)
 }
 
 /// [`actuation`] without the coil cutoff: every coil integrated by the error-controlled rule
@@ -97,7 +113,9 @@ pub fn actuation_every_coil(
     magnet: &Magnet,
     pose: &MagnetPose,
 ) -> Result<Actuation, FieldError> {
-    actuation_reach(coils, magnet, pose, Reach::Every)
+    let mut a = Actuation::zeros(Vec::new(), 0);
+    actuation_reach(coils, magnet, pose, Reach::Every, &mut a)?;
+    Ok(a)
 }
 
 fn actuation_reach(
@@ -105,13 +123,13 @@ fn actuation_reach(
     magnet: &Magnet,
     pose: &MagnetPose,
     reach: Reach,
-) -> Result<Actuation, FieldError> {
+    a: &mut Actuation,
+) -> Result<(), FieldError> {
     let m = magnet.actuation_magnetization_world(pose);
-    let mut a = Actuation::zeros(RowKind::ALL.to_vec(), coils.len());
+    a.reset(&RowKind::ALL, coils.len());
     columns(coils, magnet, pose, m, |_| true, reach, &mut |c, col| {
-        write_column(&mut a, c, col)
-    })?;
-    Ok(a)
+        write_column(a, c, col)
+    })
 }
 
 /// The brute-force [`actuation`]: every coil evaluated exactly at every node of the magnet's

@@ -5,7 +5,7 @@
 
 use magfield::{
     CoilSet, Magnet, MagnetPose, Material, TableDomain, actuation, actuation_every_coil,
-    actuation_volume, wrench, wrench_every_coil,
+    actuation_into, actuation_volume, wrench, wrench_every_coil,
 };
 use magnav_core::{Actuation, Vec3};
 use proptest::prelude::*;
@@ -205,6 +205,19 @@ proptest! {
             &actuation_every_coil(&plain, &m, &pose).unwrap(),
         );
         prop_assert!(errs.iter().all(|e| *e <= tol), "tol {tol:e}: {errs:?}");
+    }
+
+    /// `actuation_into` a map left from another pose gives the fresh map of this pose, bit for
+    /// bit (the far coils it cuts to zero included).
+    #[test]
+    fn a_reused_map_is_the_fresh_one(
+        p in centroid(32), q in centroid(32), heading in -3.2f64..3.2, dir in unit_vec()
+    ) {
+        let m = robot(dir * 5.1e4, 1e-4);
+        let pose = MagnetPose::new(p, heading);
+        let mut reused = actuation(tabled32(), &m, &MagnetPose::new(q, -heading)).unwrap();
+        actuation_into(tabled32(), &m, &pose, &mut reused).unwrap();
+        prop_assert_eq!(reused, actuation(tabled32(), &m, &pose).unwrap());
     }
 
     /// `wrench` with the cutoff against `wrench_every_coil`, hard and soft (the film below

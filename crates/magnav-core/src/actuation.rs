@@ -66,6 +66,17 @@ impl Actuation {
         }
     }
 
+    /// Makes this the all-zero map with rows `kinds` and `n_coils` columns, keeping its
+    /// allocation: a loop that maps a swarm's robots every tick reuses one buffer per robot
+    /// instead of allocating and zeroing 9 x 1024 entries each time.
+    pub fn reset(&mut self, kinds: &[RowKind], n_coils: usize) {
+        self.kinds.clear();
+        self.kinds.extend_from_slice(kinds);
+        self.n_coils = n_coils;
+        self.data.clear();
+        self.data.resize(kinds.len() * n_coils, 0.0);
+    }
+
     /// Number of coils (columns).
     #[must_use]
     pub fn n_coils(&self) -> usize {

@@ -1,5 +1,5 @@
 //! Properties of the actuation map: its finiteness checks agree with a value-by-value check,
-//! and `apply` is linear in the currents.
+//! `apply` is linear in the currents, and a reset map is the zero map of its new shape.
 
 use magnav_core::{Actuation, RowKind};
 use proptest::prelude::*;
@@ -60,6 +60,19 @@ proptest! {
             let scale: f64 = values[r * n_coils..(r + 1) * n_coils].iter().map(|v| v.abs()).sum::<f64>() * 6.0;
             prop_assert!((asum[r] - (ax[r] + 2.0 * ay[r])).abs() <= 1e-12 * scale.max(1.0));
         }
+    }
+}
+
+proptest! {
+    /// Whatever it held, a reset map is the all-zero map of the shape it is given.
+    #[test]
+    fn a_reset_map_is_the_zero_map_of_its_shape(
+        (n_coils, values) in (1usize..40).prop_flat_map(|n| (Just(n), prop::collection::vec(entry(), 3 * n))),
+        rows in 0usize..=9, new_coils in 0usize..60,
+    ) {
+        let mut a = filled(&values, n_coils);
+        a.reset(&RowKind::ALL[..rows], new_coils);
+        prop_assert_eq!(a, Actuation::zeros(RowKind::ALL[..rows].to_vec(), new_coils));
     }
 }
 

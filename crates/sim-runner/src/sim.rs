@@ -21,7 +21,7 @@ use controller::{
     AlphaBeta, AlphaBetaFilter, AppliedLoads, MeasurementFilter, PidConfig, PidController,
     PlantModel, suggest_config,
 };
-use magfield::{CoilSet, Wrench, WrenchColumns, actuation};
+use magfield::{CoilSet, Wrench, WrenchColumns, actuation_into};
 use magnav_core::{
     Actuation, AllocationOutcome, AllocationRequest, Cell, CellChange, ControlInput, Controller,
     CurrentAllocator, Planner, Pose2, RobotDemand, RobotState, RowKind, Vec2, Vec3,
@@ -1164,10 +1164,27 @@ pub(crate) fn per_robot<T: Send, E: Send>(
     n: usize,
     f: impl Fn(usize) -> Result<T, E> + Sync + Send,
 ) -> Result<Vec<T>, E> {
-    if n < PARALLEL_ROBOTS {
-        (0..n).map(f).collect()
+    per_robot_with(vec![(); n], |k, ()| f(k))
+}
+
+/// [`per_robot`] with one item per robot handed to `f` (robot k's is `items[k]`), such as a
+/// buffer to fill.
+pub(crate) fn per_robot_with<T: Send, U: Send, E: Send>(
+    items: Vec<T>,
+    f: impl Fn(usize, T) -> Result<U, E> + Sync + Send,
+) -> Result<Vec<U>, E> {
+    if items.len() < PARALLEL_ROBOTS {
+        items
+            .into_iter()
+            .enumerate()
+            .map(|(k, t)| f(k, t))
+            .collect()
     } else {
-        (0..n).into_par_iter().map(f).collect()
+        items
+            .into_par_iter()
+            .enumerate()
+            .map(|(k, t)| f(k, t))
+            .collect()
     }
 }
 
@@ -1357,6 +1374,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         (None, crate::scenario::CoilSystemSpec::FourCoil { .. }) => 0.0,
     };
 
+    let mut maps = vec![Actuation::zeros(Vec::new(), 0); n];
     let setup_s = wall_start.elapsed().as_secs_f64();
     for tick in 0..ticks {
         clock.begin();
@@ -1565,14 +1583,14 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         }
         // Each robot's actuation is independent of the others' (a swarm's pruned with it).
         let swarm = targets.iter().map(Vec::len).sum::<usize>() >= SWARM_ROWS;
-        let actuations: Vec<Actuation> = per_robot(agents.len(), |k| {
+        // Into last tick's maps: a swarm's hundred 9 x 1024 maps are not allocated again.
+        let actuations: Vec<Actuation> = per_robot_with(std::mem::take(&mut maps), |k, mut a| {
             let magnet = &agents[k].model.magnet;
-            actuation(&rig.coils, magnet, &poses[k]).map(|mut a| {
-                if swarm {
-                    prune_faint_forces(&mut a, magnet.tolerance());
-                }
-                a
-            })
+            actuation_into(&rig.coils, magnet, &poses[k], &mut a)?;
+            if swarm {
+                prune_faint_forces(&mut a, magnet.tolerance());
+            }
+            Ok::<_, magnav_core::FieldError>(a)
         })
         .map_err(|e| SimError::Runtime {
             t_s: t,
@@ -1595,6 +1613,7 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutp
         let h = dt / f64::from(scenario.rates.substeps);
         let (allocation, achieved) = coils.allocate(&demands, t, dt, h, &mut events)?;
         clock.control_done();
+        maps = demands.into_iter().map(|d| d.actuation).collect();
         for (a, f) in agents.iter_mut().zip(achieved) {
             a.last_achieved = f.or(a.last_achieved);
         }
@@ -2206,7 +2225,7 @@ mod tests {
         )
         .unwrap();
         let pose = model.magnet_pose(Vec2::new(1e-3, -2e-3), 0.4);
-        let full = actuation(&rig.coils, &model.magnet, &pose).unwrap();
+        let full = magfield::actuation(&rig.coils, &model.magnet, &pose).unwrap();
         let mut pruned = full.clone();
         let tol = model.magnet.tolerance();
         prune_faint_forces(&mut pruned, tol);
