@@ -272,6 +272,19 @@ fn regression_huge_multipliers_do_not_excuse_a_residual() {
     check_against_clarabel(8690094872134309893, 4, 3, 1, false, true, Demand::Zero);
 }
 
+/// `base` with its demand grown 15 % per tick for `tick` ticks: bounds become active on the
+/// way, then it is unreachable.
+fn grown(base: &Case, tick: i32) -> Case {
+    let mut case = base.clone();
+    let scale = 1.15f64.powi(tick);
+    for robot in &mut case.robots {
+        for t in &mut robot.targets {
+            t.1 *= scale;
+        }
+    }
+    case
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
 
@@ -285,12 +298,7 @@ proptest! {
         let mut cold = MinPower::new();
         cold.set_warm_start(false);
         for tick in 0..12 {
-            let mut case = base.clone();
-            // Grow the demand 15 % per tick: bounds become active on the way, then it is unreachable.
-            let scale = 1.15f64.powi(tick);
-            for robot in &mut case.robots {
-                for t in &mut robot.targets { t.1 *= scale; }
-            }
+            let case = grown(&base, tick);
             let a = warm.allocate(&case.request()).unwrap();
             let b = cold.allocate(&case.request()).unwrap();
             let problem = StackedProblem::from_request(&case.request()).unwrap();
@@ -311,11 +319,7 @@ proptest! {
         let base = random_case(seed, n, 3, 1, false, slew, Demand::Reachable);
         let mut persistent = MinPower::new();
         for tick in 0..12 {
-            let mut case = base.clone();
-            let scale = 1.15f64.powi(tick);
-            for robot in &mut case.robots {
-                for t in &mut robot.targets { t.1 *= scale; }
-            }
+            let case = grown(&base, tick);
             let a = persistent.allocate(&case.request()).unwrap();
             let b = MinPower::new().allocate(&case.request()).unwrap();
             prop_assert_eq!(a, b, "tick {}", tick);
