@@ -31,10 +31,10 @@ pub(crate) struct MinPowerCore {
     /// Multipliers of the last clean min-power solve, where a warm solve starts.
     warm_lambda: Vec<f64>,
     /// Whether [`Self::exact`] starts from `warm_lambda` (the last call's optimum) instead of
-    /// zero. Off by default: from zero every coil is free and the first Newton step is the
-    /// unconstrained min-power solution, while the last tick's saturated coils leave the Newton
-    /// matrix blind to them, and in a closed loop its steps came out short (docs/allocation.md,
-    /// "Cold starts").
+    /// zero. Off by default: from zero every coil whose box holds zero is free, and the first
+    /// Newton step is the unconstrained min-power solution, while the last tick's saturated
+    /// coils are missing from a warm start's Newton matrix, and in a closed loop its steps came
+    /// out short (docs/allocation.md, "Cold starts").
     pub(crate) warm_start: bool,
     /// The linear term `c` of the objective `1/2 sum R x^2 - c.x` of [`Self::solve_scaled`]
     /// (empty: zero, plain min power).
