@@ -272,17 +272,23 @@ impl RobotScales {
 /// one size, so a demand a million times beyond the coils does not swamp the coils' entries of
 /// the row-normalised rows the kernel works on.
 fn augment_into(problem: &StackedProblem, w: &[f64], out: &mut StackedProblem) {
-    let (n, robots) = (problem.n_coils, problem.n_robots);
     let amperes = augment_all_but_a(problem, w, out);
+    let width = out.n_coils;
     out.a.clear();
+    out.a.resize(problem.n_rows() * width, 0.0);
     for r in 0..problem.n_rows() {
-        out.a.extend_from_slice(problem.row(r));
-        let at = out.a.len();
-        out.a.resize(at + robots, 0.0);
-        let k = problem.robot_of_row[r];
-        out.a[at + k] = problem.d[r] / amperes[k];
+        augmented_row(problem, &amperes, r, &mut out.a[r * width..(r + 1) * width]);
     }
-    debug_assert_eq!(out.a.len(), problem.n_rows() * (n + robots));
+}
+
+/// Row `r` of [`augment_into`]'s matrix into `row` (`n_coils + n_robots` long): `A`'s row,
+/// then `d_r / c_k` in robot k's column, zero in the others.
+fn augmented_row(problem: &StackedProblem, amperes: &[f64], r: usize, row: &mut [f64]) {
+    let n = problem.n_coils;
+    row[..n].copy_from_slice(problem.row(r));
+    row[n..].fill(0.0);
+    let k = problem.robot_of_row[r];
+    row[n + k] = problem.d[r] / amperes[k];
 }
 
 /// Every field of [`augment_into`]'s problem but its matrix (left empty); returns the
@@ -328,9 +334,8 @@ fn augment_all_but_a(problem: &StackedProblem, w: &[f64], out: &mut StackedProbl
 /// difference of two numbers near 1 and lose its digits, as `u_k / c_k` it keeps them.
 ///
 /// `out` gets the form's bounds, resistances and (zero) targets but no matrix: the kernel
-/// reads `core`'s row-normalised copy only, which is written row by row (writing the
-/// 300 x 1124 matrix of a swarm and reading it back to normalise were two passes of a
-/// millisecond together).
+/// reads `core`'s row-normalised copy only, which is written row by row. (Writing a swarm's
+/// 300 x 1124 matrix, then reading it back to normalise, took 1.4 ms at the median.)
 fn prepare_scale_form(
     problem: &StackedProblem,
     w: &[f64],
@@ -340,12 +345,11 @@ fn prepare_scale_form(
     let amperes = augment_all_but_a(problem, w, out);
     out.d.iter_mut().for_each(|v| *v = 0.0);
     let n = problem.n_coils;
-    // Row r of the scale form: A's row, then -d_r / c_k in robot k's column; its target is 0.
+    // Row r of the scale form: the augmented row with its shortfall column negated; target 0.
     core.prepare_rows(problem.n_rows(), out.n_coils, |r, row| {
-        row[..n].copy_from_slice(problem.row(r));
-        row[n..].fill(0.0);
+        augmented_row(problem, &amperes, r, row);
         let k = problem.robot_of_row[r];
-        row[n + k] = -(problem.d[r] / amperes[k]);
+        row[n + k] = -row[n + k];
         0.0
     });
 }
