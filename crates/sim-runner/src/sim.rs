@@ -1204,10 +1204,21 @@ pub(crate) fn robot_loads(
 
 /// Runs a scenario to its end. `progress` is called with the fraction done now and then.
 ///
+/// The run itself goes on one of rayon's workers (the calling thread's pool, else the global
+/// one), so that its per-robot passes (actuation maps, wrenches) start on the running thread. Called from
+/// outside a pool, every pass was injected into it while the caller blocked, and on about one
+/// tick in six of the 100-robot run one worker did all hundred robots alone: the swarm's
+/// actuation took 3.5 ms instead of 1.9 at its 90th percentile.
+///
 /// # Errors
 /// [`SimError`] if the scenario cannot be built or a stage fails irrecoverably.
+pub fn run(scenario: &Scenario, progress: impl FnMut(f64) + Send) -> Result<RunOutput, SimError> {
+    rayon::scope(|_| run_here(scenario, progress))
+}
+
+/// [`run`] on the calling thread.
 #[allow(clippy::too_many_lines)]
-pub fn run(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutput, SimError> {
+fn run_here(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOutput, SimError> {
     if scenario.object.is_some() {
         return crate::push::run_push(scenario, progress);
     }
