@@ -16,6 +16,9 @@
 //! method globally convergent, and once the set of saturated coils is right a full step lands on
 //! the optimum exactly (the dual is quadratic on that piece). See docs/allocation.md.
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use crate::by_coil::ByCoil;
 use crate::cholesky::Cholesky;
 use crate::dense::{axpy, box_support, dot, max_abs, weighted_sq_norm};
@@ -81,6 +84,8 @@ pub(crate) enum KernelStatus {
     Infeasible,
     /// No progress (iteration cap or line search failure) without a certificate either way.
     Stalled,
+    /// [`DualNewton::stop`] was raised: the caller no longer wants the answer.
+    Stopped,
 }
 
 /// Reusable workspace of the dual Newton method (no allocation once warm).
@@ -152,6 +157,10 @@ pub(crate) struct DualNewton {
     breakpoints: Vec<(f64, f64)>,
     /// Sum of the magnitudes of the terms of the last accepted dual value.
     g_magnitude: f64,
+    /// Raised by another thread when this solve's answer is no longer wanted (a speculative
+    /// solve, see [`crate::RobotScales`]): looked at before every Newton step and every trial
+    /// of its line search.
+    pub stop: Option<Arc<AtomicBool>>,
 }
 
 impl DualNewton {
@@ -319,6 +328,9 @@ impl DualNewton {
             if self.iterations >= MAX_ITERATIONS {
                 return KernelStatus::Stalled;
             }
+            if self.stopped() {
+                return KernelStatus::Stopped;
+            }
             self.iterations += 1;
 
             self.factor_gram(p, eps);
@@ -332,6 +344,9 @@ impl DualNewton {
             let mut r_new = f64::INFINITY;
             let mut exact_tried = false;
             for _ in 0..MAX_HALVINGS {
+                if self.stopped() {
+                    return KernelStatus::Stopped;
+                }
                 for ((tl, l), s) in self
                     .trial_lambda
                     .iter_mut()
@@ -418,6 +433,13 @@ impl DualNewton {
             std::mem::swap(&mut self.z, &mut self.trial_z);
             std::mem::swap(&mut self.r, &mut self.trial_r);
         }
+    }
+
+    /// Whether [`Self::stop`] was raised.
+    fn stopped(&self) -> bool {
+        self.stop
+            .as_ref()
+            .is_some_and(|s| s.load(Ordering::Relaxed))
     }
 
     /// Whether the current multipliers separate `d` from the box's image (Farkas): every `x` in

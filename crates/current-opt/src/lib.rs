@@ -79,6 +79,7 @@ pub use four_adjacent::FourAdjacent;
 pub use regularised::Regularised;
 pub use robot_scales::{
     CROWDED_STREAK_SCALE, DEFAULT_SHORTFALL_COST_W, FALLBACK_SCALE_TOLERANCE, RobotScales,
+    SPECULATIVE_ENTRIES,
 };
 pub use sparse_l1::SparseL1;
 

@@ -29,7 +29,7 @@ pub(crate) struct MinPowerCore {
     zeros: Vec<f64>,
     h_ls: Vec<f64>,
     /// Multipliers of the last clean min-power solve, where a warm solve starts.
-    warm_lambda: Vec<f64>,
+    pub(crate) warm_lambda: Vec<f64>,
     /// Whether [`Self::exact`] starts from `warm_lambda` (the last call's optimum) instead of
     /// zero. Off by default: from zero every coil whose box holds zero is free, and the first
     /// Newton step is the unconstrained min-power solution, while the last tick's saturated

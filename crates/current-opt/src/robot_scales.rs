@@ -1,6 +1,9 @@
 //! `RobotScales`: every robot's demand scaled by its own factor, so that one robot's shortage
 //! does not slow the others.
 
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+
 use magnav_core::{AllocError, Allocation, AllocationOutcome, AllocationRequest, CurrentAllocator};
 
 use crate::config::ConfigError;
@@ -45,7 +48,11 @@ use crate::report::{AllocationReport, allocation_of, report_of};
 /// of reach cost as much as the scaled solve itself (12 of 30 ms at the median on the 100-robot
 /// run). Should the demand have become reachable, the scaled solve gives every robot a scale
 /// just below 1 for that one allocation, and the next one tries the demand as asked again.
-/// Both solves start from zero. Should the shortfall solve stall (from zero, then warm from the
+/// Both solves start from zero. On a large problem ([`SPECULATIVE_ENTRIES`]) the shortfall
+/// solve does not wait for the attempt: it runs beside it on a second rayon worker and is
+/// stopped when the attempt succeeds, so that an attempt that fails costs the longer of the
+/// two solves instead of their sum, with the same answer bit for bit
+/// ([`RobotScales::with_speculative_shortfall`]). Should the shortfall solve stall (from zero, then warm from the
 /// last clean optimum), one certified common scale for all as [`DirectionPreserving`] finds it;
 /// when not even zero force is reachable (slew bounds), its least-squares fallback.
 #[derive(Debug, Clone)]
@@ -66,11 +73,17 @@ pub struct RobotScales {
     /// The robots of the last allocation when its smallest scale was below
     /// [`CROWDED_STREAK_SCALE`].
     crowded: Option<usize>,
+    /// Whether a large problem's shortfall solve runs beside the attempt as asked.
+    speculative: bool,
 }
 
 /// An allocation whose smallest robot scale is below this makes the next one skip the attempt
 /// as asked (see [`RobotScales`]).
 pub const CROWDED_STREAK_SCALE: f64 = 0.9;
+
+/// Entries of the stacked matrix from which the shortfall solve runs beside the attempt as
+/// asked, on a second rayon worker (a swarm's 300 x 1024; fig9's teams stay on one thread).
+pub const SPECULATIVE_ENTRIES: usize = 65_536;
 
 /// Relative tolerance of the common scale of the fallback ([`DirectionPreserving::with_tolerance`]).
 pub const FALLBACK_SCALE_TOLERANCE: f64 = 0.1;
@@ -96,6 +109,7 @@ impl Default for RobotScales {
             fell_back: false,
             iterations: 0,
             crowded: None,
+            speculative: true,
         }
     }
 }
@@ -120,6 +134,18 @@ impl RobotScales {
         }
         self.shortfall_cost_w = w;
         Ok(self)
+    }
+
+    /// Whether, from [`SPECULATIVE_ENTRIES`] entries, the shortfall solve starts on a second
+    /// rayon worker beside the attempt as asked (the default), or only after the attempt
+    /// failed, on the calling thread. The answers are the same either way, bit for bit; off,
+    /// an allocation the attempt cannot meet costs both solves one after the other (on the
+    /// 100-robot run the ten dearest ticks of 1000 were such ticks), but no second core is
+    /// used.
+    #[must_use]
+    pub fn with_speculative_shortfall(mut self, on: bool) -> Self {
+        self.speculative = on;
+        self
     }
 
     /// Per-robot factors on the shortfall cost for the following allocations: robot k's
@@ -186,28 +212,50 @@ impl RobotScales {
         self.scales.resize(problem.n_robots, 1.0);
         self.fell_back = false;
         self.iterations = 0;
-        if self.crowded.take() != Some(problem.n_robots) {
-            let exact = self.core.exact(problem);
+        self.costs = self.robot_costs(problem.n_robots);
+        let attempt = self.crowded.take() != Some(problem.n_robots);
+        let mut augmented = std::mem::take(&mut self.augmented);
+        let mut status = if attempt
+            && self.speculative
+            && problem.n_rows() * problem.n_coils >= SPECULATIVE_ENTRIES
+        {
+            // The shortfall solve does not depend on the attempt, so it starts beside it and
+            // is stopped when the attempt succeeds. A discarded solve leaves no trace: the
+            // last clean optimum it may have replaced is put back.
+            let last_clean = self.shortfall.warm_lambda.clone();
+            let stop = Arc::clone(self.shortfall.kernel.stop.get_or_insert_with(Arc::default));
+            stop.store(false, Ordering::Relaxed);
+            let (core, shortfall, costs) = (&mut self.core, &mut self.shortfall, &self.costs);
+            let (exact, status) = rayon::join(
+                || {
+                    let exact = core.exact(problem);
+                    if exact.is_some() {
+                        stop.store(true, Ordering::Relaxed);
+                    }
+                    exact
+                },
+                || shortfall_solve(problem, costs, &mut augmented, shortfall),
+            );
+            // Lowered again: the retry below, and any later solve on this thread, must run.
+            stop.store(false, Ordering::Relaxed);
             self.iterations = self.core.kernel.iterations;
             if let Some(exact) = exact {
+                self.shortfall.warm_lambda = last_clean;
+                self.augmented = augmented;
                 return exact;
             }
-        }
-        let mut augmented = std::mem::take(&mut self.augmented);
-        self.costs = self.robot_costs(problem.n_robots);
-        prepare_scale_form(problem, &self.costs, &mut augmented, &mut self.shortfall);
-        let n = problem.n_coils;
-        self.shortfall.linear.clear();
-        self.shortfall.linear.resize(n, 0.0);
-        self.shortfall.linear.extend(
-            augmented.upper_a[n..]
-                .iter()
-                .zip(&self.costs)
-                .map(|(c, w)| w / c),
-        );
-        // From zero (see `MinPowerCore::warm_start`): warm from the last tick's optimum took
-        // 11 Newton steps at the median on the 100-robot run, against 8 from zero.
-        let mut status = self.shortfall.solve_scaled(&augmented, 1.0, false);
+            status
+        } else {
+            if attempt {
+                let exact = self.core.exact(problem);
+                self.iterations = self.core.kernel.iterations;
+                if let Some(exact) = exact {
+                    self.augmented = augmented;
+                    return exact;
+                }
+            }
+            shortfall_solve(problem, &self.costs, &mut augmented, &mut self.shortfall)
+        };
         self.iterations += self.shortfall.kernel.iterations;
         if status != KernelStatus::Converged {
             // Where the start from zero stalls, the last clean optimum is a different start.
@@ -218,6 +266,7 @@ impl RobotScales {
         if status != KernelStatus::Converged {
             return self.common_scale(problem);
         }
+        let n = problem.n_coils;
         let x = &self.shortfall.kernel.x;
         let amperes = &self.augmented.upper_a[n..];
         for ((s, u), c) in self.scales.iter_mut().zip(&x[n..]).zip(amperes) {
@@ -352,6 +401,25 @@ fn prepare_scale_form(
         row[n + k] = -row[n + k];
         0.0
     });
+}
+
+/// The scale form of `problem` prepared into `augmented` and `core` ([`prepare_scale_form`],
+/// with its linear term) and solved from zero: warm from the last tick's optimum took 11
+/// Newton steps at the median on the 100-robot run, against 8 from zero (see
+/// `MinPowerCore::warm_start`).
+fn shortfall_solve(
+    problem: &StackedProblem,
+    costs: &[f64],
+    augmented: &mut StackedProblem,
+    core: &mut MinPowerCore,
+) -> KernelStatus {
+    prepare_scale_form(problem, costs, augmented, core);
+    let n = problem.n_coils;
+    core.linear.clear();
+    core.linear.resize(n, 0.0);
+    core.linear
+        .extend(augmented.upper_a[n..].iter().zip(costs).map(|(c, w)| w / c));
+    core.solve_scaled(augmented, 1.0, false)
 }
 
 /// Per robot, `c_k` of [`augment_into`]: its largest demand over its largest actuation entry

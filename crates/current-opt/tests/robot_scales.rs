@@ -283,3 +283,49 @@ fn a_crowded_streak_skips_the_attempt_as_asked() {
         AllocationOutcome::Exact
     );
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 4, ..ProptestConfig::default() })]
+
+    /// A swarm on a 32 x 32 array (past `SPECULATIVE_ENTRIES`), asked in turn what the coils can
+    /// make and several times more: the shortfall solve that runs beside the attempt as asked
+    /// (and is stopped and discarded when the attempt succeeds) gives every answer bit for bit
+    /// as the one run after a failed attempt, through a sequence of calls.
+    #[test]
+    fn the_speculative_shortfall_solve_changes_no_answer(seed in any::<u64>(), robots in 22usize..=30) {
+        let base = swarm_case(seed, 32, robots);
+        prop_assert!(
+            StackedProblem::from_request(&base.request()).unwrap().a.len()
+                >= current_opt::SPECULATIVE_ENTRIES
+        );
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let mut beside = RobotScales::new();
+        let mut after = RobotScales::new().with_speculative_shortfall(false);
+        let mut outcomes = Vec::new();
+        for k in [0.9, 4.0, 3.0, 0.5, 6.0, 0.95, 0.9] {
+            let mut case = base.clone();
+            case.scale_demands(k);
+            let a = beside.allocate(&case.request()).unwrap();
+            let b = after.allocate(&case.request()).unwrap();
+            prop_assert_eq!(a.outcome, b.outcome, "k = {}", k);
+            prop_assert_eq!(bits(&a.currents_a), bits(&b.currents_a), "k = {}", k);
+            prop_assert_eq!(bits(beside.scales()), bits(after.scales()), "k = {}", k);
+            outcomes.push(a.outcome);
+        }
+        // Both paths were taken: an attempt that succeeded (its shortfall solve discarded)
+        // and scaled answers.
+        prop_assert!(outcomes.contains(&AllocationOutcome::Exact), "{:?}", outcomes);
+        prop_assert!(outcomes.iter().any(|o| matches!(o, AllocationOutcome::Scaled { .. })), "{:?}", outcomes);
+        prop_assert_eq!(outcomes.last(), Some(&AllocationOutcome::Exact));
+        // The last attempt succeeded and stopped its shortfall solve. A small problem next
+        // (below the threshold: its shortfall solve runs alone, after the attempt) is solved
+        // as by a fresh allocator: the stop does not outlive its call.
+        let mut small = swarm_case(seed, 16, 16);
+        small.scale_demands(4.0);
+        let a = beside.allocate(&small.request()).unwrap();
+        let b = RobotScales::new().allocate(&small.request()).unwrap();
+        prop_assert!(!beside.last_fell_back());
+        prop_assert_eq!(a.outcome, b.outcome);
+        prop_assert_eq!(bits(&a.currents_a), bits(&b.currents_a));
+    }
+}
