@@ -130,11 +130,59 @@ impl ByCoil {
     }
 
     /// Adds `w a_i a_i^T` to the lower triangle of the row-major `m x m` matrix `gram`.
+    #[cfg(test)]
     pub(crate) fn add_outer(&self, i: usize, w: f64, gram: &mut [f64], m: usize) {
+        self.add_outer_rows(i, w, gram, m, 0..m);
+    }
+
+    /// Adds `sum_(i, w) w a_i a_i^T` over `terms`, in their order, to the lower triangle of the
+    /// row-major `m x m` matrix `gram`.
+    ///
+    /// From [`PARALLEL_GRAM_ROWS`] rows the matrix's rows are split in two at `m / sqrt 2`
+    /// (about half of a lower triangle's entries on either side) and each part is written on
+    /// its own rayon worker. Every entry still gets its terms in the order of `terms`, so the
+    /// sum is the serial one bit for bit.
+    pub(crate) fn add_outers(&self, terms: &[(usize, f64)], gram: &mut [f64], m: usize) {
+        if m < PARALLEL_GRAM_ROWS {
+            for &(i, w) in terms {
+                self.add_outer_rows(i, w, gram, m, 0..m);
+            }
+            return;
+        }
+        let split = (m as f64 * std::f64::consts::FRAC_1_SQRT_2) as usize;
+        let (upper, lower) = gram.split_at_mut(split * m);
+        rayon::join(
+            || {
+                for &(i, w) in terms {
+                    self.add_outer_rows(i, w, upper, m, 0..split);
+                }
+            },
+            || {
+                for &(i, w) in terms {
+                    self.add_outer_rows(i, w, lower, m, split..m);
+                }
+            },
+        );
+    }
+
+    /// The rows `a` in `span` of `w a_i a_i^T`'s lower triangle, added to `part`, the rows
+    /// `span` of a row-major `m x m` matrix.
+    #[inline]
+    fn add_outer_rows(
+        &self,
+        i: usize,
+        w: f64,
+        part: &mut [f64],
+        m: usize,
+        span: std::ops::Range<usize>,
+    ) {
         let (rows, vals) = self.column(i);
-        for (k, (&a, &va)) in rows.iter().zip(vals).enumerate() {
-            let ca = va * w;
-            let out = &mut gram[a * m..a * m + a + 1];
+        // Each coil's rows ascend: those in the span are one run of them.
+        let first = rows.partition_point(|a| *a < span.start);
+        let last = rows.partition_point(|a| *a < span.end);
+        for k in first..last {
+            let (a, ca) = (rows[k], vals[k] * w);
+            let out = &mut part[(a - span.start) * m..(a - span.start) * m + a + 1];
             for (&b, &vb) in rows[..=k].iter().zip(&vals[..=k]) {
                 out[b] += ca * vb;
             }
@@ -142,9 +190,58 @@ impl ByCoil {
     }
 }
 
+/// Rows of the Newton matrix from which [`ByCoil::add_outers`] writes on two threads (a
+/// 100-robot swarm's 300; a 16-robot one's 48 stay on one).
+pub(crate) const PARALLEL_GRAM_ROWS: usize = 128;
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A seeded `m x n` matrix, zero where a coil is far from a row (every fourth entry kept).
+    fn sparse_matrix(m: usize, n: usize, seed: u64) -> Vec<f64> {
+        let mut state = seed | 1;
+        (0..m * n)
+            .map(|_| {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                if state % 4 == 0 {
+                    (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
+    /// Split in two parts on two threads, the Newton matrix's terms sum to the serial sum bit
+    /// for bit, either side of the size where the split starts.
+    #[test]
+    fn the_split_gram_build_is_the_serial_one() {
+        for m in [PARALLEL_GRAM_ROWS - 1, PARALLEL_GRAM_ROWS, 300] {
+            let n = 200;
+            let a = sparse_matrix(m, n, m as u64);
+            let mut by = ByCoil::default();
+            by.build(&a, m, n, &vec![0.0; m]);
+            let terms: Vec<(usize, f64)> = (0..n)
+                .filter(|i| i % 3 != 1)
+                .map(|i| (i, if i % 5 == 0 { -0.5 } else { 1.0 + i as f64 }))
+                .collect();
+            let mut serial = vec![0.0; m * m];
+            for &(i, w) in &terms {
+                by.add_outer(i, w, &mut serial, m);
+            }
+            let mut split = vec![0.0; m * m];
+            by.add_outers(&terms, &mut split, m);
+            assert!(serial.iter().any(|v| *v != 0.0));
+            assert_eq!(
+                serial.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                split.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                "{m} rows"
+            );
+        }
+    }
 
     /// Against the dense products, on a matrix with zeros and entries under a floor.
     #[test]

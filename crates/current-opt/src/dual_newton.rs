@@ -126,6 +126,8 @@ pub(crate) struct DualNewton {
     factor: Cholesky,
     /// The free set `gram_raw` describes.
     gram_free: Vec<bool>,
+    /// Scratch of `factor_gram`: the coils whose terms `w a_i a_i^T` go into `gram_raw`.
+    terms: Vec<(usize, f64)>,
     /// Whether the Newton matrix is built from the significant entries (`sig_*`) only (at the
     /// end of a solve: whether it finished that way).
     pub truncated: bool,
@@ -595,6 +597,7 @@ impl DualNewton {
                 return;
             }
         } else if self.raw_valid && 4 * changed <= n {
+            self.terms.clear();
             for i in 0..n {
                 let free = p.lo[i] < self.z[i] && self.z[i] < p.hi[i];
                 if free == self.gram_free[i] {
@@ -602,26 +605,30 @@ impl DualNewton {
                 }
                 self.gram_free[i] = free;
                 let w = if free { self.h_inv[i] } else { -self.h_inv[i] };
-                if let Some(by) = newton_entries(self.truncated, self.by_coil, &self.sig, &self.nz)
-                {
-                    by.add_outer(i, w, &mut self.gram_raw, m);
-                    continue;
-                }
-                for a in 0..m {
-                    let ca = p.a[a * n + i] * w;
-                    for b in 0..=a {
-                        self.gram_raw[a * m + b] += ca * p.a[b * n + i];
+                self.terms.push((i, w));
+            }
+            if let Some(by) = newton_entries(self.truncated, self.by_coil, &self.sig, &self.nz) {
+                by.add_outers(&self.terms, &mut self.gram_raw, m);
+            } else {
+                for &(i, w) in &self.terms {
+                    for a in 0..m {
+                        let ca = p.a[a * n + i] * w;
+                        for b in 0..=a {
+                            self.gram_raw[a * m + b] += ca * p.a[b * n + i];
+                        }
                     }
                 }
             }
         } else if let Some(by) = newton_entries(self.truncated, self.by_coil, &self.sig, &self.nz) {
             self.gram_raw.fill(0.0);
+            self.terms.clear();
             for i in 0..n {
                 self.gram_free[i] = p.lo[i] < self.z[i] && self.z[i] < p.hi[i];
                 if self.gram_free[i] {
-                    by.add_outer(i, self.h_inv[i], &mut self.gram_raw, m);
+                    self.terms.push((i, self.h_inv[i]));
                 }
             }
+            by.add_outers(&self.terms, &mut self.gram_raw, m);
             self.raw_valid = true;
         } else {
             // Full build: weighted rows B = A D H^-1, then m(m+1)/2 long dot products.
