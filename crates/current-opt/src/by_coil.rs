@@ -206,7 +206,7 @@ mod tests {
                 state ^= state << 13;
                 state ^= state >> 7;
                 state ^= state << 17;
-                if state % 4 == 0 {
+                if state.is_multiple_of(4) {
                     (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
                 } else {
                     0.0
