@@ -14,6 +14,12 @@ const BISECTION_REL: f64 = 1e-9;
 /// From this many rows on, alpha is bracketed by the exact solver alone: clarabel's LP over a
 /// thousand coils and a hundred robots takes seconds.
 const KERNEL_ONLY_MIN_ROWS: usize = 32;
+/// From this relative tolerance on, alpha is first searched by the exact solver alone whatever
+/// the number of rows (clarabel's bracket only if that certifies no scale): clarabel's LP and
+/// the bisection (0.5-0.6 ms for one robot's three rows over 64 coils) buy digits a coarse
+/// answer does not need, where the kernel's bound from its multipliers and a probe or two
+/// under it are a few exact solves.
+const KERNEL_ONLY_TOLERANCE: f64 = 1e-3;
 /// Probes of the kernel-only search before it settles for its certified lower end.
 const KERNEL_ONLY_MAX_PROBES: usize = 40;
 
@@ -86,6 +92,14 @@ impl DirectionPreserving {
         }
         if problem.n_rows() >= KERNEL_ONLY_MIN_ROWS {
             return self.search_with_the_kernel(problem);
+        }
+        if self.tolerance() >= KERNEL_ONLY_TOLERANCE {
+            // Where the kernel alone certifies no scale (slew bounds and a demand far beyond
+            // the coils, where a probe at zero can stall), clarabel's bracket still may.
+            let out = self.search_with_the_kernel(problem);
+            if matches!(out.outcome, AllocationOutcome::Scaled { .. }) {
+                return out;
+            }
         }
         let lp = match max_scale_clarabel(problem, OracleAccuracy::Tight)
             .or_else(|_| max_scale_clarabel(problem, OracleAccuracy::Default))
@@ -202,7 +216,8 @@ impl DirectionPreserving {
 }
 
 impl DirectionPreserving {
-    /// The largest scale by the exact solver alone (many rows), after alpha = 1 failed.
+    /// The largest scale by the exact solver alone (many rows, or a coarse tolerance), after
+    /// alpha = 1 failed.
     ///
     /// The bracket starts at [0, bound], where the bound comes from the failed solve's
     /// multipliers (see `MinPowerCore::scale_bound`); every probe that fails tightens the upper

@@ -531,6 +531,9 @@ fn allocate_dropping(
     }
 }
 
+/// Relative tolerance of the scale [`scaled_to_capacity`] finds for a robot alone.
+const CAPACITY_SCALE_TOLERANCE: f64 = 1e-2;
+
 /// The targets of `demand` scaled to what the coils can make for it alone (a margin of 10 %
 /// below the direction-preserving limit), or none when they cannot push it at all.
 fn scaled_to_capacity(
@@ -541,7 +544,11 @@ fn scaled_to_capacity(
         robots: std::slice::from_ref(demand),
         ..*request
     };
+    // The share is taken at 0.9 of the scale found: a percent of it is all the search needs
+    // (and a coarse one skips clarabel's LP, most of a tick where a robot is unservable).
     match current_opt::DirectionPreserving::new()
+        .with_tolerance(CAPACITY_SCALE_TOLERANCE)
+        .unwrap_or_default()
         .allocate(&alone)
         .map(|a| a.outcome)
     {
@@ -1924,8 +1931,10 @@ mod tests {
         let f0 = robots[0].actuation.apply(&a.currents_a)[0];
         let f1 = robots[1].actuation.apply(&a.currents_a)[0];
         assert!((f0 - 0.5e-6).abs() < 1e-15, "{f0}");
-        // 90 % of what the coil can make, in the asked direction.
-        assert!((f1 - 0.9e-6).abs() < 1e-9, "{f1}");
+        // 90 % of what the coil can make, in the asked direction, the capacity found to its
+        // search's tolerance below the largest (never above it).
+        let least = 0.9e-6 * (1.0 - CAPACITY_SCALE_TOLERANCE);
+        assert!((least..=0.9e-6 * (1.0 + 1e-12)).contains(&f1), "{f1}");
         assert!(a.currents_a.iter().all(|i| i.abs() <= 1.0));
     }
 
