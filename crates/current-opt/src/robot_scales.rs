@@ -2,7 +2,7 @@
 //! does not slow the others.
 
 use std::sync::Arc;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use magnav_core::{AllocError, Allocation, AllocationOutcome, AllocationRequest, CurrentAllocator};
 
@@ -52,9 +52,10 @@ use crate::report::{AllocationReport, allocation_of, report_of};
 /// solve does not wait for the attempt: it runs beside it on a second rayon worker and is
 /// stopped when the attempt succeeds, so that an attempt that fails costs the longer of the
 /// two solves instead of their sum, with the same answer bit for bit
-/// ([`RobotScales::with_speculative_shortfall`]). Should the shortfall solve stall (from zero, then warm from the
-/// last clean optimum), one certified common scale for all as [`DirectionPreserving`] finds it;
-/// when not even zero force is reachable (slew bounds), its least-squares fallback.
+/// ([`RobotScales::with_speculative_shortfall`]). Should the shortfall solve stall (from zero,
+/// then warm from the last clean optimum), one certified common scale for all as
+/// [`DirectionPreserving`] finds it; when not even zero force is reachable (slew bounds), its
+/// least-squares fallback.
 #[derive(Debug, Clone)]
 pub struct RobotScales {
     problem: StackedProblem,
@@ -82,7 +83,8 @@ pub struct RobotScales {
 pub const CROWDED_STREAK_SCALE: f64 = 0.9;
 
 /// Entries of the stacked matrix from which the shortfall solve runs beside the attempt as
-/// asked, on a second rayon worker (a swarm's 300 x 1024; fig9's teams stay on one thread).
+/// asked, on a second rayon worker (22 robots' 66 rows over 1024 coils; a 100-robot swarm has
+/// 300 rows).
 pub const SPECULATIVE_ENTRIES: usize = 65_536;
 
 /// Relative tolerance of the common scale of the fallback ([`DirectionPreserving::with_tolerance`]).
@@ -139,9 +141,9 @@ impl RobotScales {
     /// Whether, from [`SPECULATIVE_ENTRIES`] entries, the shortfall solve starts on a second
     /// rayon worker beside the attempt as asked (the default), or only after the attempt
     /// failed, on the calling thread. The answers are the same either way, bit for bit; off,
-    /// an allocation the attempt cannot meet costs both solves one after the other (on the
-    /// 100-robot run the ten dearest ticks of 1000 were such ticks), but no second core is
-    /// used.
+    /// an allocation the attempt cannot meet costs both solves one after the other (over the
+    /// 100-robot run's first 10 s, ten of its twelve dearest ticks were such ticks), but no
+    /// second core is used.
     #[must_use]
     pub fn with_speculative_shortfall(mut self, on: bool) -> Self {
         self.speculative = on;
@@ -223,8 +225,9 @@ impl RobotScales {
             // is stopped when the attempt succeeds. A discarded solve leaves no trace: the
             // last clean optimum it may have replaced is put back.
             let last_clean = self.shortfall.warm_lambda.clone();
-            let stop = Arc::clone(self.shortfall.kernel.stop.get_or_insert_with(Arc::default));
-            stop.store(false, Ordering::Relaxed);
+            // The flag is this call's alone: a clone of this allocator must not share it.
+            let stop = Arc::new(AtomicBool::new(false));
+            self.shortfall.kernel.stop = Some(Arc::clone(&stop));
             let (core, shortfall, costs) = (&mut self.core, &mut self.shortfall, &self.costs);
             let (exact, status) = rayon::join(
                 || {
@@ -236,8 +239,8 @@ impl RobotScales {
                 },
                 || shortfall_solve(problem, costs, &mut augmented, shortfall),
             );
-            // Lowered again: the retry below, and any later solve on this thread, must run.
-            stop.store(false, Ordering::Relaxed);
+            // Gone with the call: the retry below, and every later solve, must run.
+            self.shortfall.kernel.stop = None;
             self.iterations = self.core.kernel.iterations;
             if let Some(exact) = exact {
                 self.shortfall.warm_lambda = last_clean;
