@@ -1212,10 +1212,10 @@ pub(crate) fn robot_loads(
 /// Runs a scenario to its end. `progress` is called with the fraction done now and then.
 ///
 /// The run itself goes on one of rayon's workers (the calling thread's pool, else the global
-/// one), so that its per-robot passes (actuation maps, wrenches) start on the running thread. Called from
-/// outside a pool, every pass was injected into it while the caller blocked, and on about one
-/// tick in six of the 100-robot run one worker did all hundred robots alone: the swarm's
-/// actuation took 3.5 ms instead of 1.9 at its 90th percentile.
+/// one), so that its per-robot passes (actuation maps, wrenches) start on the running thread.
+/// Called from outside a pool, every pass was injected into it while the caller blocked, and on
+/// about one tick in six of the 100-robot run one worker did all hundred robots alone: the
+/// swarm's actuation took 3.5 ms instead of 1.9 at its 90th percentile.
 ///
 /// # Errors
 /// [`SimError`] if the scenario cannot be built or a stage fails irrecoverably.
