@@ -1215,7 +1215,8 @@ pub(crate) fn robot_loads(
 /// one), so that its per-robot passes (actuation maps, wrenches) start on the running thread.
 /// Called from outside a pool, every pass was injected into it while the caller blocked, and on
 /// about one tick in six of the 100-robot run one worker did all hundred robots alone: the
-/// swarm's actuation took 3.5 ms instead of 1.9 at its 90th percentile.
+/// swarm's actuation maps took 3.5 ms at their 90th percentile, against 2.4 ms on a worker
+/// (2.0 ms at the median either way).
 ///
 /// # Errors
 /// [`SimError`] if the scenario cannot be built or a stage fails irrecoverably.
