@@ -281,9 +281,16 @@ pub fn robot_model_uncalibrated(kind: RobotKind) -> Result<RobotModel, String> {
     })
 }
 
+/// Relative tolerance of [`force_capacity_n`]'s search: the capacity only sets the controller's
+/// force limit (half of it), and to 1e-3 the exact solver's own bound and a probe or two under
+/// it find it without clarabel's LP and a bisection to 1e-9 (100 robots on 1024 coils: 7.3 s of
+/// setup to 0.7 s; fig8's capacity 5.2020 -> 5.1968 uN).
+pub const CAPACITY_TOLERANCE: f64 = 1e-3;
+
 /// The in-plane force the coils can make on a robot at `pose` in every direction, N: the
 /// smallest, over eight directions, of the largest force the direction-preserving allocator
-/// reaches with the robot's other constraints (field along the heading, no vertical pull) held.
+/// reaches with the robot's other constraints (field along the heading, no vertical pull) held,
+/// certified reachable and within [`CAPACITY_TOLERANCE`] of the largest.
 ///
 /// # Errors
 /// A message if the field or the allocation fails at this pose.
@@ -302,7 +309,9 @@ pub fn force_capacity_n(
     .map_err(|e| e.to_string())?;
     let probe = 1e-3; // N: far beyond any coil, so alpha measures the capacity
     let previous = vec![0.0; rig.limits.len()];
-    let mut allocator = current_opt::DirectionPreserving::new();
+    let mut allocator = current_opt::DirectionPreserving::new()
+        .with_tolerance(CAPACITY_TOLERANCE)
+        .map_err(|e| e.to_string())?;
     let mut capacity = f64::INFINITY;
     for k in 0..8 {
         let theta = f64::from(k) * std::f64::consts::FRAC_PI_4;

@@ -1268,7 +1268,7 @@ fn run_here(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOut
             .ok_or_else(|| SimError::Build(format!("no model for `{}`", spec.name)))
     };
     // Each robot's gains come from the coils' force capacity at its start (eight allocations):
-    // independent per robot, so on every core (a tenth of a second each on 1024 coils).
+    // independent per robot, so on every core (3 ms each on 1024 coils).
     let configs: Vec<PidConfig> = scenario
         .robots
         .par_iter()
