@@ -10,9 +10,10 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use magfield::{
     CircularLoop, CoilSet, Magnet, MagnetPose, Material, PlanarSpiral, TableDomain, actuation,
-    actuation_every_coil, actuation_volume, wrench, wrench_every_coil,
+    actuation_every_coil, actuation_into, actuation_rows_into, actuation_volume, wrench,
+    wrench_every_coil,
 };
-use magnav_core::{FieldModel, Vec3};
+use magnav_core::{FieldModel, RowKind, Vec3};
 
 fn loop_field(c: &mut Criterion) {
     let z_loop = CircularLoop::new(Vec3::ZERO, Vec3::Z, 1e-3, 10.0).unwrap();
@@ -174,6 +175,18 @@ fn cutoff(c: &mut Criterion) {
         );
         c.bench_function(&format!("cutoff_{n}x{n}_columns_cutoff"), |b| {
             b.iter(|| actuation(&columns, &robot, black_box(&pose)).unwrap())
+        });
+        // The swarm's maps, into last tick's buffer: all nine rows, and the force rows alone
+        // (their cutoff is the force's).
+        let mut map = actuation(&columns, &robot, &pose).unwrap();
+        c.bench_function(&format!("cutoff_{n}x{n}_columns_cutoff_into"), |b| {
+            b.iter(|| actuation_into(&columns, &robot, black_box(&pose), &mut map).unwrap())
+        });
+        let force = [RowKind::ForceX, RowKind::ForceY, RowKind::ForceZ];
+        c.bench_function(&format!("cutoff_{n}x{n}_columns_cutoff_force_rows"), |b| {
+            b.iter(|| {
+                actuation_rows_into(&columns, &robot, black_box(&pose), &force, &mut map).unwrap()
+            })
         });
         let currents: Vec<f64> = (0..n * n).map(|i| 0.1 * ((i as f64) * 0.7).sin()).collect();
         c.bench_function(&format!("cutoff_{n}x{n}_table_wrench_every_coil"), |b| {

@@ -4,7 +4,7 @@
 use magnav_core::{Actuation, FieldError, FieldModel, FieldSample, Mat3, RowKind, Vec3};
 use serde::{Deserialize, Serialize};
 
-use crate::adaptive::{Column, Reach, TabledSplit, columns, tabled_columns, turned_columns};
+use crate::adaptive::{Column, Parts, Reach, TabledSplit, columns, tabled_columns, turned_columns};
 use crate::coil_set::CoilSet;
 use crate::magnet::{Body, Magnet, MagnetPose};
 use crate::quadrature::MAX_ORDER;
@@ -127,9 +127,84 @@ fn actuation_reach(
 ) -> Result<(), FieldError> {
     let m = magnet.actuation_magnetization_world(pose);
     a.reset(&RowKind::ALL, coils.len());
-    columns(coils, magnet, pose, m, |_| true, reach, &mut |c, col| {
-        write_column(a, c, col)
-    })
+    columns(
+        coils,
+        magnet,
+        pose,
+        m,
+        |_| true,
+        reach,
+        Parts::ALL,
+        &mut |c, col| write_column(a, c, col),
+    )
+}
+
+/// [`actuation_into`] for the rows `kinds` name only: the map gets every row of each group
+/// (force, field, torque) one of `kinds` belongs to, in [`RowKind::ALL`] order, and the error
+/// control and the coil cutoff serve those groups alone, each row within [`Magnet::tolerance`]
+/// of its group's largest column as in [`actuation`].
+///
+/// A coil's field and torque fall like the cube of the distance and its force like the fourth
+/// power, so a map of the force rows reaches far fewer coils: on the 32 x 32 microcoil array at
+/// a tolerance of 1e-4 the full map has 1020 coils within reach of a robot over its middle
+/// (the field and torque rows need them), the force rows a few hundred. For an allocation that
+/// reads only its robots' force rows.
+///
+/// # Errors
+/// As [`actuation`]; [`FieldError::InvalidGeometry`] when `kinds` is empty.
+pub fn actuation_rows_into(
+    coils: &CoilSet,
+    magnet: &Magnet,
+    pose: &MagnetPose,
+    kinds: &[RowKind],
+    out: &mut Actuation,
+) -> Result<(), FieldError> {
+    let has = |group: [RowKind; 3]| kinds.iter().any(|k| group.contains(k));
+    let parts = Parts {
+        force: has([RowKind::ForceX, RowKind::ForceY, RowKind::ForceZ]),
+        field: has([RowKind::FieldX, RowKind::FieldY, RowKind::FieldZ]),
+        torque: has([RowKind::TorqueX, RowKind::TorqueY, RowKind::TorqueZ]),
+    };
+    if parts == Parts::ALL {
+        return actuation_into(coils, magnet, pose, out);
+    }
+    if !(parts.force || parts.field || parts.torque) {
+        return Err(FieldError::InvalidGeometry {
+            what: "an actuation map needs at least one row".into(),
+        });
+    }
+    // The groups in `RowKind::ALL` order (force, field, torque), each with its first row.
+    let mut rows = Vec::with_capacity(9);
+    let mut first = [None; 3];
+    for (g, on) in [parts.force, parts.field, parts.torque]
+        .into_iter()
+        .enumerate()
+    {
+        if on {
+            first[g] = Some(rows.len());
+            rows.extend_from_slice(&RowKind::ALL[3 * g..3 * g + 3]);
+        }
+    }
+    let m = magnet.actuation_magnetization_world(pose);
+    out.reset(&rows, coils.len());
+    columns(
+        coils,
+        magnet,
+        pose,
+        m,
+        |_| true,
+        Reach::Cutoff,
+        parts,
+        &mut |c, col| {
+            for (r0, v) in first.iter().zip([col.force, col.field, col.torque]) {
+                if let Some(r0) = r0 {
+                    for axis in 0..3 {
+                        out.row_mut(r0 + axis)[c] = v[axis];
+                    }
+                }
+            }
+        },
+    )
 }
 
 /// The brute-force [`actuation`]: every coil evaluated exactly at every node of the magnet's
@@ -325,6 +400,7 @@ impl WrenchColumns {
             m_act_world,
             driven,
             reach,
+            Parts::ALL,
             &mut |i, c| {
                 held[i] = true;
                 kept.push((i, *c));

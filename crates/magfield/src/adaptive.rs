@@ -248,6 +248,51 @@ pub(crate) enum Reach {
     Cutoff,
 }
 
+/// The parts of a column a caller reads. The error control and the cutoff serve these alone:
+/// an unread part gets an infinite allowance, so it neither sets the distance out to which
+/// coils are integrated in full nor keeps a far coil from being zero. A coil's field and torque
+/// fall like the cube of the distance and its force like the fourth power, so a map of the force
+/// alone reaches far fewer coils (on the 32 x 32 array at 1e-4: 88 near coils and 1020 within
+/// reach for all three parts).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Parts {
+    /// Force (N/A).
+    pub force: bool,
+    /// Centroid field (T/A).
+    pub field: bool,
+    /// Torque about the centroid (N m/A).
+    pub torque: bool,
+}
+
+impl Parts {
+    /// Every part.
+    pub(crate) const ALL: Self = Self {
+        force: true,
+        field: true,
+        torque: true,
+    };
+
+    /// `allow` with every unread part unlimited.
+    fn relax_allowance(self, allow: Allowance) -> Allowance {
+        let keep = |on: bool, v: f64| if on { v } else { f64::INFINITY };
+        Allowance {
+            force: keep(self.force, allow.force),
+            torque: keep(self.torque, allow.torque),
+            field: keep(self.field, allow.field),
+        }
+    }
+
+    /// `t` with every unread part unlimited.
+    fn relax(self, t: Triple) -> Triple {
+        let keep = |on: bool, v: f64| if on { v } else { f64::INFINITY };
+        Triple {
+            force: keep(self.force, t.force),
+            field: keep(self.field, t.field),
+            torque: keep(self.torque, t.torque),
+        }
+    }
+}
+
 /// A finite pose and magnetisation, as every column evaluation needs.
 fn check_input(pose: &MagnetPose, m_world: Vec3) -> Result<(), FieldError> {
     pose.check()?;
@@ -355,7 +400,9 @@ impl Scales {
 /// magnet's tolerance times the largest column (force, torque and field separately), handed to
 /// `emit` as (coil, column); coils never emitted are zero (no buffer of every column: a far
 /// coil's is written once, where the caller wants it). Coils not wanted may be emitted too,
-/// where their columns came at no cost (every column of an all-tabled set).
+/// where their columns came at no cost (every column of an all-tabled set). Only the `parts`
+/// are held to the tolerance (the others of an emitted column are unspecified).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn columns(
     coils: &CoilSet,
     magnet: &Magnet,
@@ -363,6 +410,7 @@ pub(crate) fn columns(
     m_world: Vec3,
     wanted: impl Fn(usize) -> bool,
     reach: Reach,
+    parts: Parts,
     emit: &mut impl FnMut(usize, &Column),
 ) -> Result<(), FieldError> {
     check_input(pose, m_world)?;
@@ -387,7 +435,7 @@ pub(crate) fn columns(
         moment,
         faces,
         rho_mag,
-        allow: Allowance::from_scales(Scales::default(), tol),
+        allow: parts.relax_allowance(Allowance::from_scales(Scales::default(), tol)),
         total_charge,
     };
     let mut slices = SliceCache::default();
@@ -409,7 +457,7 @@ pub(crate) fn columns(
                 };
                 scales.add(&s, moment);
             }
-            setup.allow = Allowance::from_scales(scales, tol);
+            setup.allow = parts.relax_allowance(Allowance::from_scales(scales, tol));
             for (i, known) in near.into_iter().enumerate() {
                 if wanted(i) {
                     emit(i, &setup.full_column(i, known, &mut slices)?);
@@ -427,7 +475,14 @@ pub(crate) fn columns(
                 }
                 return Ok(());
             }
-            cutoff_columns(&mut setup, magnet, m_world, tol, wanted, &mut slices, emit)
+            cutoff_columns(
+                &mut setup,
+                magnet,
+                (m_world, tol, parts),
+                wanted,
+                &mut slices,
+                emit,
+            )
         }
     }
 }
@@ -437,8 +492,7 @@ pub(crate) fn columns(
 fn cutoff_columns<'a>(
     setup: &mut Setup<'a>,
     magnet: &Magnet,
-    m_world: Vec3,
-    tol: f64,
+    (m_world, tol, parts): (Vec3, f64, Parts),
     wanted: impl Fn(usize) -> bool,
     slices: &mut SliceCache<'a>,
     emit: &mut impl FnMut(usize, &Column),
@@ -480,7 +534,10 @@ fn cutoff_columns<'a>(
     // coil right under the magnet, M along its axis, has no torque while coils elsewhere do.
     // Then the dipole estimates of every coil (as `Reach::Every`) set the scales.
     let magnetised = moment != Vec3::ZERO;
-    if scales.field == 0.0 || (magnetised && (scales.force == 0.0 || scales.torque == 0.0)) {
+    let unset = |on: bool, scale: f64| on && scale == 0.0;
+    if unset(parts.field, scales.field)
+        || (magnetised && (unset(parts.force, scales.force) || unset(parts.torque, scales.torque)))
+    {
         for (i, coil) in coils.coils().iter().enumerate() {
             if !scale_set.iter().any(|(k, _)| *k == i) {
                 scales.add(
@@ -490,7 +547,7 @@ fn cutoff_columns<'a>(
             }
         }
     }
-    setup.allow = Allowance::from_scales(scales, tol);
+    setup.allow = parts.relax_allowance(Allowance::from_scales(scales, tol));
     let setup = &*setup;
     let estimate = Triple {
         force: setup.allow.force,
@@ -540,11 +597,11 @@ fn cutoff_columns<'a>(
     }
     // Each computed column is within its allowance of the truth, so the true largest column is
     // at least the computed one less that: the cutoff's allowance is rigorous relative to it.
-    let cut = Triple {
+    let cut = parts.relax(Triple {
         force: tol * (largest.force - setup.allow.force).max(0.0),
         field: tol * (largest.field - setup.allow.field).max(0.0),
         torque: tol * (largest.torque - setup.allow.torque).max(0.0),
-    };
+    });
     let d_model = threshold(&cut, rho_mag, &worst, |d| extent.model_error(&worst, d));
     let d_zero = threshold(&cut, rho_mag, &worst, |d| extent.column_size(&worst, d));
     let mut far = Vec::new();

@@ -28,7 +28,7 @@ use magnav_core::{FieldError, Vec3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::adaptive::{Column, Reach, columns};
+use crate::adaptive::{Column, Parts, Reach, columns};
 use crate::coil_set::CoilSet;
 use crate::magnet::{Body, Magnet, MagnetPose};
 
@@ -244,6 +244,7 @@ impl ColumnTable {
                 m,
                 |_| true,
                 Reach::Every,
+                Parts::ALL,
                 &mut |_, c| {
                     out = *c;
                 },

@@ -58,8 +58,8 @@ mod multipole;
 pub mod quadrature;
 
 pub use actuation::{
-    Wrench, WrenchColumns, actuation, actuation_every_coil, actuation_into, actuation_volume,
-    wrench, wrench_every_coil, wrench_volume,
+    Wrench, WrenchColumns, actuation, actuation_every_coil, actuation_into, actuation_rows_into,
+    actuation_volume, wrench, wrench_every_coil, wrench_volume,
 };
 pub use adaptive::SCALE_SAFETY;
 pub use dipole::{dipole_dipole_force, dipole_dipole_torque, dipole_field};

@@ -5,9 +5,9 @@
 
 use magfield::{
     CoilSet, Magnet, MagnetPose, Material, TableDomain, actuation, actuation_every_coil,
-    actuation_into, actuation_volume, wrench, wrench_every_coil,
+    actuation_into, actuation_rows_into, actuation_volume, wrench, wrench_every_coil,
 };
-use magnav_core::{Actuation, Vec3};
+use magnav_core::{Actuation, RowKind, Vec3};
 use proptest::prelude::*;
 use std::sync::OnceLock;
 
@@ -186,8 +186,124 @@ fn regression_lone_coil_under_the_robot_keeps_a_finite_torque_allowance() {
     assert!(errs.iter().all(|e| *e <= 1e-4), "{errs:?}");
 }
 
+const FORCE: [RowKind; 3] = [RowKind::ForceX, RowKind::ForceY, RowKind::ForceZ];
+const FIELD: [RowKind; 3] = [RowKind::FieldX, RowKind::FieldY, RowKind::FieldZ];
+const TORQUE: [RowKind; 3] = [RowKind::TorqueX, RowKind::TorqueY, RowKind::TorqueZ];
+
+/// The worst column error of `group`'s rows in `got` over that group's largest column of
+/// `reference` (both looked up by kind: `got` may hold some groups only).
+fn group_error(got: &Actuation, reference: &Actuation, group: [RowKind; 3]) -> f64 {
+    let col = |a: &Actuation, c: usize| {
+        let v = |k: RowKind| a.row_of(k).unwrap()[c];
+        Vec3::new(v(group[0]), v(group[1]), v(group[2]))
+    };
+    let largest = (0..reference.n_coils())
+        .map(|c| col(reference, c).length())
+        .fold(0.0, f64::max);
+    let err = (0..reference.n_coils())
+        .map(|c| (col(got, c) - col(reference, c)).length())
+        .fold(0.0, f64::max);
+    err / largest
+}
+
+/// Coils with a nonzero entry in any of `group`'s rows.
+fn reached(a: &Actuation, group: [RowKind; 3]) -> usize {
+    (0..a.n_coils())
+        .filter(|&c| group.iter().any(|k| a.row_of(*k).unwrap()[c] != 0.0))
+        .count()
+}
+
+/// A swarm's map: the force rows alone, within 1e-4 of the every-coil map's largest force
+/// column, at the poses of `cutoff_on_the_32x32_array_matches_every_coil`, and over the array
+/// over fewer than half the coils the force rows of the nine-row map reach (there the field
+/// and torque set the cutoff: 376 against 1020 over the middle).
+#[test]
+fn force_rows_alone_meet_the_tolerance_over_fewer_coils() {
+    let set = array(32);
+    let m = robot(Vec3::new(0.0, 0.0, -5.1e4), 1e-4);
+    for (p, heading) in [
+        (Vec3::new(0.0, 0.0, 275e-6), 0.0),
+        (Vec3::new(1.3e-3, -0.4e-3, 275e-6), 0.7),
+        (Vec3::new(-7.0e-3, 6.9e-3, 275e-6), 2.1),
+        (Vec3::new(9.5e-3, -2.0e-3, 400e-6), -1.0),
+    ] {
+        let pose = MagnetPose::new(p, heading);
+        let full = actuation_every_coil(&set, &m, &pose).unwrap();
+        for s in [&set, tabled32()] {
+            let mut map = Actuation::zeros(Vec::new(), 0);
+            actuation_rows_into(s, &m, &pose, &[RowKind::ForceY], &mut map).unwrap();
+            assert_eq!(map.kinds(), FORCE, "{p:?}");
+            let err = group_error(&map, &full, FORCE);
+            let nine = actuation(s, &m, &pose).unwrap();
+            println!(
+                "32x32 at {p:?}: force error {err:e}, {} coils reached ({} in the nine-row map)",
+                reached(&map, FORCE),
+                reached(&nine, FORCE)
+            );
+            assert!(err <= 1e-4, "{p:?}: {err:e}");
+            // Off the array's edge (the last pose) every coil is far and within reach of both.
+            let over_the_array = p.x.abs().max(p.y.abs()) < 8e-3;
+            let fewer = if over_the_array { 2 } else { 1 };
+            assert!(
+                fewer * reached(&map, FORCE) <= reached(&nine, FORCE),
+                "{p:?}: {} of {}",
+                reached(&map, FORCE),
+                reached(&nine, FORCE)
+            );
+        }
+    }
+}
+
+/// No row, no map: a typed error, not an empty map.
+#[test]
+fn a_map_of_no_rows_is_an_error() {
+    let m = robot(Vec3::new(0.0, 0.0, -5.1e4), 1e-4);
+    let pose = MagnetPose::new(Vec3::new(0.0, 0.0, 275e-6), 0.0);
+    let mut map = Actuation::zeros(Vec::new(), 0);
+    assert!(actuation_rows_into(tabled32(), &m, &pose, &[], &mut map).is_err());
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(24))]
+
+    /// Any nonempty choice of row groups, at random poses, magnetisation directions and
+    /// tolerances on the 32 x 32 array (with and without tables): the map holds exactly the
+    /// chosen groups, each within the tolerance of the every-coil map, and a reused buffer
+    /// gives the fresh map bit for bit; all three groups give `actuation`'s map.
+    #[test]
+    fn a_map_of_some_row_groups_meets_the_tolerance(
+        p in centroid(32), heading in -3.2f64..3.2, dir in unit_vec(),
+        tol in prop::sample::select(vec![1e-3, 1e-4, 1e-5]), tables in any::<bool>(),
+        choice in 1usize..8, q in centroid(32)
+    ) {
+        let plain = array(32);
+        let set = if tables { tabled32() } else { &plain };
+        let m = robot(dir * 5.1e4, tol);
+        let pose = MagnetPose::new(p, heading);
+        let groups: Vec<[RowKind; 3]> = [FORCE, FIELD, TORQUE]
+            .into_iter()
+            .enumerate()
+            .filter(|(g, _)| choice & (1 << g) != 0)
+            .map(|(_, group)| group)
+            .collect();
+        // One row of each chosen group asks for the whole group.
+        let kinds: Vec<RowKind> = groups.iter().map(|g| g[2]).collect();
+        let mut map = actuation(set, &m, &MagnetPose::new(q, -heading)).unwrap();
+        actuation_rows_into(set, &m, &pose, &kinds, &mut map).unwrap();
+        let rows: Vec<RowKind> = groups.iter().flatten().copied().collect();
+        prop_assert_eq!(map.kinds(), &rows[..]);
+        let full = actuation_every_coil(&plain, &m, &pose).unwrap();
+        for group in &groups {
+            let err = group_error(&map, &full, *group);
+            prop_assert!(err <= tol, "{:?}: {err:e} > {tol:e}", group[0]);
+        }
+        let mut fresh = Actuation::zeros(Vec::new(), 0);
+        actuation_rows_into(set, &m, &pose, &kinds, &mut fresh).unwrap();
+        prop_assert_eq!(&map, &fresh);
+        if groups.len() == 3 {
+            prop_assert_eq!(map, actuation(set, &m, &pose).unwrap());
+        }
+    }
 
     /// Random poses, magnetisation directions and tolerances on the 32 x 32 array (with and
     /// without tables): every row of the cut-off map within the tolerance of the every-coil map.

@@ -21,7 +21,7 @@ use controller::{
     AlphaBeta, AlphaBetaFilter, AppliedLoads, MeasurementFilter, PidConfig, PidController,
     PlantModel, suggest_config,
 };
-use magfield::{CoilSet, Wrench, WrenchColumns, actuation_into};
+use magfield::{CoilSet, Wrench, WrenchColumns, actuation_into, actuation_rows_into};
 use magnav_core::{
     Actuation, AllocationOutcome, AllocationRequest, Cell, CellChange, ControlInput, Controller,
     CurrentAllocator, Planner, Pose2, RobotDemand, RobotState, RowKind, Vec2, Vec3,
@@ -418,11 +418,12 @@ pub fn allocate_swarm(
 /// actuation's own error of zero: at most `tol` (the magnet's tolerance) times the largest
 /// column force, the bound [`magfield::actuation`] guarantees for every column.
 ///
-/// Why: a coil's force falls like the fourth power of the distance, and the cutoff models far
-/// columns by the point dipole instead of zeroing them (their field and torque are larger), so
-/// a swarm's force rows are nonzero over three quarters of a 32 x 32 array. Below the map's
-/// own error they carry no information, and without them each robot's rows reach a few
-/// hundred coils: the allocator multiplies by coil ([`current_opt`]'s sparse products) and its
+/// Why: a coil's force falls like the fourth power of the distance. The nine-row map's cutoff
+/// models far columns by the point dipole instead of zeroing them (their field and torque are
+/// larger), so its force rows are nonzero over three quarters of a 32 x 32 array; the force
+/// rows' own cutoff ([`magfield::actuation_rows_into`]) reaches 376 coils of a robot over the
+/// middle, where its bound is rigorous but not tight. Below the map's own error they carry no
+/// information, and without them each robot's rows reach a hundred or so coils: the allocator multiplies by coil ([`current_opt`]'s sparse products) and its
 /// Newton matrix costs the nonzeros. The allocation's model of the force is then off by at
 /// most `tol` times the largest column times the current in the pruned coils, of the order of
 /// the map's own bound; the world, which uses the full wrench, and the feedback see the rest.
@@ -1602,12 +1603,17 @@ fn run_here(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOut
         }
         // Each robot's actuation is independent of the others' (a swarm's pruned with it).
         let swarm = targets.iter().map(Vec::len).sum::<usize>() >= SWARM_ROWS;
-        // Into last tick's maps: a swarm's hundred 9 x 1024 maps are not allocated again.
+        // Into last tick's maps: a swarm's hundred maps over 1024 coils are not allocated again.
+        // A swarm's allocation reads its robots' target rows alone, and a map of those groups
+        // (the force's, for NdFeB) has its own, nearer cutoff: half the cost of all nine rows.
         let actuations: Vec<Actuation> = per_robot_with(std::mem::take(&mut maps), |k, mut a| {
             let magnet = &agents[k].model.magnet;
-            actuation_into(&rig.coils, magnet, &poses[k], &mut a)?;
             if swarm {
+                let kinds: Vec<RowKind> = targets[k].iter().map(|(kind, _)| *kind).collect();
+                actuation_rows_into(&rig.coils, magnet, &poses[k], &kinds, &mut a)?;
                 prune_faint_forces(&mut a, magnet.tolerance());
+            } else {
+                actuation_into(&rig.coils, magnet, &poses[k], &mut a)?;
             }
             Ok::<_, magnav_core::FieldError>(a)
         })
