@@ -9,8 +9,8 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use magfield::{
-    CircularLoop, CoilSet, Magnet, MagnetPose, Material, PlanarSpiral, TableDomain, actuation,
-    actuation_every_coil, actuation_into, actuation_rows_into, actuation_volume, wrench,
+    CircularLoop, CoilSet, Magnet, MagnetPose, Material, PlanarSpiral, TableDomain, WrenchColumns,
+    actuation, actuation_every_coil, actuation_into, actuation_rows_into, actuation_volume, wrench,
     wrench_every_coil,
 };
 use magnav_core::{FieldModel, RowKind, Vec3};
@@ -197,6 +197,14 @@ fn cutoff(c: &mut Criterion) {
         });
         c.bench_function(&format!("cutoff_{n}x{n}_columns_wrench_cutoff"), |b| {
             b.iter(|| wrench(&columns, &currents, &robot, black_box(&pose)).unwrap())
+        });
+        // The runner's world: the columns kept for the next substep, whole or for a robot in
+        // the plane (force and the torque about z).
+        c.bench_function(&format!("cutoff_{n}x{n}_wrench_columns_new"), |b| {
+            b.iter(|| WrenchColumns::new(&columns, &currents, &robot, black_box(&pose)).unwrap())
+        });
+        c.bench_function(&format!("cutoff_{n}x{n}_wrench_columns_planar"), |b| {
+            b.iter(|| WrenchColumns::planar(&columns, &currents, &robot, black_box(&pose)).unwrap())
         });
     }
 }

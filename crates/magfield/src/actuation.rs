@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::adaptive::{Column, Parts, Reach, TabledSplit, columns, tabled_columns, turned_columns};
 use crate::coil_set::CoilSet;
-use crate::magnet::{Body, Magnet, MagnetPose};
+use crate::magnet::{Body, Magnet, MagnetPose, Material};
 use crate::quadrature::MAX_ORDER;
 
 /// The zero sample, spelled out: glam's `DMat3::default()` is the identity, so a derived
@@ -164,6 +164,7 @@ pub fn actuation_rows_into(
         force: has([RowKind::ForceX, RowKind::ForceY, RowKind::ForceZ]),
         field: has([RowKind::FieldX, RowKind::FieldY, RowKind::FieldZ]),
         torque: has([RowKind::TorqueX, RowKind::TorqueY, RowKind::TorqueZ]),
+        planar_torque: false,
     };
     if parts == Parts::ALL {
         return actuation_into(coils, magnet, pose, out);
@@ -317,7 +318,8 @@ fn wrench_reach(
     reach: Reach,
 ) -> Result<Wrench, FieldError> {
     check_currents(currents_a)?;
-    WrenchColumns::reach(coils, currents_a, magnet, pose, reach, false)?.wrench(currents_a, magnet)
+    WrenchColumns::reach(coils, currents_a, magnet, pose, reach, false, Parts::ALL)?
+        .wrench(currents_a, magnet)
 }
 
 /// The columns [`wrench`] contracts with the currents, kept: the wrench of other currents at
@@ -358,7 +360,43 @@ impl WrenchColumns {
         pose: &MagnetPose,
     ) -> Result<Self, FieldError> {
         check_currents(currents_a)?;
-        Self::reach(coils, currents_a, magnet, pose, Reach::Cutoff, true)
+        Self::reach(
+            coils,
+            currents_a,
+            magnet,
+            pose,
+            Reach::Cutoff,
+            true,
+            Parts::ALL,
+        )
+    }
+
+    /// [`WrenchColumns::new`] for a body that moves in the plane: the force and the torque
+    /// about the world's z axis are within the tolerance as there (the torque relative to the
+    /// largest torque column, as before), the torque's x and y components are unspecified.
+    ///
+    /// A coil's torque on a magnet falls like the cube of the distance, so the whole torque
+    /// keeps the columns of a thousand coils on a 32 x 32 array; about z, a vertical moment
+    /// (M x B has no z component for M along z) feels only the lever arm of the force, which
+    /// falls like the fourth power, and the columns within reach are those of the force (a few
+    /// hundred). A soft magnet's centroid field (its magnetisation follows it) is kept.
+    ///
+    /// # Errors
+    /// As [`wrench`].
+    pub fn planar(
+        coils: &CoilSet,
+        currents_a: &[f64],
+        magnet: &Magnet,
+        pose: &MagnetPose,
+    ) -> Result<Self, FieldError> {
+        check_currents(currents_a)?;
+        let parts = Parts {
+            force: true,
+            field: matches!(magnet.material(), Material::Soft { .. }),
+            torque: true,
+            planar_torque: true,
+        };
+        Self::reach(coils, currents_a, magnet, pose, Reach::Cutoff, true, parts)
     }
 
     /// With `turnable`, the columns of a small all-tabled set keep their split at the heading
@@ -370,6 +408,7 @@ impl WrenchColumns {
         pose: &MagnetPose,
         reach: Reach,
         turnable: bool,
+        parts: Parts,
     ) -> Result<Self, FieldError> {
         let driven = |i: usize| currents_a.get(i).is_some_and(|a| *a != 0.0);
         // Force and torque are linear in M and M's direction does not depend on the currents,
@@ -400,7 +439,7 @@ impl WrenchColumns {
             m_act_world,
             driven,
             reach,
-            Parts::ALL,
+            parts,
             &mut |i, c| {
                 held[i] = true;
                 kept.push((i, *c));

@@ -262,6 +262,12 @@ pub(crate) struct Parts {
     pub field: bool,
     /// Torque about the centroid (N m/A).
     pub torque: bool,
+    /// Of the torque, its component about the world's z axis alone (a robot in the plane
+    /// turns about z only): its far-field bounds drop the part of M x B that a vertical moment
+    /// does not have ([`Extent::planar_torque`]). The allowance stays the whole torque's (the
+    /// tolerance times the largest torque column), so that component is as accurate as before;
+    /// the torque's x and y components are unspecified.
+    pub planar_torque: bool,
 }
 
 impl Parts {
@@ -270,6 +276,7 @@ impl Parts {
         force: true,
         field: true,
         torque: true,
+        planar_torque: false,
     };
 
     /// `allow` with every unread part unlimited.
@@ -500,7 +507,11 @@ fn cutoff_columns<'a>(
     let (coils, p, rho_mag, moment) = (setup.coils, setup.p, setup.rho_mag, setup.moment);
     let index = coils.index();
     let worst = index.worst();
-    let extent = Extent::of(magnet, m_world);
+    let extent = if parts.planar_torque {
+        Extent::of(magnet, m_world).planar_torque(magnet, m_world)
+    } else {
+        Extent::of(magnet, m_world)
+    };
     // The scale set: coils that may be in the near field (as for `Reach::Every`), or at least
     // the nearest. The largest columns are theirs; a scale from fewer coils is only smaller, so
     // the allowances only tighter.

@@ -48,6 +48,9 @@ impl Triple {
 pub(crate) struct Extent {
     /// |M| V, A m^2.
     mu: f64,
+    /// Where only the torque about the world's z axis is read ([`Extent::planar_torque`]),
+    /// |M_xy| V: (M x B)_z = M_x B_y - M_y B_x is at most |M_xy| |B|. `None`: the whole torque.
+    mu_turning_z: Option<f64>,
     /// Radius of the bounding ball about the centroid, m.
     rho: f64,
     /// sqrt(<|s|^2>), m: bounds <|s|> (Cauchy-Schwarz), the torque's lever arm.
@@ -64,6 +67,7 @@ impl Extent {
         match *magnet.body() {
             Body::PointDipole { .. } => Self {
                 mu,
+                mu_turning_z: None,
                 rho: 0.0,
                 rms: 0.0,
                 spread: 0.0,
@@ -76,12 +80,24 @@ impl Extent {
                     + 2.0 * (i.x * i.y + i.y * i.z + i.z * i.x);
                 Self {
                     mu,
+                    mu_turning_z: None,
                     rho: 0.5 * l.length(),
                     rms: (i.x + i.y + i.z).sqrt(),
                     spread: i.max_element() - i.min_element(),
                     fourth,
                 }
             }
+        }
+    }
+
+    /// The bounds of the torque about the world's z axis alone (the only torque a robot moving
+    /// in the plane feels), for magnetisation `m_world`: the part of the torque that turns the
+    /// moment, M x B, scales with M's horizontal part only, and vanishes for a vertical moment;
+    /// the lever arm's part, s x (M.grad) B, keeps its bound.
+    pub(crate) fn planar_torque(self, magnet: &Magnet, m_world: Vec3) -> Self {
+        Self {
+            mu_turning_z: Some(m_world.truncate().length() * magnet.volume_m3()),
+            ..self
         }
     }
 
@@ -102,12 +118,25 @@ impl Extent {
         // Force: (1/2) spread 5! / d^6 + <|s|^4> 7! / 4! / r^8; torque: M x <B1> gives
         // (1/2) spread 4! / d^5 + <|s|^4> 6! / 4! / r^7, <s x (M.grad) B1> gives
         // spread 4! / d^5 + <|s|^4> 6! / 3! / r^7.
+        let torque = match self.mu_turning_z {
+            None => {
+                self.mu * (eb_r + self.rms * eg_r)
+                    + k * (36.0 * self.spread / d5 + 150.0 * self.fourth / r7)
+            }
+            // M x <B1> with |M_xy| for |M|; the lever arm's terms as they are.
+            Some(mu_z) => {
+                let k_z = MU0_4PI * mu_z * far.moment_bound();
+                mu_z * eb_r
+                    + k_z * (12.0 * self.spread / d5 + 30.0 * self.fourth / r7)
+                    + self.mu * self.rms * eg_r
+                    + k * (24.0 * self.spread / d5 + 120.0 * self.fourth / r7)
+            }
+        };
         Some(Triple {
             force: self.mu * eg_r
                 + k * (60.0 * self.spread / (d5 * d) + 210.0 * self.fourth / (r7 * r)),
             field: eb_d,
-            torque: self.mu * (eb_r + self.rms * eg_r)
-                + k * (36.0 * self.spread / d5 + 150.0 * self.fourth / r7),
+            torque,
         })
     }
 
@@ -124,10 +153,14 @@ impl Extent {
             2.0 * km / (r * r * r) + eb_r,
             6.0 * km / (r * r * r * r) + eg_r,
         );
+        let torque = match self.mu_turning_z {
+            None => self.mu * (b_ball + self.rms * g_ball),
+            Some(mu_z) => mu_z * b_ball + self.mu * self.rms * g_ball,
+        };
         Some(Triple {
             force: self.mu * g_ball,
             field: 2.0 * km / (d * d * d) + eb_d,
-            torque: self.mu * (b_ball + self.rms * g_ball),
+            torque,
         })
     }
 }

@@ -4,8 +4,9 @@
 #![allow(clippy::unwrap_used)]
 
 use magfield::{
-    CoilSet, Magnet, MagnetPose, Material, TableDomain, actuation, actuation_every_coil,
-    actuation_into, actuation_rows_into, actuation_volume, wrench, wrench_every_coil,
+    CoilSet, Magnet, MagnetPose, Material, TableDomain, WrenchColumns, actuation,
+    actuation_every_coil, actuation_into, actuation_rows_into, actuation_volume, wrench,
+    wrench_every_coil,
 };
 use magnav_core::{Actuation, RowKind, Vec3};
 use proptest::prelude::*;
@@ -371,6 +372,79 @@ proptest! {
             "force {:?} vs {:?}", cut.force_world_n, every.force_world_n);
         prop_assert!((cut.torque_world_nm - every.torque_world_nm).length() <= t_bound + 1e-30,
             "torque {:?} vs {:?}", cut.torque_world_nm, every.torque_world_nm);
+    }
+
+    /// `WrenchColumns::planar` (the runner's world) on the 32 x 32 array, hard magnets in any
+    /// direction and the soft film, sparse or dense currents: the force and the torque about z
+    /// within `cutoff_wrench_matches_every_coil_wrench`'s bounds of `wrench_every_coil`, the
+    /// torque's bound from the largest torque column as there.
+    #[test]
+    fn planar_columns_hold_the_force_and_the_torque_about_z(
+        p in centroid(32), heading in -3.2f64..3.2, dir in unit_vec(), soft in any::<bool>(),
+        currents in prop::collection::vec(-0.3f64..0.3, 1024), keep in 1usize..8,
+        tables in any::<bool>()
+    ) {
+        let plain = array(32);
+        let set = if tables { tabled32() } else { &plain };
+        let tol = 1e-4;
+        let m = if soft { film(tol) } else { robot(dir * 5.1e4, tol) };
+        let currents: Vec<f64> = currents
+            .iter()
+            .enumerate()
+            .map(|(i, c)| if i % keep == 0 { *c } else { 0.0 })
+            .collect();
+        let pose = MagnetPose::new(p, heading);
+        let planar = WrenchColumns::planar(set, &currents, &m, &pose)
+            .unwrap()
+            .wrench(&currents, &m)
+            .unwrap();
+        let every = wrench_every_coil(&plain, &currents, &m, &pose).unwrap();
+        let a = actuation_every_coil(&plain, &m, &pose).unwrap();
+        let amps: f64 = currents.iter().map(|i| i.abs()).sum();
+        let y = a.apply(&currents);
+        let m_scale = if soft {
+            m.magnetization_world(&pose, Vec3::new(y[3], y[4], y[5])).length() / 4.85e5
+        } else {
+            1.0
+        };
+        let f_bound = 2.0 * tol * largest_column(&a, 0) * amps * m_scale;
+        let t_bound = 2.0 * tol * largest_column(&a, 2) * amps * m_scale;
+        prop_assert!((planar.force_world_n - every.force_world_n).length() <= f_bound + 1e-30,
+            "force {:?} vs {:?}", planar.force_world_n, every.force_world_n);
+        prop_assert!((planar.torque_world_nm.z - every.torque_world_nm.z).abs() <= t_bound + 1e-30,
+            "torque z {:e} vs {:e} (bound {t_bound:e})",
+            planar.torque_world_nm.z, every.torque_world_nm.z);
+    }
+
+    /// Column by column (one coil at one ampere), `WrenchColumns::planar` against the
+    /// every-coil map: each coil's force within the tolerance of the largest force column and
+    /// its torque about z within the tolerance of the largest torque column, for a hard magnet
+    /// in any direction (a tilted moment's M x B has a z component the bounds must keep).
+    #[test]
+    fn planar_columns_meet_the_tolerance_coil_by_coil(
+        p in centroid(32), heading in -3.2f64..3.2, dir in unit_vec(), tables in any::<bool>(),
+        first in 0usize..16
+    ) {
+        let plain = array(32);
+        let set = if tables { tabled32() } else { &plain };
+        let tol = 1e-4;
+        let m = robot(dir * 5.1e4, tol);
+        let pose = MagnetPose::new(p, heading);
+        let a = actuation_every_coil(&plain, &m, &pose).unwrap();
+        let (f_max, t_max) = (largest_column(&a, 0), largest_column(&a, 2));
+        let mut unit = vec![0.0; 1024];
+        for i in (first..1024).step_by(16) {
+            unit[i] = 1.0;
+            let w = WrenchColumns::planar(set, &unit, &m, &pose)
+                .unwrap()
+                .wrench(&unit, &m)
+                .unwrap();
+            unit[i] = 0.0;
+            let f_err = (w.force_world_n - column(&a, 0, i)).length();
+            let t_err = (w.torque_world_nm.z - column(&a, 2, i).z).abs();
+            prop_assert!(f_err <= tol * f_max, "coil {i}: force {:e}", f_err / f_max);
+            prop_assert!(t_err <= tol * t_max, "coil {i}: torque z {:e}", t_err / t_max);
+        }
     }
 
     /// Random poses on the 8 x 8 array against the converged brute force, hard and soft.

@@ -1081,7 +1081,10 @@ impl LoadColumns {
 }
 
 /// The true magnetic wrench on robot `k` of `bodies` (model and true pose of every robot): the
-/// exact field of the currents flowing on its magnet plus the other robots' dipoles. Robot
+/// exact field of the currents flowing on its magnet plus the other robots' dipoles. The
+/// robots move in the plane, so of the coils' torque only its z component is held to the
+/// tolerance ([`WrenchColumns::planar`]; on a 32 x 32 array that keeps a robot's columns to
+/// the few hundred coils its force needs, not the thousand its tilting torque reaches). Robot
 /// `k`'s columns in `kept` are used where they know every driven coil and are at its pose (or
 /// at its centroid, turned to its heading), and replaced else.
 ///
@@ -1111,7 +1114,7 @@ pub(crate) fn magnetic_wrench(
     let mut w = match slot.columns.as_ref().filter(|_| reusable) {
         Some(c) => c.wrench(currents, &model.magnet)?,
         None => {
-            let c = WrenchColumns::new(&rig.coils, currents, &model.magnet, &magnet_pose)?;
+            let c = WrenchColumns::planar(&rig.coils, currents, &model.magnet, &magnet_pose)?;
             let w = c.wrench(currents, &model.magnet)?;
             slot.columns = Some(c);
             w
