@@ -64,6 +64,16 @@ fn centroid(n: usize) -> impl Strategy<Value = Vec3> {
     (-half..half, -half..half, 250e-6f64..600e-6).prop_map(|(x, y, z)| Vec3::new(x, y, z))
 }
 
+/// Poses over the middle of the 32 x 32 array, near an edge, over a corner and off the array.
+fn poses_32x32() -> [(Vec3, f64); 4] {
+    [
+        (Vec3::new(0.0, 0.0, 275e-6), 0.0),
+        (Vec3::new(1.3e-3, -0.4e-3, 275e-6), 0.7),
+        (Vec3::new(-7.0e-3, 6.9e-3, 275e-6), 2.1),
+        (Vec3::new(9.5e-3, -2.0e-3, 400e-6), -1.0),
+    ]
+}
+
 /// The case: the bench robot over the 32 x 32 array at tolerance 1e-4, at poses over
 /// the middle, near an edge, over a corner and off the array: every row of the cut-off map
 /// within 1e-4 of the largest column of the every-coil map, many far columns exactly zero.
@@ -71,12 +81,7 @@ fn centroid(n: usize) -> impl Strategy<Value = Vec3> {
 fn cutoff_on_the_32x32_array_matches_every_coil() {
     let set = array(32);
     let m = robot(Vec3::new(0.0, 0.0, -5.1e4), 1e-4);
-    for (p, heading) in [
-        (Vec3::new(0.0, 0.0, 275e-6), 0.0),
-        (Vec3::new(1.3e-3, -0.4e-3, 275e-6), 0.7),
-        (Vec3::new(-7.0e-3, 6.9e-3, 275e-6), 2.1),
-        (Vec3::new(9.5e-3, -2.0e-3, 400e-6), -1.0),
-    ] {
+    for (p, heading) in poses_32x32() {
         let pose = MagnetPose::new(p, heading);
         let full = actuation_every_coil(&set, &m, &pose).unwrap();
         for s in [&set, tabled32()] {
@@ -187,6 +192,29 @@ fn regression_lone_coil_under_the_robot_keeps_a_finite_torque_allowance() {
     assert!(errs.iter().all(|e| *e <= 1e-4), "{errs:?}");
 }
 
+/// The force and torque bounds of `wrench` against `wrench_every_coil`: both sides err by up
+/// to tol x largest column x sum |I| (times |M| / Ms for the soft film below saturation).
+fn wrench_bounds(
+    set: &CoilSet,
+    m: &Magnet,
+    pose: &MagnetPose,
+    currents: &[f64],
+    soft: bool,
+) -> (f64, f64) {
+    let a = actuation_every_coil(set, m, pose).unwrap();
+    let amps: f64 = currents.iter().map(|i| i.abs()).sum();
+    let y = a.apply(currents);
+    let m_scale = if soft {
+        m.magnetization_world(pose, Vec3::new(y[3], y[4], y[5]))
+            .length()
+            / 4.85e5
+    } else {
+        1.0
+    };
+    let bound = |group| 2.0 * m.tolerance() * largest_column(&a, group) * amps * m_scale;
+    (bound(0), bound(2))
+}
+
 const FORCE: [RowKind; 3] = [RowKind::ForceX, RowKind::ForceY, RowKind::ForceZ];
 const FIELD: [RowKind; 3] = [RowKind::FieldX, RowKind::FieldY, RowKind::FieldZ];
 const TORQUE: [RowKind; 3] = [RowKind::TorqueX, RowKind::TorqueY, RowKind::TorqueZ];
@@ -222,12 +250,7 @@ fn reached(a: &Actuation, group: [RowKind; 3]) -> usize {
 fn force_rows_alone_meet_the_tolerance_over_fewer_coils() {
     let set = array(32);
     let m = robot(Vec3::new(0.0, 0.0, -5.1e4), 1e-4);
-    for (p, heading) in [
-        (Vec3::new(0.0, 0.0, 275e-6), 0.0),
-        (Vec3::new(1.3e-3, -0.4e-3, 275e-6), 0.7),
-        (Vec3::new(-7.0e-3, 6.9e-3, 275e-6), 2.1),
-        (Vec3::new(9.5e-3, -2.0e-3, 400e-6), -1.0),
-    ] {
+    for (p, heading) in poses_32x32() {
         let pose = MagnetPose::new(p, heading);
         let full = actuation_every_coil(&set, &m, &pose).unwrap();
         for s in [&set, tabled32()] {
@@ -357,17 +380,7 @@ proptest! {
         let pose = MagnetPose::new(p, heading);
         let cut = wrench(&set, &currents, &m, &pose).unwrap();
         let every = wrench_every_coil(&set, &currents, &m, &pose).unwrap();
-        let a = actuation_every_coil(&set, &m, &pose).unwrap();
-        let amps: f64 = currents.iter().map(|i| i.abs()).sum();
-        let y = a.apply(&currents);
-        let m_scale = if soft {
-            m.magnetization_world(&pose, Vec3::new(y[3], y[4], y[5])).length() / 4.85e5
-        } else {
-            1.0
-        };
-        // Both sides err by up to tol x largest x sum |I|.
-        let f_bound = 2.0 * tol * largest_column(&a, 0) * amps * m_scale;
-        let t_bound = 2.0 * tol * largest_column(&a, 2) * amps * m_scale;
+        let (f_bound, t_bound) = wrench_bounds(&set, &m, &pose, &currents, soft);
         prop_assert!((cut.force_world_n - every.force_world_n).length() <= f_bound + 1e-30,
             "force {:?} vs {:?}", cut.force_world_n, every.force_world_n);
         prop_assert!((cut.torque_world_nm - every.torque_world_nm).length() <= t_bound + 1e-30,
@@ -399,16 +412,7 @@ proptest! {
             .wrench(&currents, &m)
             .unwrap();
         let every = wrench_every_coil(&plain, &currents, &m, &pose).unwrap();
-        let a = actuation_every_coil(&plain, &m, &pose).unwrap();
-        let amps: f64 = currents.iter().map(|i| i.abs()).sum();
-        let y = a.apply(&currents);
-        let m_scale = if soft {
-            m.magnetization_world(&pose, Vec3::new(y[3], y[4], y[5])).length() / 4.85e5
-        } else {
-            1.0
-        };
-        let f_bound = 2.0 * tol * largest_column(&a, 0) * amps * m_scale;
-        let t_bound = 2.0 * tol * largest_column(&a, 2) * amps * m_scale;
+        let (f_bound, t_bound) = wrench_bounds(&plain, &m, &pose, &currents, soft);
         prop_assert!((planar.force_world_n - every.force_world_n).length() <= f_bound + 1e-30,
             "force {:?} vs {:?}", planar.force_world_n, every.force_world_n);
         prop_assert!((planar.torque_world_nm.z - every.torque_world_nm.z).abs() <= t_bound + 1e-30,
