@@ -281,11 +281,15 @@ impl Parts {
 
     /// `allow` with every unread part unlimited.
     fn relax_allowance(self, allow: Allowance) -> Allowance {
-        let keep = |on: bool, v: f64| if on { v } else { f64::INFINITY };
+        let t = self.relax(Triple {
+            force: allow.force,
+            field: allow.field,
+            torque: allow.torque,
+        });
         Allowance {
-            force: keep(self.force, allow.force),
-            torque: keep(self.torque, allow.torque),
-            field: keep(self.field, allow.field),
+            force: t.force,
+            torque: t.torque,
+            field: t.field,
         }
     }
 

@@ -420,6 +420,37 @@ proptest! {
             planar.torque_world_nm.z, every.torque_world_nm.z);
     }
 
+    /// The soft film's moment lies in the plane (|M_xy| = |M|), so the planar bounds are the
+    /// whole torque's and its centroid field (which its magnetisation follows) is kept:
+    /// `WrenchColumns::planar` is `WrenchColumns::new` to rounding, for weak currents (M
+    /// follows the field) and strong ones (saturated).
+    #[test]
+    fn planar_columns_of_the_film_are_the_whole_columns(
+        p in centroid(32), heading in -3.2f64..3.2, tables in any::<bool>(),
+        currents in prop::collection::vec(-0.3f64..0.3, 1024), weak in any::<bool>()
+    ) {
+        let plain = array(32);
+        let set = if tables { tabled32() } else { &plain };
+        let m = film(1e-4);
+        let scale = if weak { 1e-4 } else { 1.0 };
+        let currents: Vec<f64> = currents.iter().map(|c| c * scale).collect();
+        let pose = MagnetPose::new(p, heading);
+        let planar = WrenchColumns::planar(set, &currents, &m, &pose)
+            .unwrap()
+            .wrench(&currents, &m)
+            .unwrap();
+        let whole = WrenchColumns::new(set, &currents, &m, &pose)
+            .unwrap()
+            .wrench(&currents, &m)
+            .unwrap();
+        let f = whole.force_world_n.length();
+        let t = whole.torque_world_nm.length();
+        prop_assert!((planar.force_world_n - whole.force_world_n).length() <= 1e-9 * f + 1e-30,
+            "force {:?} vs {:?}", planar.force_world_n, whole.force_world_n);
+        prop_assert!((planar.torque_world_nm.z - whole.torque_world_nm.z).abs() <= 1e-9 * t + 1e-30,
+            "torque z {:e} vs {:e}", planar.torque_world_nm.z, whole.torque_world_nm.z);
+    }
+
     /// Column by column (one coil at one ampere), `WrenchColumns::planar` against the
     /// every-coil map: each coil's force within the tolerance of the largest force column and
     /// its torque about z within the tolerance of the largest torque column, for a hard magnet
