@@ -423,10 +423,11 @@ pub fn allocate_swarm(
 /// larger), so its force rows are nonzero over three quarters of a 32 x 32 array; the force
 /// rows' own cutoff ([`magfield::actuation_rows_into`]) reaches 376 coils of a robot over the
 /// middle, where its bound is rigorous but not tight. Below the map's own error they carry no
-/// information, and without them each robot's rows reach a hundred or so coils: the allocator multiplies by coil ([`current_opt`]'s sparse products) and its
-/// Newton matrix costs the nonzeros. The allocation's model of the force is then off by at
-/// most `tol` times the largest column times the current in the pruned coils, of the order of
-/// the map's own bound; the world, which uses the full wrench, and the feedback see the rest.
+/// information, and without them each robot's rows reach a hundred or so coils: the allocator
+/// multiplies by coil ([`current_opt`]'s sparse products) and its Newton matrix costs the
+/// nonzeros. The allocation's model of the force is then off by at most `tol` times the
+/// largest column times the current in the pruned coils, of the order of the map's own bound;
+/// the world, which uses the full wrench, and the feedback see the rest.
 pub(crate) fn prune_faint_forces(a: &mut Actuation, tol: f64) {
     let rows: Vec<usize> = [RowKind::ForceX, RowKind::ForceY, RowKind::ForceZ]
         .into_iter()
