@@ -79,6 +79,7 @@ fn four_coil_robot(force: Vec3) -> RobotDemand {
     }
 }
 
+#[derive(Clone)]
 struct Setup {
     robots: Vec<RobotDemand>,
     limits: Vec<CoilLimits>,
@@ -282,11 +283,8 @@ fn swarm(c: &mut Criterion) {
     }
 }
 
-/// The swarm with each robot's force columns below 1e-4 of its largest zeroed, as the runner
-/// prunes them (the actuation's own error; 18 % of the entries are left): the products by coil
-/// against the dense ones (`git stash` for the baseline), cold and as RobotScales.
-fn pruned_swarm(c: &mut Criterion) {
-    let mut setup = swarm_setup(0.3e-6);
+/// Zeroes each robot's force columns below 1e-4 of its largest, as the runner prunes them.
+fn prune(setup: &mut Setup) {
     for d in &mut setup.robots {
         let n = d.actuation.n_coils();
         let norms: Vec<f64> = (0..n)
@@ -301,6 +299,14 @@ fn pruned_swarm(c: &mut Criterion) {
             }
         }
     }
+}
+
+/// The swarm with each robot's force columns below 1e-4 of its largest zeroed, as the runner
+/// prunes them (the actuation's own error; 18 % of the entries are left): the products by coil
+/// against the dense ones (`git stash` for the baseline), cold and as RobotScales.
+fn pruned_swarm(c: &mut Criterion) {
+    let mut setup = swarm_setup(0.3e-6);
+    prune(&mut setup);
     let request = setup.request();
     let mut cold = MinPower::new();
     cold.set_warm_start(false);
@@ -313,6 +319,14 @@ fn pruned_swarm(c: &mut Criterion) {
     c.bench_function("robot_scales/swarm_100robots_32x32_pruned", |b| {
         b.iter(|| black_box(per_robot.allocate(black_box(&request)).unwrap()));
     });
+    // The Cholesky factor at every Newton step: the baseline of the conjugate gradients.
+    let mut direct = RobotScales::new().with_iterative_steps(false);
+    c.bench_function(
+        "robot_scales/swarm_100robots_32x32_pruned/direct_steps",
+        |b| {
+            b.iter(|| black_box(direct.allocate(black_box(&request)).unwrap()));
+        },
+    );
 }
 
 /// The same swarm asked more than the coils can make together: the largest common scale by the
@@ -359,6 +373,24 @@ fn crowded_swarm(c: &mut Criterion) {
     group.bench_function("robot_scales", |b| {
         b.iter(|| black_box(per_robot.allocate(black_box(&request)).unwrap()));
     });
+    let mut direct = RobotScales::new().with_iterative_steps(false);
+    group.bench_function("robot_scales_direct_steps", |b| {
+        b.iter(|| black_box(direct.allocate(black_box(&request)).unwrap()));
+    });
+    // Pruned as the runner's (its rows go by coil): the shortfall solve's Newton steps by
+    // conjugate gradients against the Cholesky factor at every step.
+    let mut pruned = setup.clone();
+    prune(&mut pruned);
+    let pruned_request = pruned.request();
+    for (label, iterative) in [
+        ("robot_scales_pruned", true),
+        ("robot_scales_pruned_direct_steps", false),
+    ] {
+        let mut allocator = RobotScales::new().with_iterative_steps(iterative);
+        group.bench_function(label, |b| {
+            b.iter(|| black_box(allocator.allocate(black_box(&pruned_request)).unwrap()));
+        });
+    }
     group.bench_function("clarabel_max_scale", |b| {
         b.iter(|| {
             black_box(max_scale_clarabel(black_box(&problem), OracleAccuracy::Tight).unwrap())

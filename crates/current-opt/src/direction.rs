@@ -45,6 +45,15 @@ impl DirectionPreserving {
         Self::default()
     }
 
+    /// Whether problems with many rows may solve their Newton steps by block-Jacobi conjugate
+    /// gradients (the default; see [`crate::MinPower::set_iterative_steps`]), or always by the
+    /// Cholesky factor (the baseline).
+    #[must_use]
+    pub fn with_iterative_steps(mut self, iterative: bool) -> Self {
+        self.core.kernel.direct_steps = !iterative;
+        self
+    }
+
     /// With the returned alpha within `rel` (relative) below the largest reachable one, instead
     /// of 1e-9. Each factor of ten costs about three exact solves: a joint problem of a hundred
     /// robots on a thousand coils takes milliseconds per solve, and a robot slowed by 0.1 % more

@@ -19,6 +19,7 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use crate::block_cg::BlockCg;
 use crate::by_coil::ByCoil;
 use crate::cholesky::Cholesky;
 use crate::dense::{axpy, box_support, dot, max_abs, weighted_sq_norm};
@@ -51,6 +52,24 @@ const SPARSE_NEWTON_MIN_GAIN: f64 = 0.25;
 /// solves in 13 steps at the median and 28 at most (33 / 55 ms median / p99), a cap of 30 in 20
 /// and 56 (43 / 107 ms); the swarm's ordinary solves converge truncated well within 10.
 const SPARSE_NEWTON_MAX_STEPS: usize = 10;
+/// From this many rows the Newton step is solved by block-Jacobi conjugate gradients
+/// ([`BlockCg`]) instead of a dense Cholesky factor (a 100-robot swarm's 300; a 16-robot one's
+/// 48 keep the factor, whose `m^3 / 3` is small there).
+pub(crate) const ITERATIVE_MIN_ROWS: usize = 128;
+/// Relative residual a conjugate-gradient Newton step must meet: three orders above the direct
+/// solve's rounding, and nine below the truncated matrix's own error.
+const CG_REL_TOL: f64 = 1e-12;
+/// Relative residual of a conjugate-gradient step on the truncated Newton matrix, whose dropped
+/// entries make the step three digits short anyway.
+const CG_TRUNCATED_REL_TOL: f64 = 1e-6;
+/// Relative residual of a conjugate-gradient step of the final polish: each of its rounds of
+/// iterative refinement gains what its step gets right, and three rounds of four digits take
+/// the residual to rounding (with the Cholesky factor a round cost two triangular solves; to
+/// the Newton steps' 1e-12 it took half of the swarm's conjugate-gradient iterations).
+const CG_POLISH_REL_TOL: f64 = 1e-4;
+/// Conjugate-gradient iterations after which the Newton step is solved directly after all (the
+/// 100-robot run's steps need 17 to 37).
+const CG_MAX_ITERATIONS: usize = 60;
 
 /// One box QP for the kernel. `a` is row-major `m x n`.
 #[derive(Debug, Clone, Copy)]
@@ -73,6 +92,9 @@ pub(crate) struct KernelProblem<'a> {
     pub hi: &'a [f64],
     /// Penalty parameter: 0 for hard equality rows.
     pub sigma: f64,
+    /// Where each robot's rows start (ascending from 0), the blocks that precondition an
+    /// iterative Newton step ([`BlockCg`]); empty: each row on its own.
+    pub blocks: &'a [usize],
 }
 
 /// How the kernel ended.
@@ -94,6 +116,9 @@ pub(crate) enum KernelStatus {
 /// `A x` m dot products over n coils, both SIMD-friendly). The Newton matrix of the free set is
 /// kept unfactored in `gram_raw` and updated by rank-1 terms for the coils that entered or left
 /// the free set since the last step; it is refactored (m^3/6) only when the free set changed.
+/// From [`ITERATIVE_MIN_ROWS`] rows it is not factored: each step is solved by conjugate
+/// gradients preconditioned by every robot's diagonal block ([`BlockCg`]), and by the factor
+/// only where they do not converge.
 ///
 /// Many rows (a swarm on a large array, m >= [`SPARSE_NEWTON_MIN_ROWS`]): a coil's pull on a
 /// robot falls like the fourth power of the distance, so each row has a few dozen significant
@@ -122,8 +147,20 @@ pub(crate) struct DualNewton {
     scratch: Vec<f64>,
     /// Lower triangle of `A D H^-1 A^T` for the free set in `gram_free` (no regularisation).
     gram_raw: Vec<f64>,
-    /// Cholesky factor of `gram_raw + (sigma + eps) I`.
+    /// Cholesky factor of `gram_raw + (sigma + eps) I`, when `factor_current`.
     factor: Cholesky,
+    /// The block-Jacobi conjugate gradients on `gram_raw + (sigma + eps) I`, when
+    /// `iterative_ready` (from [`ITERATIVE_MIN_ROWS`] rows).
+    cg: BlockCg,
+    iterative_ready: bool,
+    factor_current: bool,
+    /// Never solve the Newton step iteratively (the baseline of [`BlockCg`]).
+    pub direct_steps: bool,
+    /// Conjugate-gradient iterations, and Newton steps the conjugate gradients left to the
+    /// direct factor, in the last solve.
+    pub cg_iterations: usize,
+    /// See `cg_iterations`.
+    pub cg_fallbacks: usize,
     /// The free set `gram_raw` describes.
     gram_free: Vec<bool>,
     /// Scratch of `factor_gram`: the coils whose terms `w a_i a_i^T` go into `gram_raw`.
@@ -233,6 +270,8 @@ impl DualNewton {
         }
         self.iterations = 0;
         self.gram_builds = 0;
+        self.cg_iterations = 0;
+        self.cg_fallbacks = 0;
         self.clean = false;
 
         // Regularisation of the generalised Hessian, relative to its largest possible diagonal:
@@ -334,10 +373,13 @@ impl DualNewton {
                 return KernelStatus::Stopped;
             }
             self.iterations += 1;
-
             self.factor_gram(p, eps);
-            self.step.copy_from_slice(&self.r);
-            self.factor.solve(&mut self.step);
+            let tolerance = if self.truncated {
+                CG_TRUNCATED_REL_TOL
+            } else {
+                CG_REL_TOL
+            };
+            self.newton_solve(p, eps, tolerance);
             let slope: f64 = self.r.iter().zip(&self.step).map(|(a, b)| a * b).sum();
 
             let mut t = 1.0;
@@ -657,8 +699,36 @@ impl DualNewton {
             self.raw_valid = true;
         }
         self.gram_builds += 1;
-        self.factor.factor(&self.gram_raw, m, p.sigma + eps, eps);
+        self.iterative_ready = m >= ITERATIVE_MIN_ROWS
+            && !self.direct_steps
+            && self
+                .cg
+                .prepare(&self.gram_raw, m, p.sigma + eps, eps, p.blocks);
+        self.factor_current = !self.iterative_ready;
+        if self.factor_current {
+            self.factor.factor(&self.gram_raw, m, p.sigma + eps, eps);
+        }
         self.factor_valid = true;
+    }
+
+    /// `step = G^-1 r` for the Newton matrix `G` of the last [`Self::factor_gram`]: by
+    /// conjugate gradients where they are ready, else (or where they do not converge) by the
+    /// Cholesky factor, made now if need be.
+    fn newton_solve(&mut self, p: &KernelProblem<'_>, eps: f64, tolerance: f64) {
+        self.step.copy_from_slice(&self.r);
+        if self.iterative_ready {
+            let solved = self.cg.solve(&mut self.step, tolerance, CG_MAX_ITERATIONS);
+            self.cg_iterations += self.cg.iterations;
+            if solved {
+                return;
+            }
+            self.cg_fallbacks += 1;
+        }
+        if !self.factor_current {
+            self.factor.factor(&self.gram_raw, p.m, p.sigma + eps, eps);
+            self.factor_current = true;
+        }
+        self.factor.solve(&mut self.step);
     }
 
     /// Primal iterative refinement on the final free set.
@@ -677,8 +747,8 @@ impl DualNewton {
             return;
         }
         for _ in 0..3 {
-            self.step.copy_from_slice(&self.r);
-            self.factor.solve(&mut self.step);
+            // Each round of refinement needs a few digits of the step only.
+            self.newton_solve(p, eps, CG_POLISH_REL_TOL);
             self.transposed_product_of_step(p);
             self.trial_x.copy_from_slice(&self.x);
             let mut inside = true;
@@ -890,6 +960,7 @@ mod tests {
             lo: &[-10.0, -10.0],
             hi: &[10.0, 10.0],
             sigma: 0.0,
+            blocks: &[],
         };
         assert_eq!(k.solve(&p), KernelStatus::Converged);
         assert!((k.x[0] - 1.0).abs() < 1e-14 && (k.x[1] - 1.0).abs() < 1e-14);
@@ -913,6 +984,7 @@ mod tests {
             lo: &[-10.0, -10.0],
             hi: &[0.5, 10.0],
             sigma: 0.0,
+            blocks: &[],
         };
         assert_eq!(k.solve(&p), KernelStatus::Converged);
         assert!((k.x[0] - 0.5).abs() < 1e-14 && (k.x[1] - 1.5).abs() < 1e-14);
@@ -931,6 +1003,7 @@ mod tests {
             lo: &[-1.0, -1.0],
             hi: &[1.0, 1.0],
             sigma: 0.0,
+            blocks: &[],
         };
         assert_eq!(k.solve(&p), KernelStatus::Infeasible);
     }
@@ -941,6 +1014,10 @@ mod tests {
     /// 40 banded rows over 400 coils with a box that binds (the unbounded optimum reaches
     /// 0.148; the box is 0.145): large enough for the truncated Newton matrix.
     struct Banded {
+        m: usize,
+        n: usize,
+        /// Where each pair of rows (one "robot") starts.
+        blocks: Vec<usize>,
         a: Vec<f64>,
         d: Vec<f64>,
         h: Vec<f64>,
@@ -954,7 +1031,11 @@ mod tests {
         const N: usize = 400;
 
         fn new() -> Self {
-            let (m, n) = (Self::M, Self::N);
+            Self::sized(Self::M, Self::N)
+        }
+
+        /// `m` rows (in pairs with one centre) over `n` coils, with as dense a band.
+        fn sized(m: usize, n: usize) -> Self {
             let a: Vec<f64> = (0..m * n)
                 .map(|k| {
                     let (r, i) = (k / n, k % n);
@@ -971,6 +1052,9 @@ mod tests {
                 .map(|r| (0..n).map(|i| a[r * n + i] * x0[i]).sum())
                 .collect();
             Self {
+                m,
+                n,
+                blocks: (0..m).step_by(2).collect(),
                 a,
                 d,
                 h: vec![1.0; n],
@@ -982,8 +1066,8 @@ mod tests {
 
         fn problem(&self) -> KernelProblem<'_> {
             KernelProblem {
-                m: Self::M,
-                n: Self::N,
+                m: self.m,
+                n: self.n,
                 a: &self.a,
                 d: &self.d,
                 h: &self.h,
@@ -991,6 +1075,65 @@ mod tests {
                 lo: &self.lo,
                 hi: &self.hi,
                 sigma: 0.0,
+                blocks: &self.blocks,
+            }
+        }
+    }
+
+    /// 160 rows (past `ITERATIVE_MIN_ROWS`) over 800 coils, cut off like a swarm's: the Newton
+    /// steps solved by block-Jacobi conjugate gradients reach the optimum of the steps solved
+    /// by the Cholesky factor, with the truncated and with the exact Newton matrix, by each
+    /// robot's pair of rows and by single rows (where conjugate gradients that do not converge
+    /// leave the step to the factor).
+    #[test]
+    fn iterative_newton_steps_reach_the_direct_optimum() {
+        let (m, n) = (160, 800);
+        let mut b = Banded::sized(m, n);
+        for (k, v) in b.a.iter_mut().enumerate() {
+            let (r, i) = (k / n, k % n);
+            if (i as f64 - (5.0 + 9.7 * (r / 2) as f64)).abs() > 30.0 {
+                *v = 0.0;
+            }
+        }
+        let singles = KernelProblem {
+            blocks: &[],
+            ..b.problem()
+        };
+        for exact_newton in [false, true] {
+            let mut direct = DualNewton {
+                exact_newton,
+                direct_steps: true,
+                ..DualNewton::default()
+            };
+            assert_eq!(direct.solve(&b.problem()), KernelStatus::Converged);
+            assert_eq!(direct.cg_iterations, 0);
+            assert!(
+                direct.x.iter().any(|x| x.abs() >= 0.145),
+                "no bound is active"
+            );
+            for p in [b.problem(), singles] {
+                let mut iterative = DualNewton {
+                    exact_newton,
+                    ..DualNewton::default()
+                };
+                assert_eq!(iterative.solve(&p), KernelStatus::Converged);
+                assert!(iterative.cg_iterations > 0, "no step was iterative");
+                if !p.blocks.is_empty() {
+                    // Each robot's own block is what the preconditioner needs: by single rows
+                    // (whose pairs are nearly dependent) some steps fall back to the factor.
+                    assert_eq!(iterative.cg_fallbacks, 0);
+                }
+                assert!(iterative.clean);
+                let diff = iterative
+                    .x
+                    .iter()
+                    .zip(&direct.x)
+                    .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()));
+                assert!(
+                    diff < 1e-9,
+                    "{exact_newton}, {} blocks: iterative and direct differ by {diff}",
+                    p.blocks.len()
+                );
             }
         }
     }
@@ -1107,7 +1250,7 @@ mod tests {
         ) {
             let (m, n) = (3, 12);
             let (c, lo, hi) = (vec![0.0; n], vec![-1.0; n], vec![0.5; n]);
-            let p = KernelProblem { m, n, a: &a, d: &d, h: &h, c: &c, lo: &lo, hi: &hi, sigma };
+            let p = KernelProblem { m, n, a: &a, d: &d, h: &h, c: &c, lo: &lo, hi: &hi, sigma, blocks: &[] };
             let mut k = DualNewton { h_inv: h.iter().map(|v| 1.0 / v).collect(), ..DualNewton::default() };
             let (mut z, mut x, mut r) = (vec![0.0; n], vec![0.0; n], vec![0.0; m]);
             evaluate(&p, None, &k.h_inv, &lambda, &mut z, &mut x, &mut r);
@@ -1165,7 +1308,7 @@ mod tests {
                     *v += 2.0 * row_l1 * p / len;
                 }
             }
-            let p = KernelProblem { m, n, a: &a, d: &d, h: &h, c: &c, lo: &lo, hi: &hi, sigma: 0.0 };
+            let p = KernelProblem { m, n, a: &a, d: &d, h: &h, c: &c, lo: &lo, hi: &hi, sigma: 0.0, blocks: &[] };
             let mut k = DualNewton::default();
             let status = k.solve(&p);
             if outside {

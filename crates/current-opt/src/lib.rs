@@ -51,6 +51,7 @@
 //! assert!(out.currents_a[1].abs() < 1e-15 && out.currents_a[3].abs() < 1e-15);
 //! ```
 
+mod block_cg;
 mod by_coil;
 mod cholesky;
 mod config;

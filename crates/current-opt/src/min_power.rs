@@ -28,6 +28,8 @@ pub(crate) struct MinPowerCore {
     d_scaled: Vec<f64>,
     zeros: Vec<f64>,
     h_ls: Vec<f64>,
+    /// Where each robot's rows start (see [`KernelProblem::blocks`]).
+    blocks: Vec<usize>,
     /// Multipliers of the last clean min-power solve, where a warm solve starts.
     pub(crate) warm_lambda: Vec<f64>,
     /// Whether [`Self::exact`] starts from `warm_lambda` (the last call's optimum) instead of
@@ -107,6 +109,7 @@ impl MinPowerCore {
                 lo: &problem.lower_a,
                 hi: &problem.upper_a,
                 sigma: 0.0,
+                blocks: row_blocks(&problem.robot_of_row, &mut self.blocks),
             },
             start,
         );
@@ -166,6 +169,7 @@ impl MinPowerCore {
                 lo: &problem.lower_a,
                 hi: &problem.upper_a,
                 sigma: 1.0,
+                blocks: row_blocks(&problem.robot_of_row, &mut self.blocks),
             },
             None,
         )
@@ -181,6 +185,16 @@ impl MinPowerCore {
             .map(|(l, s)| 2.0 * l / s)
             .collect()
     }
+}
+
+/// Writes into `out` where each robot's rows start in `robot_of_row` (the rows of one robot
+/// are adjacent in a stacked problem) and returns it.
+fn row_blocks<'a>(robot_of_row: &[usize], out: &'a mut Vec<usize>) -> &'a [usize] {
+    out.clear();
+    out.extend(
+        (0..robot_of_row.len()).filter(|&r| r == 0 || robot_of_row[r] != robot_of_row[r - 1]),
+    );
+    out
 }
 
 /// Minimum dissipated power: `min sum_l R_l I_l^2  s.t.  A I = d,  lo <= I <= hi` (magnitude and slew).
@@ -242,6 +256,14 @@ impl MinPower {
     /// `false` is the baseline the speed-up is measured against.
     pub fn set_sparse_newton(&mut self, sparse: bool) {
         self.core.kernel.exact_newton = !sparse;
+    }
+
+    /// Whether problems with many rows may solve their Newton steps by block-Jacobi conjugate
+    /// gradients (default `true`; `docs/allocation.md`, "Newton steps without a factor").
+    /// Both reach the same optimum; `false`, the Cholesky factor at every step, is the baseline
+    /// the speed-up is measured against.
+    pub fn set_iterative_steps(&mut self, iterative: bool) {
+        self.core.kernel.direct_steps = !iterative;
     }
 
     /// Whether the last exact solve finished on the truncated Newton matrix (it hands over to the

@@ -116,6 +116,7 @@ impl Regularised {
                 lo: &problem.lower_a,
                 hi: &problem.upper_a,
                 sigma: 1.0,
+                blocks: &[],
             },
             None,
         );

@@ -150,6 +150,18 @@ impl RobotScales {
         self
     }
 
+    /// Whether problems with many rows may solve their Newton steps by block-Jacobi conjugate
+    /// gradients (the default; see [`crate::MinPower::set_iterative_steps`]), or always by the
+    /// Cholesky factor (the baseline).
+    #[must_use]
+    pub fn with_iterative_steps(mut self, iterative: bool) -> Self {
+        for core in [&mut self.core, &mut self.shortfall] {
+            core.kernel.direct_steps = !iterative;
+        }
+        self.common = self.common.with_iterative_steps(iterative);
+        self
+    }
+
     /// Per-robot factors on the shortfall cost for the following allocations: robot k's
     /// shortfall costs `priorities[k] w`. A robot that has been starved for a while (a
     /// controller's call) can be given a larger share of contested coils this way. Applied

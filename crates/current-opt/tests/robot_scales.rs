@@ -287,6 +287,31 @@ fn a_crowded_streak_skips_the_attempt_as_asked() {
 proptest! {
     #![proptest_config(ProptestConfig { cases: 4, ..ProptestConfig::default() })]
 
+    /// 43 to 60 robots on a 32 x 32 array: 129 to 180 rows, from which the kernel solves its
+    /// Newton steps by block-Jacobi conjugate gradients. Asked up to four times what the coils
+    /// can make, every robot keeps its direction at the shortfall problem's optimum (clarabel),
+    /// and the Cholesky factor at every step gives the same currents.
+    #[test]
+    fn a_swarm_of_many_rows_keeps_every_direction_at_the_optimum(seed in any::<u64>(), robots in 43usize..=60, k in 0.5f64..4.0) {
+        let mut case = swarm_case(seed, 32, robots);
+        case.scale_demands(k);
+        prop_assert!(StackedProblem::from_request(&case.request()).unwrap().n_rows() >= 128);
+        check(&case, &mut RobotScales::new())?;
+        // Fresh allocators both: a second call would skip the attempt after a crowded one.
+        let mut iterative = RobotScales::new();
+        let mut direct = RobotScales::new().with_iterative_steps(false);
+        let a = iterative.allocate(&case.request()).unwrap();
+        let b = direct.allocate(&case.request()).unwrap();
+        prop_assert_eq!(iterative.last_fell_back(), direct.last_fell_back());
+        let largest = b.currents_a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        for (x, y) in a.currents_a.iter().zip(&b.currents_a) {
+            prop_assert!((x - y).abs() <= 1e-7 * largest, "{} vs {}", x, y);
+        }
+        for (s, t) in iterative.scales().iter().zip(direct.scales()) {
+            prop_assert!((s - t).abs() <= 1e-7, "scale {} vs {}", s, t);
+        }
+    }
+
     /// A swarm on a 32 x 32 array (past `SPECULATIVE_ENTRIES`), asked in turn what the coils can
     /// make and several times more: the shortfall solve that runs beside the attempt as asked
     /// (and is stopped and discarded when the attempt succeeds) gives every answer bit for bit
