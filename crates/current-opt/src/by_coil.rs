@@ -71,6 +71,67 @@ impl ByCoil {
         true
     }
 
+    /// Rebuilds from every nonzero of the row-major `a` (`m x n`) and of the columns past it,
+    /// each entry divided by its row's `scale`: `width - n` more columns whose entries
+    /// `extra` lists as `(column, row, value)`, sorted by column, then row. The matrix
+    /// [`Self::build`] would get from the `m x width` matrix of those entries, row-normalised,
+    /// without that matrix being written. False after the counting pass when more than
+    /// `max_entries` entries would be kept (the structure must not be used then).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn build_scaled(
+        &mut self,
+        a: &[f64],
+        m: usize,
+        n: usize,
+        width: usize,
+        extra: &[(usize, usize, f64)],
+        scale: &[f64],
+        max_entries: usize,
+    ) -> bool {
+        self.ptr.clear();
+        self.ptr.resize(width + 1, 0);
+        for r in 0..m {
+            for (count, v) in self.ptr[1..=n].iter_mut().zip(&a[r * n..(r + 1) * n]) {
+                *count += usize::from(v.abs() > 0.0);
+            }
+        }
+        for &(c, _, v) in extra {
+            self.ptr[c + 1] += usize::from(v.abs() > 0.0);
+        }
+        for i in 0..width {
+            self.ptr[i + 1] += self.ptr[i];
+        }
+        let nnz = self.ptr[width];
+        if nnz > max_entries {
+            return false;
+        }
+        self.row.clear();
+        self.row.resize(nnz, 0);
+        self.val.clear();
+        self.val.resize(nnz, 0.0);
+        self.next.clear();
+        self.next.extend_from_slice(&self.ptr[..width]);
+        for r in 0..m {
+            for (i, v) in a[r * n..(r + 1) * n].iter().enumerate() {
+                if v.abs() > 0.0 {
+                    let at = self.next[i];
+                    self.row[at] = r;
+                    self.val[at] = v / scale[r];
+                    self.next[i] = at + 1;
+                }
+            }
+        }
+        for &(c, r, v) in extra {
+            if v.abs() > 0.0 {
+                let at = self.next[c];
+                self.row[at] = r;
+                self.val[at] = v / scale[r];
+                self.next[c] = at + 1;
+            }
+        }
+        true
+    }
+
     /// Rebuilds from `from`'s entries with `|a_ri| > floors[r]`: the same as [`Self::build`]
     /// from the dense matrix `from` was built from, at the cost of `from`'s entries.
     pub(crate) fn keep_above(&mut self, from: &ByCoil, floors: &[f64]) {
@@ -244,6 +305,40 @@ mod tests {
     }
 
     /// Against the dense products, on a matrix with zeros and entries under a floor.
+    /// The columns built from `a`, extra columns and row scales are those of the assembled
+    /// matrix with each row divided by its scale, entry for entry.
+    #[test]
+    fn scaled_columns_are_those_of_the_assembled_matrix() {
+        let (m, n, width) = (30, 50, 55);
+        let a = sparse_matrix(m, n, 11);
+        // Column n + k holds rows 6k..6k+5 of "robot" k, one of them zero.
+        let extra: Vec<(usize, usize, f64)> = (0..width - n)
+            .flat_map(|k| {
+                (6 * k..6 * k + 6)
+                    .map(move |r| (n + k, r, if r % 6 == 2 { 0.0 } else { 0.1 + r as f64 }))
+            })
+            .collect();
+        let scale: Vec<f64> = (0..m).map(|r| 0.5 + r as f64).collect();
+        let mut assembled = vec![0.0; m * width];
+        for r in 0..m {
+            for i in 0..n {
+                assembled[r * width + i] = a[r * n + i] / scale[r];
+            }
+        }
+        for &(c, r, v) in &extra {
+            assembled[r * width + c] = v / scale[r];
+        }
+        let mut want = ByCoil::default();
+        want.build(&assembled, m, width, &vec![0.0; m]);
+        let mut got = ByCoil::default();
+        assert!(got.build_scaled(&a, m, n, width, &extra, &scale, usize::MAX));
+        assert_eq!(
+            (&got.ptr, &got.row, &got.val),
+            (&want.ptr, &want.row, &want.val)
+        );
+        assert!(!got.build_scaled(&a, m, n, width, &extra, &scale, want.nnz() - 1));
+    }
+
     #[test]
     fn products_by_coil_are_the_dense_ones() {
         let (m, n) = (3, 4);

@@ -71,7 +71,13 @@ const CG_POLISH_REL_TOL: f64 = 1e-4;
 /// 100-robot run's steps need 17 to 37).
 const CG_MAX_ITERATIONS: usize = 60;
 
-/// One box QP for the kernel. `a` is row-major `m x n`.
+/// Entries of an `m x n` linking matrix up to which it is multiplied by coil.
+fn by_coil_capacity(m: usize, n: usize) -> usize {
+    (BY_COIL_MAX_DENSITY * (m * n) as f64) as usize
+}
+
+/// One box QP for the kernel. `a` is row-major `m x n`, or empty after
+/// [`DualNewton::give_nonzeros`].
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct KernelProblem<'a> {
     /// Rows.
@@ -181,6 +187,9 @@ pub(crate) struct DualNewton {
     nz: ByCoil,
     /// Whether the products with `A` go through `nz` (a large, sparse problem).
     by_coil: bool,
+    /// Whether `nz` was built by the caller ([`Self::give_nonzeros`]), for the problems
+    /// without a dense matrix that follow.
+    nonzeros_given: bool,
     /// Whether `gram_raw` / `gram` describe `gram_free` in this solve.
     raw_valid: bool,
     factor_valid: bool,
@@ -256,15 +265,16 @@ impl DualNewton {
         // Many rows: the products go by coil from the first step when `A` is sparse enough.
         // The nonzeros' count is the build's first pass, so a dense `A` is read once and not
         // copied.
-        self.by_coil = m >= SPARSE_NEWTON_MIN_ROWS
-            && !self.dense_products
-            && self.nz.build_within(
-                p.a,
-                m,
-                n,
-                &vec![0.0; m],
-                (BY_COIL_MAX_DENSITY * (m * n) as f64) as usize,
-            );
+        // Nonzeros given by coil ([`Self::give_nonzeros`]) serve the problem without a matrix;
+        // a problem with one forgets them.
+        self.nonzeros_given &= p.a.is_empty();
+        debug_assert!(self.nonzeros_given || p.a.len() == m * n);
+        self.by_coil = self.nonzeros_given
+            || m >= SPARSE_NEWTON_MIN_ROWS
+                && !self.dense_products
+                && self
+                    .nz
+                    .build_within(p.a, m, n, &vec![0.0; m], by_coil_capacity(m, n));
         if self.truncated {
             self.build_significant(p);
         }
@@ -477,6 +487,29 @@ impl DualNewton {
             std::mem::swap(&mut self.z, &mut self.trial_z);
             std::mem::swap(&mut self.r, &mut self.trial_r);
         }
+    }
+
+    /// Builds the nonzeros by coil of the `m x n` problems to come with `build` (given `nz` and
+    /// the largest number of entries products by coil are worth), for problems whose `a` is
+    /// then left empty: the caller writes no dense matrix, and the kernel reads none. False
+    /// (and nothing given) where the problem is too small or too dense for products by coil,
+    /// or `build` says so: the caller then passes the dense matrix.
+    pub(crate) fn give_nonzeros(
+        &mut self,
+        m: usize,
+        n: usize,
+        build: impl FnOnce(&mut ByCoil, usize) -> bool,
+    ) -> bool {
+        self.nonzeros_given = m >= SPARSE_NEWTON_MIN_ROWS
+            && !self.dense_products
+            && build(&mut self.nz, by_coil_capacity(m, n));
+        self.nonzeros_given
+    }
+
+    /// `A^T y` of the `n` columns given by [`Self::give_nonzeros`]; `None` when none are.
+    pub(crate) fn transposed_product(&self, y: &[f64], n: usize) -> Option<Vec<f64>> {
+        self.nonzeros_given
+            .then(|| (0..n).map(|i| self.nz.column_dot(i, y)).collect())
     }
 
     /// Whether [`Self::stop`] was raised.

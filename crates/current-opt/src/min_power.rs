@@ -54,11 +54,57 @@ impl MinPowerCore {
             .then(|| allocation_of(problem, self.kernel.x.clone(), AllocationOutcome::Exact))
     }
 
-    /// Prepares the row-normalised copy of `problem` (call once per problem).
+    /// Prepares the row-normalised copy of `problem` (call once per problem): by coil straight
+    /// into the kernel where products by coil pay ([`Self::prepare_by_coil`]), else dense.
     pub(crate) fn prepare(&mut self, problem: &StackedProblem) {
-        problem.normalised_into(&mut self.scale, &mut self.a_n, &mut self.d_n);
+        let (m, n) = (problem.n_rows(), problem.n_coils);
+        if !self.prepare_by_coil(&problem.a, m, n, n, &[], &problem.d) {
+            problem.normalised_into(&mut self.scale, &mut self.a_n, &mut self.d_n);
+            self.zeros.clear();
+            self.zeros.resize(n, 0.0);
+        }
+    }
+
+    /// Prepares the `m x width` problem whose first `n` columns are the row-major `a` (`m x n`)
+    /// and whose further columns have the entries `extra` (`(column, row, value)`, sorted by
+    /// column, then row), with the targets `d`, where products by coil pay: each nonzero is
+    /// normalised into the kernel's columns ([`DualNewton::give_nonzeros`]), and `a_n` is left
+    /// empty, so that no dense normalised copy is written and the kernel reads none (on a
+    /// swarm's 300 x 1124 scale form the copy and the kernel's two passes over it took 1.6 ms
+    /// of each allocation). The same entries as the dense preparation, divided alike; the row
+    /// norms are summed over the nonzeros. False, with nothing prepared, where products by coil
+    /// do not pay.
+    pub(crate) fn prepare_by_coil(
+        &mut self,
+        a: &[f64],
+        m: usize,
+        n: usize,
+        width: usize,
+        extra: &[(usize, usize, f64)],
+        d: &[f64],
+    ) -> bool {
+        self.scale.clear();
+        self.scale
+            .extend((0..m).map(|r| dot(&a[r * n..(r + 1) * n], &a[r * n..(r + 1) * n])));
+        for &(_, r, v) in extra {
+            self.scale[r] += v * v;
+        }
+        for s in &mut self.scale {
+            *s = if *s > 0.0 { s.sqrt() } else { 1.0 };
+        }
+        let scale = &self.scale;
+        if !self.kernel.give_nonzeros(m, width, |nz, capacity| {
+            nz.build_scaled(a, m, n, width, extra, scale, capacity)
+        }) {
+            return false;
+        }
+        self.a_n.clear();
+        self.d_n.clear();
+        self.d_n
+            .extend(d.iter().zip(&self.scale).map(|(d, s)| d / s));
         self.zeros.clear();
-        self.zeros.resize(problem.n_coils, 0.0);
+        self.zeros.resize(width, 0.0);
+        true
     }
 
     /// [`Self::prepare`] for the `m x width` problem whose rows `row(r, buffer)` writes into
@@ -130,13 +176,21 @@ impl MinPowerCore {
     pub(crate) fn scale_bound(&self, problem: &StackedProblem) -> Option<f64> {
         let (m, n) = (problem.n_rows(), problem.n_coils);
         let y = &self.kernel.lambda;
-        if y.len() != m || self.a_n.len() != m * n {
+        if y.len() != m {
             return None;
         }
-        let mut z = vec![0.0; n];
-        for (r, yr) in y.iter().enumerate() {
-            axpy(&mut z, *yr, &self.a_n[r * n..(r + 1) * n]);
-        }
+        let z = if self.a_n.is_empty() {
+            // Prepared by coil: the same sums, column by column.
+            self.kernel.transposed_product(y, n)?
+        } else if self.a_n.len() == m * n {
+            let mut z = vec![0.0; n];
+            for (r, yr) in y.iter().enumerate() {
+                axpy(&mut z, *yr, &self.a_n[r * n..(r + 1) * n]);
+            }
+            z
+        } else {
+            return None;
+        };
         let support = box_support(&z, &problem.lower_a, &problem.upper_a);
         let along = dot(&self.d_n, y);
         let bound = support / along;

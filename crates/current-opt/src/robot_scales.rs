@@ -409,6 +409,19 @@ fn prepare_scale_form(
     let amperes = augment_all_but_a(problem, w, out);
     out.d.iter_mut().for_each(|v| *v = 0.0);
     let n = problem.n_coils;
+    // Robot k's shortfall column, negated: its demand over c_k on its rows. A stacked problem's
+    // rows go robot by robot, so these come sorted by column, then row.
+    let mut shortfalls: Vec<(usize, usize, f64)> = (0..problem.n_rows())
+        .map(|r| {
+            let k = problem.robot_of_row[r];
+            (n + k, r, -(problem.d[r] / amperes[k]))
+        })
+        .collect();
+    shortfalls.sort_by_key(|&(c, r, _)| (c, r));
+    let m = problem.n_rows();
+    if core.prepare_by_coil(&problem.a, m, n, out.n_coils, &shortfalls, &out.d) {
+        return;
+    }
     // Row r of the scale form: the augmented row with its shortfall column negated; target 0.
     core.prepare_rows(problem.n_rows(), out.n_coils, |r, row| {
         augmented_row(problem, &amperes, r, row);

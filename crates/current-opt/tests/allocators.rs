@@ -232,8 +232,14 @@ proptest! {
     // certified (the direction exact, the box kept), never above the LP's largest scale, and at
     // most 2 % below it (probes near the edge that stall count as unreachable).
     #[test]
-    fn direction_preserving_on_a_swarm_finds_a_certified_scale_near_the_largest(seed in any::<u64>(), robots in 12usize..=20, k in 1.2f64..3.0) {
-        let mut case = swarm_case(seed, 16, robots);
+    fn direction_preserving_on_a_swarm_finds_a_certified_scale_near_the_largest(seed in any::<u64>(), robots in 12usize..=20, k in 1.2f64..3.0, pruned in any::<bool>()) {
+        // Pruned as the runner's swarm, on a 32 x 32 array, the rows go by coil straight into
+        // the kernel, and the search's bound from the multipliers is summed by coil.
+        let mut case = swarm_case(seed, if pruned { 32 } else { 16 }, robots);
+        if pruned {
+            let density = case.prune_faint_forces(1e-4);
+            prop_assert!(density < 0.35, "the case is multiplied by coil ({})", density);
+        }
         case.scale_demands(k);
         let problem = StackedProblem::from_request(&case.request()).unwrap();
         prop_assert!(problem.n_rows() >= 32, "the case exercises the kernel-only search");

@@ -149,6 +149,16 @@ proptest! {
         prop_assert!(case.robots.len() * 3 >= 32, "the case exercises the truncated Newton matrix");
         check_case_against_clarabel(&case, false);
     }
+
+    // The same on a 32 x 32 array with each robot's faint coils zeroed as the runner does: the
+    // rows are sparse enough to be normalised straight into the kernel's columns by coil.
+    #[test]
+    fn a_pruned_swarm_matches_clarabel(seed in any::<u64>(), robots in 12usize..=30) {
+        let mut case = swarm_case(seed, 32, robots);
+        let density = case.prune_faint_forces(1e-4);
+        prop_assert!(density < 0.35, "the case is multiplied by coil ({})", density);
+        check_case_against_clarabel(&case, false);
+    }
 }
 
 proptest! {

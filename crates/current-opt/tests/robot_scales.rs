@@ -312,6 +312,19 @@ proptest! {
         }
     }
 
+    /// 12 to 60 robots on a 32 x 32 array with each robot's faint coils zeroed as the runner
+    /// does, so that the scale form goes by coil straight into the kernel (no dense copy),
+    /// asked up to four times what the coils can make: every robot keeps its direction at the
+    /// shortfall problem's optimum (clarabel).
+    #[test]
+    fn a_pruned_swarm_keeps_every_direction_at_the_optimum(seed in any::<u64>(), robots in 12usize..=60, k in 0.5f64..4.0) {
+        let mut case = swarm_case(seed, 32, robots);
+        let density = case.prune_faint_forces(1e-4);
+        prop_assert!(density < 0.35, "the case is multiplied by coil ({})", density);
+        case.scale_demands(k);
+        check(&case, &mut RobotScales::new())?;
+    }
+
     /// A swarm on a 32 x 32 array (past `SPECULATIVE_ENTRIES`), asked in turn what the coils can
     /// make and several times more: the shortfall solve that runs beside the attempt as asked
     /// (and is stopped and discarded when the attempt succeeds) gives every answer bit for bit

@@ -24,6 +24,29 @@ impl Case {
         }
     }
 
+    /// Zeroes each robot's entries of the coils whose force per ampere on it is at most `tol`
+    /// times its largest, as the runner prunes a swarm's maps; returns the fraction of the
+    /// stacked matrix's entries left nonzero.
+    pub fn prune_faint_forces(&mut self, tol: f64) -> f64 {
+        let (mut kept, mut all) = (0usize, 0usize);
+        for demand in &mut self.robots {
+            let act = &mut demand.actuation;
+            let n = act.n_coils();
+            let norms: Vec<f64> = (0..n).map(|l| act.force_per_ampere(l).length()).collect();
+            let floor = tol * norms.iter().copied().fold(0.0, f64::max);
+            for r in 0..act.rows() {
+                for (v, norm) in act.row_mut(r).iter_mut().zip(&norms) {
+                    if *norm <= floor {
+                        *v = 0.0;
+                    }
+                }
+            }
+            kept += demand.targets.len() * norms.iter().filter(|v| **v > floor).count();
+            all += demand.targets.len() * n;
+        }
+        kept as f64 / all.max(1) as f64
+    }
+
     pub fn request(&self) -> AllocationRequest<'_> {
         AllocationRequest {
             robots: &self.robots,
