@@ -45,26 +45,13 @@ impl ByCoil {
                 *count += usize::from(v.abs() > *floor);
             }
         }
-        for i in 0..n {
-            self.ptr[i + 1] += self.ptr[i];
-        }
-        let nnz = self.ptr[n];
-        if nnz > max_entries {
+        if !self.reserve_counted(n, max_entries) {
             return false;
         }
-        self.row.clear();
-        self.row.resize(nnz, 0);
-        self.val.clear();
-        self.val.resize(nnz, 0.0);
-        self.next.clear();
-        self.next.extend_from_slice(&self.ptr[..n]);
         for (r, floor) in floors.iter().enumerate().take(m) {
             for (i, v) in a[r * n..(r + 1) * n].iter().enumerate() {
                 if v.abs() > *floor {
-                    let at = self.next[i];
-                    self.row[at] = r;
-                    self.val[at] = *v;
-                    self.next[i] = at + 1;
+                    self.place(i, r, *v);
                 }
             }
         }
@@ -98,6 +85,27 @@ impl ByCoil {
         for &(c, _, v) in extra {
             self.ptr[c + 1] += usize::from(v.abs() > 0.0);
         }
+        if !self.reserve_counted(width, max_entries) {
+            return false;
+        }
+        for r in 0..m {
+            for (i, v) in a[r * n..(r + 1) * n].iter().enumerate() {
+                if v.abs() > 0.0 {
+                    self.place(i, r, v / scale[r]);
+                }
+            }
+        }
+        for &(c, r, v) in extra {
+            if v.abs() > 0.0 {
+                self.place(c, r, v / scale[r]);
+            }
+        }
+        true
+    }
+
+    /// Turns the entry counts of the `width` columns in `ptr[1..]` into their offsets and sizes
+    /// the entries; false (nothing sized) when more than `max_entries`.
+    fn reserve_counted(&mut self, width: usize, max_entries: usize) -> bool {
         for i in 0..width {
             self.ptr[i + 1] += self.ptr[i];
         }
@@ -111,25 +119,16 @@ impl ByCoil {
         self.val.resize(nnz, 0.0);
         self.next.clear();
         self.next.extend_from_slice(&self.ptr[..width]);
-        for r in 0..m {
-            for (i, v) in a[r * n..(r + 1) * n].iter().enumerate() {
-                if v.abs() > 0.0 {
-                    let at = self.next[i];
-                    self.row[at] = r;
-                    self.val[at] = v / scale[r];
-                    self.next[i] = at + 1;
-                }
-            }
-        }
-        for &(c, r, v) in extra {
-            if v.abs() > 0.0 {
-                let at = self.next[c];
-                self.row[at] = r;
-                self.val[at] = v / scale[r];
-                self.next[c] = at + 1;
-            }
-        }
         true
+    }
+
+    /// Writes the entry `v` of row `r` at column `i`'s next place (rows come in ascending order).
+    #[inline]
+    fn place(&mut self, i: usize, r: usize, v: f64) {
+        let at = self.next[i];
+        self.row[at] = r;
+        self.val[at] = v;
+        self.next[i] = at + 1;
     }
 
     /// Rebuilds from `from`'s entries with `|a_ri| > floors[r]`: the same as [`Self::build`]

@@ -56,8 +56,9 @@ const SPARSE_NEWTON_MAX_STEPS: usize = 10;
 /// ([`BlockCg`]) instead of a dense Cholesky factor (a 100-robot swarm's 300; a 16-robot one's
 /// 48 keep the factor, whose `m^3 / 3` is small there).
 pub(crate) const ITERATIVE_MIN_ROWS: usize = 128;
-/// Relative residual a conjugate-gradient Newton step must meet: three orders above the direct
-/// solve's rounding, and nine below the truncated matrix's own error.
+/// Relative residual a conjugate-gradient step on the exact Newton matrix must meet: three
+/// orders above the direct solve's rounding, so that a step onto the optimum's piece lands as
+/// the factored one did.
 const CG_REL_TOL: f64 = 1e-12;
 /// Relative residual of a conjugate-gradient step on the truncated Newton matrix, whose dropped
 /// entries make the step three digits short anyway.
@@ -68,7 +69,7 @@ const CG_TRUNCATED_REL_TOL: f64 = 1e-6;
 /// the Newton steps' 1e-12 it took half of the swarm's conjugate-gradient iterations).
 const CG_POLISH_REL_TOL: f64 = 1e-4;
 /// Conjugate-gradient iterations after which the Newton step is solved directly after all (the
-/// 100-robot run's steps need 17 to 37).
+/// 100-robot run's steps need 11.5 on average on the truncated matrix, 26 on the exact one).
 const CG_MAX_ITERATIONS: usize = 60;
 
 /// Entries of an `m x n` linking matrix up to which it is multiplied by coil.

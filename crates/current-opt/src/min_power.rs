@@ -71,9 +71,9 @@ impl MinPowerCore {
     /// normalised into the kernel's columns ([`DualNewton::give_nonzeros`]), and `a_n` is left
     /// empty, so that no dense normalised copy is written and the kernel reads none (on a
     /// swarm's 300 x 1124 scale form the copy and the kernel's two passes over it took 1.6 ms
-    /// of each allocation). The same entries as the dense preparation, divided alike; the row
-    /// norms are summed over the nonzeros. False, with nothing prepared, where products by coil
-    /// do not pay.
+    /// of each allocation). The same entries as the dense preparation, divided alike; a row's
+    /// norm is its stacked row's plus its extra entries. False, with nothing prepared, where
+    /// products by coil do not pay.
     pub(crate) fn prepare_by_coil(
         &mut self,
         a: &[f64],
