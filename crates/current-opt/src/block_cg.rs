@@ -24,7 +24,6 @@ const MAX_UNIFORM: usize = 6;
 /// Conjugate-gradient workspace and block-Jacobi preconditioner for one Newton matrix.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct BlockCg {
-    m: usize,
     /// Block `k` is rows `starts[k]..starts[k + 1]`.
     starts: Vec<usize>,
     /// Row-major Cholesky factors (reciprocal pivots on the diagonal) of the diagonal blocks
@@ -64,7 +63,6 @@ impl BlockCg {
         floor: f64,
         starts: &[usize],
     ) -> bool {
-        self.m = m;
         self.starts.clear();
         if starts.first() == Some(&0) && starts.windows(2).all(|w| w[0] < w[1]) {
             self.starts
@@ -114,8 +112,7 @@ impl BlockCg {
         true
     }
 
-    /// Solves `(lower + shift I) x = b` for the matrix of the last [`Self::prepare`], writing
-    /// `x` over `b`, until `|b - G x| <= rel_tol |b|` (2-norm). False, with `b` untouched, when
+    /// Solves `G x = b` for the matrix `G` of the last [`Self::prepare`], writing `x` over `b`, until `|b - G x| <= rel_tol |b|` (2-norm). False, with `b` untouched, when
     /// `max_iterations` do not get there.
     pub(crate) fn solve(&mut self, b: &mut [f64], rel_tol: f64, max_iterations: usize) -> bool {
         let target = rel_tol * dot(b, b).sqrt();

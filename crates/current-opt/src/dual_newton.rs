@@ -55,7 +55,7 @@ const SPARSE_NEWTON_MAX_STEPS: usize = 10;
 /// From this many rows the Newton step is solved by block-Jacobi conjugate gradients
 /// ([`BlockCg`]) instead of a dense Cholesky factor (a 100-robot swarm's 300; a 16-robot one's
 /// 48 keep the factor, whose `m^3 / 3` is small there).
-pub(crate) const ITERATIVE_MIN_ROWS: usize = 128;
+const ITERATIVE_MIN_ROWS: usize = 128;
 /// Relative residual a conjugate-gradient step on the exact Newton matrix must meet: three
 /// orders above the direct solve's rounding, so that a step onto the optimum's piece lands as
 /// the factored one did.
@@ -501,10 +501,13 @@ impl DualNewton {
         n: usize,
         build: impl FnOnce(&mut ByCoil, usize) -> bool,
     ) -> bool {
-        self.nonzeros_given = m >= SPARSE_NEWTON_MIN_ROWS
-            && !self.dense_products
-            && build(&mut self.nz, by_coil_capacity(m, n));
+        self.nonzeros_given = self.takes_nonzeros(m) && build(&mut self.nz, by_coil_capacity(m, n));
         self.nonzeros_given
+    }
+
+    /// Whether a problem of `m` rows may be multiplied by coil (and so be given its nonzeros).
+    pub(crate) fn takes_nonzeros(&self, m: usize) -> bool {
+        m >= SPARSE_NEWTON_MIN_ROWS && !self.dense_products
     }
 
     /// `A^T y` of the `n` columns given by [`Self::give_nonzeros`]; `None` when none are.

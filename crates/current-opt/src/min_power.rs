@@ -83,6 +83,10 @@ impl MinPowerCore {
         extra: &[(usize, usize, f64)],
         d: &[f64],
     ) -> bool {
+        // fig8's nine rows and every other small problem: no row norms computed for nothing.
+        if !self.kernel.takes_nonzeros(m) {
+            return false;
+        }
         self.scale.clear();
         self.scale
             .extend((0..m).map(|r| dot(&a[r * n..(r + 1) * n], &a[r * n..(r + 1) * n])));
