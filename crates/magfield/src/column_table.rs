@@ -107,14 +107,26 @@ struct Series {
     sine: bool,
 }
 
-/// One series of one cell: its Chebyshev coefficients in the cell's rho, the component it
-/// adds to and where its harmonic's cos or sin sits in [`ColumnTable::harmonics`]'s flat
-/// array (no branch on the kind in the lookup's loop).
+/// Most series a cell can keep: every component's harmonics, cos and sin.
+const MAX_SERIES: usize = N_COMP * N_PSI;
+
+/// A cell's coefficient rows are padded to a multiple of this many series, so that the sum
+/// over the series runs in whole SIMD lanes.
+const LANES: usize = 4;
+
+/// One rho cell's kept series (see [`ColumnTable::cell_values`] for the layout's reason).
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Entry {
-    coefs: [f64; NR],
-    comp: u8,
-    trig: u8,
+struct Cell {
+    /// Where the cell's Chebyshev coefficients start in [`ColumnTable::coefs`]: `NR` rows of
+    /// `stride` values, row j holding every series' coefficient j (zeros past the last).
+    coef_start: usize,
+    /// Where the cell's series start in [`ColumnTable::trig`].
+    series_start: usize,
+    /// The cell's series count rounded up to [`LANES`].
+    stride: usize,
+    /// The series add to the components in order: series `comp_end[c - 1]..comp_end[c]`
+    /// (from 0 for c = 0) to component c.
+    comp_end: [u8; N_COMP],
 }
 
 /// One coil geometry's column on one magnet at one height (see the module docs).
@@ -129,10 +141,13 @@ pub(crate) struct ColumnTable {
     rho0_m: f64,
     rho_max_m: f64,
     symmetry: u32,
-    /// Every cell's series with their Chebyshev coefficients, cell after cell.
-    entries: Vec<Entry>,
-    /// Cell i's entries are `entries[cell_start[i]..cell_start[i + 1]]`.
-    cell_start: Vec<usize>,
+    /// Every cell's coefficient rows, cell after cell ([`Cell::coef_start`]).
+    coefs: Vec<f64>,
+    /// Per series, cell after cell: where its harmonic's cos or sin sits in
+    /// [`harmonics`]'s flat array (no branch on the kind in the lookup's loop).
+    trig: Vec<u8>,
+    /// The cells along rho.
+    cell_list: Vec<Cell>,
     cells: usize,
     error: ColumnError,
     report: ColumnTableReport,
@@ -174,16 +189,22 @@ fn cheb_nodes() -> [f64; NR] {
     std::array::from_fn(|j| (std::f64::consts::PI * (j as f64 + 0.5) / NR as f64).cos())
 }
 
-/// T_0 .. T_{NR-1} at t.
+/// T_0 .. T_{NR-1} at t, by `T_{m+n} = 2 T_m T_n - T_{m-n}` from T_2 and T_3: three products
+/// deep instead of the three-term recurrence's six (a lookup is latency-bound).
 #[inline]
 fn cheb_basis(t: f64) -> [f64; NR] {
-    let mut b = [0.0; NR];
-    b[0] = 1.0;
-    b[1] = t;
-    for k in 2..NR {
-        b[k] = 2.0 * t * b[k - 1] - b[k - 2];
-    }
-    b
+    let t2 = 2.0 * t * t - 1.0;
+    let t3 = 2.0 * t * t2 - t;
+    [
+        1.0,
+        t,
+        t2,
+        t3,
+        2.0 * t2 * t2 - 1.0,
+        2.0 * t2 * t3 - t,
+        2.0 * t3 * t3 - 1.0,
+        2.0 * t3 * (2.0 * t2 * t2 - 1.0) - t,
+    ]
 }
 
 /// The body's rotational symmetry order about z that also keeps its magnetisation: 4 for a
@@ -348,26 +369,39 @@ impl ColumnTable {
         }
         // Keep, per cell, the series that matter there (near the axis every harmonic does; far
         // out only the lowest few), all below DROP_RELATIVE of their group's scale dropped.
-        let mut entries = Vec::new();
-        let mut cell_start = Vec::with_capacity(cells + 1);
+        // `all` goes component by component, so each cell's kept series do too.
+        let mut coefs = Vec::new();
+        let mut trig = Vec::new();
+        let mut cell_list = Vec::with_capacity(cells);
         let mut kept = vec![false; all.len()];
         for cell in 0..cells {
-            cell_start.push(entries.len());
+            let mut chosen = Vec::with_capacity(all.len());
+            let mut comp_end = [0u8; N_COMP];
             for (si, s) in all.iter().enumerate() {
                 let c = &coefs_all[(cell * all.len() + si) * NR..][..NR];
                 let limit = DROP_RELATIVE * scale[group(s.comp)];
                 if c.iter().any(|c| c.abs() > limit) {
                     kept[si] = true;
-                    entries.push(Entry {
-                        coefs: std::array::from_fn(|k| c[k]),
-                        // Both below N_COMP and 2 (N_PSI / 2 + 1): they fit a byte.
-                        comp: s.comp as u8,
-                        trig: (2 * s.harmonic + usize::from(s.sine)) as u8,
-                    });
+                    chosen.push(c);
+                    // Below 2 (N_PSI / 2 + 1): it fits a byte.
+                    trig.push((2 * s.harmonic + usize::from(s.sine)) as u8);
                 }
+                // At most MAX_SERIES (64) series: the counts fit a byte.
+                comp_end[s.comp] = chosen.len() as u8;
+            }
+            let stride = chosen.len().div_ceil(LANES) * LANES;
+            cell_list.push(Cell {
+                coef_start: coefs.len(),
+                series_start: trig.len() - chosen.len(),
+                stride,
+                comp_end,
+            });
+            for k in 0..NR {
+                coefs.extend(chosen.iter().map(|c| c[k]));
+                coefs.resize(coefs.len() + stride - chosen.len(), 0.0);
             }
         }
-        cell_start.push(entries.len());
+        let entries = trig.len();
         let series = kept.iter().filter(|&&k| k).count();
         let mut table = Self {
             body,
@@ -376,8 +410,9 @@ impl ColumnTable {
             rho0_m: rho0,
             rho_max_m,
             symmetry,
-            entries,
-            cell_start,
+            coefs,
+            trig,
+            cell_list,
             cells,
             error: ColumnError::default(),
             report: ColumnTableReport {
@@ -440,7 +475,7 @@ impl ColumnTable {
         table.report.torque_error_nm_per_a = table.error.torque;
         table.report.field_error_t_per_a = table.error.field;
         table.report.integrals = integrals;
-        table.report.mean_series_per_cell = table.entries.len() as f64 / cells as f64;
+        table.report.mean_series_per_cell = entries as f64 / cells as f64;
         table.report.build_seconds = start.elapsed().as_secs_f64();
         Ok(table)
     }
@@ -486,13 +521,10 @@ impl ColumnTable {
     /// [`ColumnTable::lookup`] without the reach check (the caller made it).
     pub(crate) fn lookup_unchecked(&self, dx: f64, dy: f64, heading: (f64, f64)) -> Column {
         let (rho, direction) = polar(dx, dy);
-        let trig = self.harmonics(direction, heading);
         let (cell, basis) = self.cell_basis(rho);
-        let mut comp = [0.0; N_COMP];
-        for e in self.cell_entries(cell) {
-            comp[usize::from(e.comp)] += series_value(&e.coefs, &basis) * trig[usize::from(e.trig)];
-        }
-        rotate_out(&comp, direction)
+        let mut values = [0.0; MAX_SERIES];
+        let n = self.cell_values(cell, &basis, &mut values);
+        self.at_heading(&Radial { cell, direction }, &values[..n], heading)
     }
 
     /// The heading-free part of [`ColumnTable::lookup`] at offset (dx, dy): the cell, the
@@ -502,29 +534,52 @@ impl ColumnTable {
     pub(crate) fn radial_into(&self, dx: f64, dy: f64, values: &mut Vec<f64>) -> Radial {
         let (rho, direction) = polar(dx, dy);
         let (cell, basis) = self.cell_basis(rho);
-        values.extend(
-            self.cell_entries(cell)
-                .iter()
-                .map(|e| series_value(&e.coefs, &basis)),
-        );
+        let mut sums = [0.0; MAX_SERIES];
+        let n = self.cell_values(cell, &basis, &mut sums);
+        values.extend_from_slice(&sums[..n]);
         Radial { cell, direction }
     }
 
     /// The column of [`ColumnTable::radial_into`]'s offset at heading (cos, sin), from its
     /// `values`.
     pub(crate) fn at_heading(&self, r: &Radial, values: &[f64], heading: (f64, f64)) -> Column {
-        let trig = self.harmonics(r.direction, heading);
+        let harmonics = harmonics(self.symmetry, r.direction, heading);
+        let cell = &self.cell_list[r.cell];
+        let trig = &self.trig[cell.series_start..][..values.len()];
+        // Each component summed in a register, in the series' order (a running sum per
+        // component through memory was a fifth of the lookup).
         let mut comp = [0.0; N_COMP];
-        for (e, v) in self.cell_entries(r.cell).iter().zip(values) {
-            comp[usize::from(e.comp)] += v * trig[usize::from(e.trig)];
+        let mut start = 0;
+        for (c, &end) in comp.iter_mut().zip(&cell.comp_end) {
+            let end = usize::from(end);
+            let mut acc = 0.0;
+            for (v, t) in values[start..end].iter().zip(&trig[start..end]) {
+                acc += v * harmonics[usize::from(*t)];
+            }
+            *c = acc;
+            start = end;
         }
         rotate_out(&comp, r.direction)
     }
 
-    /// The entries of cell `cell`.
+    /// Every series of cell `cell` summed at the Chebyshev `basis`, into `out`; returns their
+    /// number. The coefficients are stored row by row (coefficient j of every series, then
+    /// j + 1), so the sums run across the series in SIMD lanes; each series is summed pairwise
+    /// in the same order as a series alone would be.
     #[inline]
-    fn cell_entries(&self, cell: usize) -> &[Entry] {
-        &self.entries[self.cell_start[cell]..self.cell_start[cell + 1]]
+    fn cell_values(&self, cell: usize, basis: &[f64; NR], out: &mut [f64; MAX_SERIES]) -> usize {
+        let c = &self.cell_list[cell];
+        let n = c.stride;
+        let rows = &self.coefs[c.coef_start..][..NR * n];
+        let row = |j: usize| &rows[j * n..][..n];
+        let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
+        let (r4, r5, r6, r7) = (row(4), row(5), row(6), row(7));
+        let b = basis;
+        for (e, o) in out[..n].iter_mut().enumerate() {
+            *o = ((r0[e] * b[0] + r1[e] * b[1]) + (r2[e] * b[2] + r3[e] * b[3]))
+                + ((r4[e] * b[4] + r5[e] * b[5]) + (r6[e] * b[6] + r7[e] * b[7]));
+        }
+        usize::from(c.comp_end[N_COMP - 1])
     }
 
     /// The cell of `rho` (clamped to the table) and the Chebyshev basis at rho in it.
@@ -535,27 +590,6 @@ impl ColumnTable {
         let t = (2.0 * (rho - lo) / width - 1.0).clamp(-1.0, 1.0);
         (cell, cheb_basis(t))
     }
-
-    /// cos and sin of every represented harmonic k of psi = theta - phi (in units of the
-    /// symmetry order), by complex powers, from the offset's direction (cos, sin phi) and the
-    /// heading (cos, sin theta): cos k psi at 2 k, sin k psi at 2 k + 1.
-    #[inline]
-    fn harmonics(&self, (cp, sp): (f64, f64), (ct, st): (f64, f64)) -> [f64; N_PSI + 2] {
-        let (mut c1, mut s1) = (ct * cp + st * sp, st * cp - ct * sp);
-        let mut n = self.symmetry;
-        while n > 1 {
-            (c1, s1) = (c1 * c1 - s1 * s1, 2.0 * c1 * s1);
-            n /= 2;
-        }
-        let mut trig = [0.0; N_PSI + 2];
-        trig[0] = 1.0;
-        for k in 1..=N_PSI / 2 {
-            let (c, s) = (trig[2 * k - 2], trig[2 * k - 1]);
-            trig[2 * k] = c * c1 - s * s1;
-            trig[2 * k + 1] = s * c1 + c * s1;
-        }
-        trig
-    }
 }
 
 /// A lookup's heading-free part ([`ColumnTable::radial_into`]).
@@ -564,6 +598,25 @@ pub(crate) struct Radial {
     cell: usize,
     /// (cos, sin) of the offset's direction phi.
     direction: (f64, f64),
+}
+
+/// cos and sin of every represented harmonic k of psi = theta - phi (in units of the
+/// `symmetry` order), by complex powers, from the offset's direction (cos, sin phi) and the
+/// heading (cos, sin theta): cos k psi at 2 k, sin k psi at 2 k + 1.
+#[inline]
+fn harmonics(symmetry: u32, (cp, sp): (f64, f64), (ct, st): (f64, f64)) -> [f64; N_PSI + 2] {
+    let (mut c1, mut s1) = (ct * cp + st * sp, st * cp - ct * sp);
+    let mut n = symmetry;
+    while n > 1 {
+        (c1, s1) = (c1 * c1 - s1 * s1, 2.0 * c1 * s1);
+        n /= 2;
+    }
+    // The third and fourth powers both from the square: two products deep, not three.
+    let (c2, s2) = (c1 * c1 - s1 * s1, 2.0 * c1 * s1);
+    let (c3, s3) = (c2 * c1 - s2 * s1, s2 * c1 + c2 * s1);
+    let (c4, s4) = (c2 * c2 - s2 * s2, 2.0 * c2 * s2);
+    const _: () = assert!(N_PSI == 8, "harmonics are written out up to the fourth");
+    [1.0, 0.0, c1, s1, c2, s2, c3, s3, c4, s4]
 }
 
 /// rho and the direction (cos, sin phi) of the offset (dx, dy); +x on the axis.
@@ -577,15 +630,6 @@ fn polar(dx: f64, dy: f64) -> (f64, (f64, f64)) {
         (1.0, 0.0)
     };
     (rho, direction)
-}
-
-/// One series' Chebyshev sum at the basis, pairwise so that the products vectorise (a running
-/// sum would be serial).
-#[inline]
-fn series_value(coefs: &[f64; NR], basis: &[f64; NR]) -> f64 {
-    ((coefs[0] * basis[0] + coefs[1] * basis[1]) + (coefs[2] * basis[2] + coefs[3] * basis[3]))
-        + ((coefs[4] * basis[4] + coefs[5] * basis[5])
-            + (coefs[6] * basis[6] + coefs[7] * basis[7]))
 }
 
 /// The column from its rotated-frame components (centroid on +x), turned to the offset's
@@ -605,6 +649,33 @@ fn rotate_out(comp: &[f64; N_COMP], (cp, sp): (f64, f64)) -> Column {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The product formulas give the Chebyshev polynomials: T_k(cos a) = cos(k a).
+        #[test]
+        fn the_basis_is_the_chebyshev_polynomials(a in 0.0..std::f64::consts::PI) {
+            let b = cheb_basis(a.cos());
+            for (k, v) in b.iter().enumerate() {
+                prop_assert!((v - (k as f64 * a).cos()).abs() <= 1e-14, "T_{k}: {v}");
+            }
+        }
+
+        /// The harmonics are cos and sin of k n psi, psi = theta - phi, n the symmetry order.
+        #[test]
+        fn the_harmonics_are_those_of_the_relative_heading(
+            phi in -10.0..10.0f64,
+            theta in -10.0..10.0f64,
+            n in prop::sample::select(vec![1u32, 2, 4]),
+        ) {
+            let trig = harmonics(n, (phi.cos(), phi.sin()), (theta.cos(), theta.sin()));
+            for k in 0..=N_PSI / 2 {
+                let angle = (k as f64) * f64::from(n) * (theta - phi);
+                prop_assert!((trig[2 * k] - angle.cos()).abs() <= 1e-13, "cos {k}");
+                prop_assert!((trig[2 * k + 1] - angle.sin()).abs() <= 1e-13, "sin {k}");
+            }
+        }
+    }
 
     #[test]
     fn cells_tile_the_axis_without_gaps() {
