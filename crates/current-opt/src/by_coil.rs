@@ -48,10 +48,11 @@ impl ByCoil {
         if !self.reserve_counted(n, max_entries) {
             return false;
         }
+        let mut out = self.placing();
         for (r, floor) in floors.iter().enumerate().take(m) {
             for (i, v) in a[r * n..(r + 1) * n].iter().enumerate() {
                 if v.abs() > *floor {
-                    self.place(i, r, *v);
+                    out.place(i, r, *v);
                 }
             }
         }
@@ -88,16 +89,17 @@ impl ByCoil {
         if !self.reserve_counted(width, max_entries) {
             return false;
         }
+        let mut out = self.placing();
         for r in 0..m {
             for (i, v) in a[r * n..(r + 1) * n].iter().enumerate() {
                 if v.abs() > 0.0 {
-                    self.place(i, r, v / scale[r]);
+                    out.place(i, r, v / scale[r]);
                 }
             }
         }
         for &(c, r, v) in extra {
             if v.abs() > 0.0 {
-                self.place(c, r, v / scale[r]);
+                out.place(c, r, v / scale[r]);
             }
         }
         true
@@ -122,33 +124,46 @@ impl ByCoil {
         true
     }
 
-    /// Writes the entry `v` of row `r` at column `i`'s next place (rows come in ascending order).
-    #[inline]
-    fn place(&mut self, i: usize, r: usize, v: f64) {
-        let at = self.next[i];
-        self.row[at] = r;
-        self.val[at] = v;
-        self.next[i] = at + 1;
+    /// The sized entries and each column's next place, as slices: written through `self`,
+    /// every entry reloaded the vectors' pointers.
+    fn placing(&mut self) -> Placing<'_> {
+        Placing {
+            next: &mut self.next,
+            row: &mut self.row,
+            val: &mut self.val,
+        }
     }
 
     /// Rebuilds from `from`'s entries with `|a_ri| > floors[r]`: the same as [`Self::build`]
     /// from the dense matrix `from` was built from, at the cost of `from`'s entries.
+    ///
+    /// Every entry is written and the end moves on only past a kept one: whether an entry is
+    /// kept is as good as random, and a branch on it mispredicted so often that the copy cost
+    /// a third of a swarm solve's setup.
     pub(crate) fn keep_above(&mut self, from: &ByCoil, floors: &[f64]) {
         let n = from.ptr.len().saturating_sub(1);
+        let total = from.row.len();
         self.ptr.clear();
         self.row.clear();
+        self.row.resize(total, 0);
         self.val.clear();
+        self.val.resize(total, 0.0);
         self.ptr.push(0);
+        // Local slices: written through `self`, every entry reloaded the vectors' pointers.
+        let (row, val) = (&mut self.row[..], &mut self.val[..]);
+        let mut end = 0;
         for i in 0..n {
             let (rows, vals) = from.column(i);
             for (r, v) in rows.iter().zip(vals) {
-                if v.abs() > floors[*r] {
-                    self.row.push(*r);
-                    self.val.push(*v);
-                }
+                // `end` never passes the entries read so far: within `total`.
+                row[end] = *r;
+                val[end] = *v;
+                end += usize::from(v.abs() > floors[*r]);
             }
-            self.ptr.push(self.row.len());
+            self.ptr.push(end);
         }
+        self.row.truncate(end);
+        self.val.truncate(end);
     }
 
     /// `max_i |a_ri|` of every row `r < m` (0 for a row without entries).
@@ -247,6 +262,24 @@ impl ByCoil {
                 out[b] += ca * vb;
             }
         }
+    }
+}
+
+/// Where [`ByCoil::reserve_counted`]'s entries go ([`ByCoil::placing`]).
+struct Placing<'a> {
+    next: &'a mut [usize],
+    row: &'a mut [usize],
+    val: &'a mut [f64],
+}
+
+impl Placing<'_> {
+    /// Writes the entry `v` of row `r` at column `i`'s next place (rows come in ascending order).
+    #[inline]
+    fn place(&mut self, i: usize, r: usize, v: f64) {
+        let at = self.next[i];
+        self.row[at] = r;
+        self.val[at] = v;
+        self.next[i] = at + 1;
     }
 }
 
