@@ -138,7 +138,10 @@ pub(crate) struct ColumnTable {
     /// Centroid height above the coil centre along its +z axis, m.
     height_m: f64,
     /// Below rho0: uniform cells of width rho0 / 2^CELL_BITS; beyond: 2^CELL_BITS per octave.
-    rho0_m: f64,
+    /// Held as 1 / rho0 and 2^CELL_BITS / rho0, 1/m: a lookup multiplies where [`cell_of`]
+    /// divides.
+    inv_rho0: f64,
+    inv_w0: f64,
     rho_max_m: f64,
     symmetry: u32,
     /// Every cell's coefficient rows, cell after cell ([`Cell::coef_start`]).
@@ -169,6 +172,30 @@ fn cell_of(rho: f64, rho0: f64) -> (usize, f64, f64) {
     let scale = rho0 * f64::from_bits(((e + 1023) as u64) << 52);
     let width = scale / per as f64;
     (per + e as usize * per + m, scale + m as f64 * width, width)
+}
+
+/// [`cell_of`]'s cell of `rho` and rho's place in it on [-1, 1] (`inv_rho0 = 1 / rho0`,
+/// `inv_w0 = 2^CELL_BITS / rho0`), by one product: the
+/// divisions were a third of a lookup's critical path. In units of the cell width the
+/// offset into a uniform cell is `rho / w0 - i`; beyond rho0, `rho / rho0 = 2^e (1 + f)`
+/// puts it in cell `m` (the top CELL_BITS bits of f) of octave e, at
+/// `2^CELL_BITS (x 2^-e - 1) - m`, where the scaling by 2^-e and the subtraction are exact.
+#[inline]
+fn cell_and_t(rho: f64, inv_rho0: f64, inv_w0: f64) -> (usize, f64) {
+    let per = 1usize << CELL_BITS;
+    let x = rho * inv_rho0;
+    if x < 1.0 {
+        let u = rho * inv_w0;
+        let i = (u as usize).min(per - 1);
+        return (i, 2.0 * (u - i as f64) - 1.0);
+    }
+    let bits = x.to_bits();
+    let e = ((bits >> 52) & 0x7ff) as i64 - 1023;
+    let m = ((bits >> (52 - CELL_BITS)) & (per as u64 - 1)) as usize;
+    // x 2^-e in [1, 2): the exponent field set to zero's.
+    let mantissa = f64::from_bits((bits & ((1u64 << 52) - 1)) | (1023u64 << 52));
+    let within = (mantissa - 1.0) * per as f64 - m as f64;
+    (per + e as usize * per + m, 2.0 * within - 1.0)
 }
 
 /// The left edge and width of cell `i` (the inverse of [`cell_of`]).
@@ -407,7 +434,8 @@ impl ColumnTable {
             body,
             m_body,
             height_m,
-            rho0_m: rho0,
+            inv_rho0: 1.0 / rho0,
+            inv_w0: f64::from(1u32 << CELL_BITS) / rho0,
             rho_max_m,
             symmetry,
             coefs,
@@ -585,10 +613,8 @@ impl ColumnTable {
     /// The cell of `rho` (clamped to the table) and the Chebyshev basis at rho in it.
     #[inline]
     fn cell_basis(&self, rho: f64) -> (usize, [f64; NR]) {
-        let (cell, lo, width) = cell_of(rho, self.rho0_m);
-        let cell = cell.min(self.cells - 1);
-        let t = (2.0 * (rho - lo) / width - 1.0).clamp(-1.0, 1.0);
-        (cell, cheb_basis(t))
+        let (cell, t) = cell_and_t(rho, self.inv_rho0, self.inv_w0);
+        (cell.min(self.cells - 1), cheb_basis(t.clamp(-1.0, 1.0)))
     }
 }
 
@@ -625,7 +651,8 @@ fn polar(dx: f64, dy: f64) -> (f64, (f64, f64)) {
     // No hypot: offsets are micrometres to centimetres, far from overflow.
     let rho = (dx * dx + dy * dy).sqrt();
     let direction = if rho > 0.0 {
-        (dx / rho, dy / rho)
+        let inv = 1.0 / rho;
+        (dx * inv, dy * inv)
     } else {
         (1.0, 0.0)
     };
@@ -673,6 +700,26 @@ mod tests {
                 let angle = (k as f64) * f64::from(n) * (theta - phi);
                 prop_assert!((trig[2 * k] - angle.cos()).abs() <= 1e-13, "cos {k}");
                 prop_assert!((trig[2 * k + 1] - angle.sin()).abs() <= 1e-13, "sin {k}");
+            }
+        }
+    }
+
+    proptest! {
+        /// The lookup's cell and place in it are [`cell_of`]'s, by products instead of
+        /// quotients.
+        #[test]
+        fn a_lookup_finds_the_cell_of_its_offset(octave in -6.0..5.0f64, rho0 in 1e-4..1e-3f64) {
+            let rho = rho0 * octave.exp2();
+            let (cell, lo, width) = cell_of(rho, rho0);
+            let (got, t) = cell_and_t(rho, 1.0 / rho0, f64::from(1u32 << CELL_BITS) / rho0);
+            let want = 2.0 * (rho - lo) / width - 1.0;
+            // A product may round across a cell edge: then both places are on that edge.
+            if got == cell {
+                prop_assert!((t - want).abs() <= 1e-12, "{t} against {want}");
+            } else {
+                prop_assert!(got + 1 == cell && want <= -1.0 + 1e-12 && t >= 1.0 - 1e-12
+                    || cell + 1 == got && want >= 1.0 - 1e-12 && t <= -1.0 + 1e-12,
+                    "cell {got} against {cell}: {t} against {want}");
             }
         }
     }
