@@ -327,7 +327,10 @@ proptest! {
         let goals = pick(n, sep);
         let inst = Instance::new(grid.clone(), &starts, &goals).unwrap();
         let rule = ConflictRule { min_separation: sep, forbid_rotations: true };
-        let cfg = SolveConfig { time_limit: Duration::from_secs(5), rule, seed };
+        // LaCAM is complete, but a corner packed with goals under separation 2 took it 120 000
+        // configurations and 9.6 s (`regression_a_corner_packed_with_goals_is_solved`): 5 s
+        // was a claim about its speed that a random draw refuted, not about its plans.
+        let cfg = SolveConfig { time_limit: Duration::from_secs(60), rule, seed };
         let Outcome::Solved(plan) = solve(&inst, Solver::Lacam, &cfg).outcome else {
             return Err(TestCaseError::fail("open 12x12 instance not solved"));
         };
@@ -336,6 +339,60 @@ proptest! {
         prop_assert_eq!(run.collisions, 0);
         prop_assert!(run.arrived);
     }
+}
+
+/// Regression (a random draw of `random_instances_execute_safely`, seed 3303966591247390006,
+/// 8 robots, separation 2): five goals packed two cells apart in a corner of the open 12 x 12
+/// grid. A robot can enter (10, 8) only while (10, 6) or (10, 10) is still empty, so the goals
+/// must fill in order; LaCAM found that order after 120 000 configurations, in 9.6 s, past the
+/// 5 s the property test allowed. Its plan must execute safely under delays.
+#[test]
+fn regression_a_corner_packed_with_goals_is_solved() {
+    let cell = |(x, y): (u32, u32)| Cell::new(x, y);
+    let starts: Vec<Cell> = [
+        (6, 0),
+        (10, 8),
+        (8, 6),
+        (6, 6),
+        (4, 8),
+        (2, 8),
+        (10, 2),
+        (6, 10),
+    ]
+    .map(cell)
+    .to_vec();
+    let goals: Vec<Cell> = [
+        (2, 6),
+        (8, 8),
+        (10, 6),
+        (6, 2),
+        (4, 4),
+        (8, 10),
+        (10, 8),
+        (10, 10),
+    ]
+    .map(cell)
+    .to_vec();
+    let grid = Grid::from_passable(12, 12, vec![true; 144]).unwrap();
+    let inst = Instance::new(grid.clone(), &starts, &goals).unwrap();
+    let rule = ConflictRule {
+        min_separation: 2,
+        forbid_rotations: true,
+    };
+    let seed = 3_303_966_591_247_390_006;
+    let cfg = SolveConfig {
+        time_limit: Duration::from_secs(60),
+        rule,
+        seed,
+    };
+    let Outcome::Solved(plan) = solve(&inst, Solver::Lacam, &cfg).outcome else {
+        panic!("the packed corner is solvable (LaCAM found a plan of makespan 27)");
+    };
+    validate(&inst, &plan, &rule).unwrap_or_else(|e| panic!("{e:?}"));
+    let adg = Adg::new(&grid, &plan, &rule).unwrap();
+    let run = execute(&grid, &adg, &rule, seed, 3);
+    assert_eq!(run.collisions, 0);
+    assert!(run.arrived);
 }
 
 /// Regression: under separation 2, moves in the same step could wait on each other through

@@ -175,11 +175,11 @@ fn cell_of(rho: f64, rho0: f64) -> (usize, f64, f64) {
 }
 
 /// [`cell_of`]'s cell of `rho` and rho's place in it on [-1, 1] (`inv_rho0 = 1 / rho0`,
-/// `inv_w0 = 2^CELL_BITS / rho0`), by one product: the
-/// divisions were a third of a lookup's critical path. In units of the cell width the
-/// offset into a uniform cell is `rho / w0 - i`; beyond rho0, `rho / rho0 = 2^e (1 + f)`
-/// puts it in cell `m` (the top CELL_BITS bits of f) of octave e, at
-/// `2^CELL_BITS (x 2^-e - 1) - m`, where the scaling by 2^-e and the subtraction are exact.
+/// `inv_w0 = 2^CELL_BITS / rho0`), by one product: the divisions were a third of a lookup's
+/// critical path. In units of the cell width the offset into a uniform cell is `rho / w0 - i`;
+/// beyond rho0, `x = rho / rho0 = 2^e (1 + f)` puts it in cell `m` (the top CELL_BITS bits of
+/// f) of octave e, at `2^CELL_BITS (x 2^-e - 1) - m`, where the scaling by 2^-e and the
+/// subtraction are exact.
 #[inline]
 fn cell_and_t(rho: f64, inv_rho0: f64, inv_w0: f64) -> (usize, f64) {
     let per = 1usize << CELL_BITS;
