@@ -501,11 +501,35 @@ impl WrenchColumns {
     /// [`FieldError::NonFinite`] for a non-finite current; [`FieldError::InvalidGeometry`]
     /// when a coil `currents_a` drives has no column here (see [`WrenchColumns::covers`]).
     pub fn wrench(&self, currents_a: &[f64], magnet: &Magnet) -> Result<Wrench, FieldError> {
-        check_currents(currents_a)?;
-        if !self.covers(currents_a) {
-            return Err(FieldError::InvalidGeometry {
+        self.try_wrench(currents_a, magnet)?
+            .ok_or_else(|| FieldError::InvalidGeometry {
                 what: "a driven coil whose wrench column was not evaluated at this pose".into(),
-            });
+            })
+    }
+
+    /// [`WrenchColumns::wrench`], or `None` when a coil `currents_a` drives has no column here
+    /// (where [`WrenchColumns::covers`] is false): the currents are checked and covered in one
+    /// pass, where a caller asking `covers` first read a swarm's thousand currents three times
+    /// per wrench.
+    ///
+    /// # Errors
+    /// [`FieldError::NonFinite`] for a non-finite current.
+    pub fn try_wrench(
+        &self,
+        currents_a: &[f64],
+        magnet: &Magnet,
+    ) -> Result<Option<Wrench>, FieldError> {
+        let mut covered = true;
+        for (i, a) in currents_a.iter().enumerate() {
+            if !a.is_finite() {
+                return Err(FieldError::NonFinite {
+                    what: "coil current".into(),
+                });
+            }
+            covered &= *a == 0.0 || self.held.get(i).copied().unwrap_or(false);
+        }
+        if !covered {
+            return Ok(None);
         }
         let mut w = Wrench::default();
         let mut b_center = Vec3::ZERO;
@@ -522,7 +546,7 @@ impl WrenchColumns {
         };
         w.force_world_n *= scale;
         w.torque_world_nm *= scale;
-        Ok(w)
+        Ok(Some(w))
     }
 }
 

@@ -44,6 +44,19 @@ fn a_coil_without_a_column_is_an_error_not_a_zero() {
         kept.wrench(&nan, &robot(1e-4)),
         Err(FieldError::NonFinite { .. })
     ));
+    // The one-pass form: nothing where `covers` is false, the wrench where it is true, and a
+    // NaN current an error either way (even on a coil without a column).
+    assert_eq!(kept.try_wrench(&other, &robot(1e-4)), Ok(None));
+    assert_eq!(
+        kept.try_wrench(&one, &robot(1e-4)),
+        kept.wrench(&one, &robot(1e-4)).map(Some)
+    );
+    let mut late_nan = other.clone();
+    late_nan[40] = f64::NAN;
+    assert!(matches!(
+        kept.try_wrench(&late_nan, &robot(1e-4)),
+        Err(FieldError::NonFinite { .. })
+    ));
 }
 
 /// Regression: the columns of a driven coil the cutoff cuts off (zero, never handed on) were

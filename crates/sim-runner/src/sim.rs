@@ -1105,15 +1105,19 @@ pub(crate) fn magnetic_wrench(
     let mut slot = kept.0[k]
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
-    // The columns are reused at the same pose, and turned where only the heading moved (a
-    // robot that friction holds still turns under its torque).
-    let reusable = match slot.columns.as_mut().filter(|c| c.covers(currents)) {
+    // The columns are reused at the same pose where they cover the currents, and turned where
+    // only the heading moved (a robot that friction holds still turns under its torque).
+    let reusable = match slot.columns.as_mut() {
         Some(c) if *c.pose() == magnet_pose => true,
-        Some(c) => c.turn(&model.magnet, &magnet_pose)?,
+        Some(c) => c.covers(currents) && c.turn(&model.magnet, &magnet_pose)?,
         None => false,
     };
-    let mut w = match slot.columns.as_ref().filter(|_| reusable) {
-        Some(c) => c.wrench(currents, &model.magnet)?,
+    let kept_wrench = match slot.columns.as_ref().filter(|_| reusable) {
+        Some(c) => c.try_wrench(currents, &model.magnet)?,
+        None => None,
+    };
+    let mut w = match kept_wrench {
+        Some(w) => w,
         None => {
             let c = WrenchColumns::planar(&rig.coils, currents, &model.magnet, &magnet_pose)?;
             let w = c.wrench(currents, &model.magnet)?;
