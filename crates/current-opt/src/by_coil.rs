@@ -137,9 +137,10 @@ impl ByCoil {
     /// Rebuilds from `from`'s entries with `|a_ri| > floors[r]`: the same as [`Self::build`]
     /// from the dense matrix `from` was built from, at the cost of `from`'s entries.
     ///
-    /// Every entry is written and the end moves on only past a kept one: whether an entry is
-    /// kept is as good as random, and a branch on it mispredicted so often that the copy cost
-    /// a third of a swarm solve's setup.
+    /// Every entry is written and the end moves on only past a kept one, through local slices:
+    /// pushed through `self`, every entry reloaded the vectors' pointers. On a swarm's 51 000
+    /// nonzeros that took the warm copy 225 us, against 117 us now; a solve's first copy, from
+    /// a cold cache, takes 0.25-0.3 ms either way.
     pub(crate) fn keep_above(&mut self, from: &ByCoil, floors: &[f64]) {
         let n = from.ptr.len().saturating_sub(1);
         let total = from.row.len();
@@ -149,7 +150,6 @@ impl ByCoil {
         self.val.clear();
         self.val.resize(total, 0.0);
         self.ptr.push(0);
-        // Local slices: written through `self`, every entry reloaded the vectors' pointers.
         let (row, val) = (&mut self.row[..], &mut self.val[..]);
         let mut end = 0;
         for i in 0..n {
