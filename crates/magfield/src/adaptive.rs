@@ -24,6 +24,7 @@ use magnav_core::{FieldError, FieldSample, Vec3, units::MU0};
 use crate::axisymmetric::{AxialParts, Filament};
 use crate::circular_loop::on_wire;
 use crate::coil_set::CoilSet;
+use std::cell::Cell;
 use std::sync::Arc;
 
 use crate::column_table::{ColumnTable, Radial};
@@ -389,6 +390,8 @@ struct Setup<'a> {
     rho_mag: f64,
     allow: Allowance,
     total_charge: f64,
+    /// [`serving_table`]'s last answer for this magnet.
+    served: ServedCache,
 }
 
 /// Running maxima of the column scales (force, torque, field).
@@ -448,6 +451,7 @@ pub(crate) fn columns(
         rho_mag,
         allow: parts.relax_allowance(Allowance::from_scales(Scales::default(), tol)),
         total_charge,
+        served: ServedCache::default(),
     };
     let mut slices = SliceCache::default();
     match reach {
@@ -532,7 +536,7 @@ fn cutoff_columns<'a>(
         // A tabled column is the column itself (to its bound), a better scale than the
         // centroid estimate and a fraction of its cost.
         if let Some(q) = setup.tabled
-            && let Some((t, factor)) = serving_table(coils, i, p, &q)
+            && let Some((t, factor)) = serving_table(coils, i, p, &q, &setup.served)
             && let Some(col) = scaled_lookup(coils, i, t, factor, p, &q)
         {
             scales.force = scales.force.max(col.force.length());
@@ -662,7 +666,7 @@ impl<'a> Setup<'a> {
         let coil = &coils.coils()[i];
         if let Some(col) = self
             .tabled
-            .and_then(|q| tabled_column(coils, i, p, &q, allow))
+            .and_then(|q| tabled_column(coils, i, p, &q, allow, &self.served))
         {
             return Ok(col);
         }
@@ -960,19 +964,34 @@ impl TabledSplit {
     }
 }
 
+/// The last table id and centroid height [`serving_table`] was asked about for one magnet, and
+/// whether (with what factor) that table serves it: the same for every coil of an array.
+type ServedCache = Cell<Option<(usize, u64, Option<f64>)>>;
+
 /// Coil `i`'s column table that serves the magnet (same body, parallel magnetisation, same
-/// height), and the factor its columns scale by.
+/// height), and the factor its columns scale by. `served` remembers the last table's answer for
+/// this magnet (a swarm robot's evaluation asked every near coil's table again, a twentieth of
+/// its time).
 #[inline]
 fn serving_table<'a>(
     coils: &'a CoilSet,
     i: usize,
     p: Vec3,
     q: &TableQuery,
+    served: &ServedCache,
 ) -> Option<(&'a ColumnTable, f64)> {
     let z = p.z - coils.coils()[i].center_world().z;
-    coils
-        .column_table_ids(i)
-        .find_map(|(_, t)| Some((&**t, t.serves(&q.body, q.m_body, z)?)))
+    coils.column_table_ids(i).find_map(|(id, t)| {
+        let factor = match served.get() {
+            Some((known, height, factor)) if known == id && height == z.to_bits() => factor,
+            _ => {
+                let factor = t.serves(&q.body, q.m_body, z);
+                served.set(Some((id, z.to_bits(), factor)));
+                factor
+            }
+        };
+        Some((&**t, factor?))
+    })
 }
 
 /// The bounds on `t`'s force, torque and field at magnetisation `factor` times its own.
@@ -1013,8 +1032,9 @@ fn tabled_column(
     p: Vec3,
     q: &TableQuery,
     allow: Allowance,
+    served: &ServedCache,
 ) -> Option<Column> {
-    let (t, factor) = serving_table(coils, i, p, q)?;
+    let (t, factor) = serving_table(coils, i, p, q, served)?;
     allow.covers(&table_bound(t, factor)).then_some(())?;
     scaled_lookup(coils, i, t, factor, p, q)
 }
