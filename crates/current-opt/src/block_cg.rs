@@ -112,7 +112,8 @@ impl BlockCg {
         true
     }
 
-    /// Solves `G x = b` for the matrix `G` of the last [`Self::prepare`], writing `x` over `b`, until `|b - G x| <= rel_tol |b|` (2-norm). False, with `b` untouched, when
+    /// Solves `G x = b` for the matrix `G` of the last [`Self::prepare`], writing `x` over `b`,
+    /// until `|b - G x| <= rel_tol |b|` (2-norm). False, with `b` untouched, when
     /// `max_iterations` do not get there.
     pub(crate) fn solve(&mut self, b: &mut [f64], rel_tol: f64, max_iterations: usize) -> bool {
         let target = rel_tol * dot(b, b).sqrt();

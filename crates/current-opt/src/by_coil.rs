@@ -336,7 +336,6 @@ mod tests {
         }
     }
 
-    /// Against the dense products, on a matrix with zeros and entries under a floor.
     /// The columns built from `a`, extra columns and row scales are those of the assembled
     /// matrix with each row divided by its scale, entry for entry.
     #[test]
@@ -371,6 +370,7 @@ mod tests {
         assert!(!got.build_scaled(&a, m, n, width, &extra, &scale, want.nnz() - 1));
     }
 
+    /// Against the dense products, on a matrix with zeros and entries under a floor.
     #[test]
     fn products_by_coil_are_the_dense_ones() {
         let (m, n) = (3, 4);
