@@ -13,6 +13,7 @@
 use std::time::Instant;
 
 use magnav_core::{FieldError, Vec3};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::axisymmetric::Filament;
@@ -177,7 +178,7 @@ pub(crate) struct FieldTable {
     inv_hz: f64,
     n_z: usize,
     /// Coefficients [Q, B_z][k (z)][j (w)] of cell iz * n_w + iw.
-    coeffs: Vec<[[[f64; NW]; NZ]; 2]>,
+    coeffs: Vec<CellCoeffs>,
     /// The same per cell in the monomial basis of the local t along w, [k (z)][p (t^p)][Q, B_z]:
     /// a slice collapses a cell with NZ x NW x 2 contiguous multiply-adds.
     mono: Vec<[[[f64; 2]; NW]; NZ]>,
@@ -219,6 +220,25 @@ fn clenshaw<const N: usize>(c: &[f64; N], t: f64) -> f64 {
         b1 = b0;
     }
     c[0] + t * b1 - b2
+}
+
+/// One cell's Chebyshev coefficients: per scalar (Q, B_z), NZ rows of NW.
+type CellCoeffs = [[[f64; NW]; NZ]; 2];
+
+/// The interpolant with coefficients `c` at local coordinates (tw, tz).
+fn eval_coeffs(c: &CellCoeffs, tw: f64, tz: f64) -> (f64, f64) {
+    let bz: [f64; NZ] = cheb_basis(tz);
+    let mut out = [0.0; 2];
+    for (f, o) in out.iter_mut().enumerate() {
+        let mut row = [0.0; NW];
+        for (k, tk) in bz.iter().enumerate() {
+            for j in 0..NW {
+                row[j] += c[f][k][j] * tk;
+            }
+        }
+        *o = clenshaw(&row, tw);
+    }
+    (out[0], out[1])
 }
 
 /// The largest power of two not above `x` (> 0, normal).
@@ -316,18 +336,23 @@ impl FieldTable {
                 build_seconds: 0.0,
             },
         };
+        // Each cell is fitted alone, so the cells go on every core and the table does not depend
+        // on the threads.
+        let table_ref = &table;
+        let fits: Vec<(CellCoeffs, Option<(f64, f64)>)> = (0..n_w * n_z)
+            .into_par_iter()
+            .map(|cell| table_ref.fit_cell(cell % n_w, cell / n_w))
+            .collect();
         let mut errors = vec![0.0_f64; n_w * n_z];
         let mut b_ref = 0.0_f64;
-        for iz in 0..n_z {
-            for iw in 0..n_w {
-                let cell = iz * n_w + iw;
-                match table.fit_cell(iw, iz) {
-                    Some((err, b)) => {
-                        errors[cell] = err;
-                        b_ref = b_ref.max(b);
-                    }
-                    None => table.exact[cell] = true,
+        for (cell, (coeffs, fit)) in fits.into_iter().enumerate() {
+            table.coeffs[cell] = coeffs;
+            match fit {
+                Some((err, b)) => {
+                    errors[cell] = err;
+                    b_ref = b_ref.max(b);
                 }
+                None => table.exact[cell] = true,
             }
         }
         let to_monomial = monomial_from_chebyshev();
@@ -382,9 +407,15 @@ impl FieldTable {
         (w, z)
     }
 
-    /// Fits cell (iw, iz); returns its measured error and largest |B|, or `None` if a node or
-    /// check point lies on a turn.
-    fn fit_cell(&mut self, iw: usize, iz: usize) -> Option<(f64, f64)> {
+    /// Fits cell (iw, iz): its coefficients (zero if a node lies on a turn) and its measured
+    /// error and largest |B|, or `None` if a node or check point lies on a turn.
+    fn fit_cell(&self, iw: usize, iz: usize) -> (CellCoeffs, Option<(f64, f64)>) {
+        let mut c = [[[0.0; NW]; NZ]; 2];
+        let fit = self.fit_cell_into(iw, iz, &mut c);
+        (c, fit)
+    }
+
+    fn fit_cell_into(&self, iw: usize, iz: usize, c: &mut CellCoeffs) -> Option<(f64, f64)> {
         let tw: [f64; NW] = cheb_nodes();
         let tz: [f64; NZ] = cheb_nodes();
         let mut values = [[[0.0; NW]; NZ]; 2];
@@ -398,7 +429,6 @@ impl FieldTable {
         }
         let basis_w: [[f64; NW]; NW] = std::array::from_fn(|b| cheb_basis(tw[b]));
         let basis_z: [[f64; NZ]; NZ] = std::array::from_fn(|a| cheb_basis(tz[a]));
-        let c = &mut self.coeffs[iz * self.n_w + iw];
         for f in 0..2 {
             for k in 0..NZ {
                 for j in 0..NW {
@@ -423,7 +453,7 @@ impl FieldTable {
                 let (w, z) = self.point(iw, iz, w_t, z_t);
                 let r = w.sqrt();
                 let (q, bz) = exact_parts(&self.filaments, r, z)?;
-                let (tq, tbz) = self.eval_cell(iw, iz, w_t, z_t);
+                let (tq, tbz) = eval_coeffs(c, w_t, z_t);
                 err = err.max((r * (tq - q)).hypot(tbz - bz));
                 b_max = b_max.max((r * q).hypot(bz));
             }
@@ -433,19 +463,7 @@ impl FieldTable {
 
     /// The interpolant of cell (iw, iz) at local coordinates (tw, tz).
     fn eval_cell(&self, iw: usize, iz: usize, tw: f64, tz: f64) -> (f64, f64) {
-        let c = &self.coeffs[iz * self.n_w + iw];
-        let bz: [f64; NZ] = cheb_basis(tz);
-        let mut out = [0.0; 2];
-        for (f, o) in out.iter_mut().enumerate() {
-            let mut row = [0.0; NW];
-            for (k, tk) in bz.iter().enumerate() {
-                for j in 0..NW {
-                    row[j] += c[f][k][j] * tk;
-                }
-            }
-            *o = clenshaw(&row, tw);
-        }
-        (out[0], out[1])
+        eval_coeffs(&self.coeffs[iz * self.n_w + iw], tw, tz)
     }
 
     /// The w cell of `w` (>= 0), or `None` outside the table.
