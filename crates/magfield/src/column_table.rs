@@ -234,6 +234,17 @@ fn cheb_basis(t: f64) -> [f64; NR] {
     ]
 }
 
+/// The rotated-frame column at heading -psi from the one at psi, for a body magnetised along z
+/// (`docs/physics.md`, "Column tables"). Reflecting the whole set-up across the x-z plane
+/// (the centroid on +x) takes the body at psi to the body at -psi (a cuboid is its own mirror
+/// image) and reverses both circulations, the coil's current and the magnet's along-z moment;
+/// force and torque are bilinear in the two, so they are the reflected set-up's: the force a
+/// polar vector (F_y changes sign), the torque an axial one (tau_x and tau_z do). The field
+/// is linear in the current alone and axial, so its x and z components keep their signs.
+fn mirror(c: &[f64; N_COMP]) -> [f64; N_COMP] {
+    [c[0], -c[1], c[2], -c[3], c[4], -c[5], c[6], c[7]]
+}
+
 /// The body's rotational symmetry order about z that also keeps its magnetisation: 4 for a
 /// square cuboid magnetised along z, 2 for any cuboid magnetised along z, 1 otherwise (a point
 /// dipole magnetised along z has every order; 4 serves).
@@ -317,6 +328,10 @@ impl ColumnTable {
         // cells on every core (each sample is computed alone: the table does not depend on the
         // threads).
         let nodes = cheb_nodes();
+        // A body magnetised along z is its own mirror image across the plane through the coil's
+        // axis and its centroid: the headings past half the period are mirror images of those
+        // before it ([`mirror`]), and only N_PSI / 2 + 1 of the N_PSI need an integral.
+        let mirrored = symmetry > 1;
         let per_cell: Vec<Vec<[f64; N_COMP]>> = (0..cells)
             .into_par_iter()
             .map(|cell| {
@@ -324,7 +339,12 @@ impl ColumnTable {
                 let mut out = Vec::with_capacity(NR * N_PSI);
                 for t in &nodes {
                     let rho = lo + 0.5 * width * (t + 1.0);
+                    let first = out.len();
                     for m in 0..N_PSI {
+                        if mirrored && m > N_PSI / 2 {
+                            out.push(mirror(&out[first + N_PSI - m]));
+                            continue;
+                        }
                         let psi = period * m as f64 / N_PSI as f64;
                         let c = exact(rho, 0.0, psi)?;
                         out.push([
@@ -337,7 +357,11 @@ impl ColumnTable {
             })
             .collect::<Result<_, FieldError>>()?;
         let samples: Vec<[f64; N_COMP]> = per_cell.into_iter().flatten().collect();
-        let mut integrals = samples.len();
+        let mut integrals = if mirrored {
+            cells * NR * (N_PSI / 2 + 1)
+        } else {
+            samples.len()
+        };
         let group = |comp: usize| comp / 3;
         let mut scale = [0.0_f64; 3];
         for s in &samples {

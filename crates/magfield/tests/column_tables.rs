@@ -30,6 +30,8 @@ fn relative_errors(got: &Actuation, want: &Actuation) -> [f64; 3] {
 fn one_table_serves_the_whole_array() {
     let (_, columns) = arrays();
     let reports = columns.column_table_reports();
+    // `--nocapture` shows the figures docs/physics.md quotes.
+    println!("{reports:?}");
     assert_eq!(reports.len(), 1, "{reports:?}");
     assert_eq!(reports[0].coils, 64);
     assert_eq!(reports[0].symmetry, 4);
@@ -37,6 +39,45 @@ fn one_table_serves_the_whole_array() {
         reports[0].force_error_n_per_a < 1e-6 * reports[0].reference_force_n_per_a,
         "{reports:?}"
     );
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(16))]
+
+    /// Mirror symmetry, which lets a table sample only half the headings of a period: across
+    /// the plane through the coil's axis and the centroid, the body at heading psi from the
+    /// offset is the body at -psi, and both circulations (the coil's current, the along-z
+    /// moment) reverse. In the frame with the offset on +x, the force's y component and the
+    /// torque's x and z components change sign; the rest, and the field, do not.
+    #[test]
+    fn a_mirrored_heading_mirrors_the_column(
+        rho in 0.0..3e-3f64,
+        phi in -3.2..3.2f64,
+        psi in -3.2..3.2f64,
+    ) {
+        let coil = common::array(1);
+        let m = robot(1e-9);
+        let at = |rho: f64, heading: f64| {
+            let pose = MagnetPose::new(
+                Vec3::new(rho * phi.cos(), rho * phi.sin(), Z_M),
+                heading,
+            );
+            let a = actuation_every_coil(&coil, &m, &pose).expect("integral");
+            // Into the frame with the offset on +x.
+            let (s, c) = (-phi).sin_cos();
+            let turn = |v: Vec3| Vec3::new(c * v.x - s * v.y, s * v.x + c * v.y, v.z);
+            [0, 1, 2].map(|g| turn(common::column(&a, g, 0)))
+        };
+        let [f, b, t] = at(rho, phi + psi);
+        let [f_m, b_m, t_m] = at(rho, phi - psi);
+        // Each part against its size beside the turns (on the axis the torque is zero, and
+        // what is left of it is rounding).
+        let scale = at(250e-6, phi + 0.4).map(Vec3::length);
+        let close = |got: Vec3, want: Vec3, g: usize| (got - want).length() <= 1e-7 * scale[g];
+        prop_assert!(close(f_m, Vec3::new(f.x, -f.y, f.z), 0), "force {f:?} {f_m:?}");
+        prop_assert!(close(b_m, b, 1), "field {b:?} {b_m:?}");
+        prop_assert!(close(t_m, Vec3::new(-t.x, t.y, -t.z), 2), "torque {t:?} {t_m:?}");
+    }
 }
 
 proptest! {
