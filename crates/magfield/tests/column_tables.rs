@@ -81,6 +81,35 @@ proptest! {
 }
 
 proptest! {
+    #![proptest_config(ProptestConfig::with_cases(8))]
+
+    /// The error-controlled actuation and wrench choose their rules per coil and pose from the
+    /// tolerance, never from the volume rule's order: the runner does not calibrate that order
+    /// (it serves the brute-force `_volume` references), and its loop is the same bit for bit.
+    #[test]
+    fn the_volume_order_does_not_reach_the_error_controlled_paths(
+        x in -2.2e-3..2.2e-3f64,
+        y in -2.2e-3..2.2e-3f64,
+        heading in -10.0..10.0f64,
+        order in 1usize..10,
+    ) {
+        let currents: Vec<f64> = (0..64).map(|i| ((i as f64) * 0.7 + heading).sin()).collect();
+        let pose = MagnetPose::new(Vec3::new(x, y, Z_M), heading);
+        let plain = robot(1e-4);
+        let ordered = plain.clone().with_order(order).expect("order");
+        prop_assume!(plain.order() != order);
+        for set in [&arrays().0, &arrays().1] {
+            let a = actuation(set, &plain, &pose).expect("actuation");
+            let b = actuation(set, &ordered, &pose).expect("actuation");
+            prop_assert_eq!(a.as_slice(), b.as_slice());
+            let w = wrench(set, &currents, &plain, &pose).expect("wrench");
+            let v = wrench(set, &currents, &ordered, &pose).expect("wrench");
+            prop_assert_eq!(w, v);
+        }
+    }
+}
+
+proptest! {
     #![proptest_config(ProptestConfig::with_cases(24))]
 
     /// Any pose over the array: the tabled actuation meets the magnet's tolerance against the

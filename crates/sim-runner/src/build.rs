@@ -217,7 +217,9 @@ impl RobotModel {
     }
 }
 
-/// Builds a robot model, calibrating the cuboid quadrature against the coils at `start`.
+/// Builds a robot model, calibrating the cuboid quadrature against the coils at `start` (for
+/// the brute-force `_volume` references; the runner's loops use
+/// [`robot_model_uncalibrated`]).
 ///
 /// # Errors
 /// A message if the body or magnet is invalid.

@@ -34,7 +34,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::build::{CoilRig, RobotModel, coil_rig, robot_model};
+use crate::build::{CoilRig, RobotModel, coil_rig};
 use crate::coil_book::CoilBook;
 use crate::geometry::{Polygon, Rect};
 use crate::joint::{JointPlan, PlanReport};
@@ -1254,13 +1254,15 @@ fn run_here(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOut
 
     attach_field_tables(scenario, &mut rig)?;
     let mut agents = Vec::with_capacity(scenario.robots.len());
-    // Robots of one kind share a model (its volume-rule calibration is for the `_volume`
-    // reference functions; the loop's actuation is error-controlled per call) and a grid.
+    // Robots of one kind share a model and a grid. The model is not calibrated: the volume
+    // rule's order serves only the brute-force `_volume` references, and the loop's actuation
+    // and wrenches are error-controlled per call (the calibration was 13 ms of fig8's setup and
+    // 0.13 s of the swarm's, for the same trace bit for bit).
     let mut models: Vec<(crate::scenario::RobotKind, RobotModel, OccupancyGrid)> = Vec::new();
     for spec in &scenario.robots {
         if !models.iter().any(|(k, _, _)| *k == spec.kind) {
             let model =
-                robot_model(spec.kind, &rig.coils, um2(spec.start_um)).map_err(SimError::Build)?;
+                crate::build::robot_model_uncalibrated(spec.kind).map_err(SimError::Build)?;
             let inflation = scenario
                 .planner
                 .inflation_um

@@ -43,7 +43,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-use crate::build::{CoilRig, RobotModel, coil_rig, robot_model};
+use crate::build::{CoilRig, RobotModel, coil_rig};
 use crate::coil_book::{CoilBook, force_gradient};
 use crate::scenario::{Scenario, obstacle_polygons, um2};
 use crate::sim::{
@@ -229,7 +229,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
     };
     for r in &scenario.robots {
         let start = um2(r.start_um);
-        let model = robot_model(r.kind, &rig.coils, start).map_err(SimError::Build)?;
+        let model = crate::build::robot_model_uncalibrated(r.kind).map_err(SimError::Build)?;
         let transit = pid_config(scenario, &rig, &model, start, r.heading_deg, dt, sigma)?;
         let plant = PlantModel::from_dynamics(&model.dynamics);
         let push = push_config(
