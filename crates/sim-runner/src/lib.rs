@@ -1,8 +1,11 @@
 //! The magnav closed loop and its command-line tools, as a library the `sim-runner` binary and
 //! the end-to-end tests share.
 //!
-//! Today it holds the field tool (`sim-runner field`) and the reproduction of the seed paper's
-//! Table 2 (`sim-runner table2`).
+//! It holds the scenario format and its checks ([`scenario`]), the closed loop ([`sim`]: planning,
+//! control, one joint allocation, the guarded driver, the world's error-controlled substeps),
+//! the formation push ([`push`]), seed sweeps ([`sweep`]), the run's files and figures
+//! ([`outputs`], [`plot`]), the field tool (`sim-runner field`) and the reproduction of the seed
+//! paper's Table 2 (`sim-runner table2`), shown here:
 //!
 //! ```
 //! let case = sim_runner::table2::four_coil_case();
@@ -26,4 +29,5 @@ pub mod scenario;
 pub mod sim;
 pub mod sweep;
 pub mod table2;
+pub mod thinning;
 pub mod world_step;

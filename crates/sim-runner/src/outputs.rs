@@ -17,33 +17,33 @@ use crate::sim::{RunOutput, Summary, TraceRow};
 /// When a file cannot be written.
 pub fn write_all(run: &RunOutput, scenario: &Scenario, dir: &Path) -> Result<Vec<String>> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let mut written = Vec::new();
+    // The two long files and the rest are independent: a 300 s swarm writes over a gigabyte of
+    // CSV, so they are written side by side.
+    let ((trace, currents), rest) = rayon::join(
+        || rayon::join(|| write_trace(run, dir), || write_currents(run, dir)),
+        || write_rest(run, scenario, dir),
+    );
+    let (scenario_and_plans, rest) = rest?;
+    let mut written = scenario_and_plans;
+    written.push(trace?);
+    written.push(currents?);
+    written.extend(rest);
+    Ok(written)
+}
 
-    // The scenario as run (seed included), so that `sim-runner plot DIR` can redraw from files.
-    let path = dir.join("scenario.ron");
-    let text = ron::ser::to_string_pretty(scenario, ron::ser::PrettyConfig::default())?;
-    std::fs::write(&path, text + "\n").with_context(|| path.display().to_string())?;
-    written.push(path.display().to_string());
-
-    let path = dir.join("plans.csv");
-    let mut w = csv::Writer::from_path(&path).with_context(|| path.display().to_string())?;
-    w.write_record(["robot", "x_m", "y_m"])?;
-    for (k, plan) in run.first_plans.iter().enumerate() {
-        for p in plan {
-            w.write_record([k.to_string(), shortest(p.x), shortest(p.y)])?;
-        }
-    }
-    w.flush()?;
-    written.push(path.display().to_string());
-
+/// `trace.csv`; returns its path.
+fn write_trace(run: &RunOutput, dir: &Path) -> Result<String> {
     let path = dir.join("trace.csv");
     let mut w = csv::Writer::from_path(&path).with_context(|| path.display().to_string())?;
     for row in &run.trace {
         w.serialize(row)?;
     }
     w.flush()?;
-    written.push(path.display().to_string());
+    Ok(path.display().to_string())
+}
 
+/// `currents.csv`; returns its path.
+fn write_currents(run: &RunOutput, dir: &Path) -> Result<String> {
     let path = dir.join("currents.csv");
     let mut w = csv::Writer::from_path(&path).with_context(|| path.display().to_string())?;
     let n = run.rig.limits.len();
@@ -56,8 +56,35 @@ pub fn write_all(run: &RunOutput, scenario: &Scenario, dir: &Path) -> Result<Vec
         w.write_record(&rec)?;
     }
     w.flush()?;
-    written.push(path.display().to_string());
+    Ok(path.display().to_string())
+}
 
+/// Everything but the trace and the currents: the files written before them (`scenario.ron`,
+/// `plans.csv`) and after them (events, summary, the push files, the figures), in that order.
+fn write_rest(
+    run: &RunOutput,
+    scenario: &Scenario,
+    dir: &Path,
+) -> Result<(Vec<String>, Vec<String>)> {
+    let mut before = Vec::new();
+    // The scenario as run (seed included), so that `sim-runner plot DIR` can redraw from files.
+    let path = dir.join("scenario.ron");
+    let text = ron::ser::to_string_pretty(scenario, ron::ser::PrettyConfig::default())?;
+    std::fs::write(&path, text + "\n").with_context(|| path.display().to_string())?;
+    before.push(path.display().to_string());
+
+    let path = dir.join("plans.csv");
+    let mut w = csv::Writer::from_path(&path).with_context(|| path.display().to_string())?;
+    w.write_record(["robot", "x_m", "y_m"])?;
+    for (k, plan) in run.first_plans.iter().enumerate() {
+        for p in plan {
+            w.write_record([k.to_string(), shortest(p.x), shortest(p.y)])?;
+        }
+    }
+    w.flush()?;
+    before.push(path.display().to_string());
+
+    let mut after = Vec::new();
     let path = dir.join("events.csv");
     let mut w = csv::Writer::from_path(&path).with_context(|| path.display().to_string())?;
     w.write_record(["t_s", "kind", "robot", "detail"])?;
@@ -70,18 +97,18 @@ pub fn write_all(run: &RunOutput, scenario: &Scenario, dir: &Path) -> Result<Vec
         ])?;
     }
     w.flush()?;
-    written.push(path.display().to_string());
+    after.push(path.display().to_string());
 
     let path = dir.join("summary.json");
     std::fs::write(&path, serde_json::to_string_pretty(&run.summary)? + "\n")
         .with_context(|| path.display().to_string())?;
-    written.push(path.display().to_string());
+    after.push(path.display().to_string());
 
     if let Some(push) = &run.push {
-        written.extend(crate::push::write_push_files(push, dir)?);
+        after.extend(crate::push::write_push_files(push, dir)?);
     }
-    written.extend(crate::plot::write_figures(run, dir)?);
-    Ok(written)
+    after.extend(crate::plot::write_figures(run, dir)?);
+    Ok((before, after))
 }
 
 /// Reads a run's files back from `dir` (as [`write_all`] wrote them) and redraws its figures

@@ -7,6 +7,14 @@ use anyhow::{Result, anyhow};
 use plotters::prelude::*;
 
 use crate::sim::RunOutput;
+use crate::thinning::{envelope, thin_path};
+
+/// Width of the workspace figures, pixels.
+const FIGURE_WIDTH_PX: u32 = 820;
+/// Width of the currents figure, pixels.
+const CURRENTS_WIDTH_PX: u32 = 900;
+/// Most coils the currents figure draws.
+const MAX_DRAWN_COILS: usize = 64;
 
 const ROBOT_COLORS: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
@@ -112,7 +120,7 @@ pub(crate) fn workspace_root<'a>(
 ) -> DrawingArea<SVGBackend<'a>, plotters::coord::Shift> {
     let size = run.rig.workspace.size();
     let aspect = size.y / size.x;
-    SVGBackend::new(path, (820, (80.0 + 740.0 * aspect) as u32)).into_drawing_area()
+    SVGBackend::new(path, (FIGURE_WIDTH_PX, (80.0 + 740.0 * aspect) as u32)).into_drawing_area()
 }
 
 fn draw_paths(run: &RunOutput, path: &Path) -> Result<()> {
@@ -125,8 +133,7 @@ fn draw_paths(run: &RunOutput, path: &Path) -> Result<()> {
             run.summary.scenario
         ),
     )?;
-    let n = run.summary.robots.len();
-    for k in 0..n {
+    for (k, followed) in followed_paths(run).into_iter().enumerate() {
         let c = color(k);
         let plan: Vec<(f64, f64)> = run.first_plans[k]
             .iter()
@@ -140,14 +147,8 @@ fn draw_paths(run: &RunOutput, path: &Path) -> Result<()> {
             .map_err(|e| anyhow!("{e}"))?
             .label(format!("{} planned", run.summary.robots[k].name))
             .legend(move |(x, y)| Cross::new((x, y), 4, c.stroke_width(1)));
-        let followed: Vec<(f64, f64)> = run
-            .trace
-            .iter()
-            .filter(|r| r.id == k)
-            .map(|r| (r.x_m * 1e6, r.y_m * 1e6))
-            .collect();
         chart
-            .draw_series(LineSeries::new(followed.clone(), c.stroke_width(2)))
+            .draw_series(LineSeries::new(followed, c.stroke_width(2)))
             .map_err(|e| anyhow!("{e}"))?
             .label(format!("{} followed", run.summary.robots[k].name))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
@@ -171,6 +172,43 @@ fn draw_paths(run: &RunOutput, path: &Path) -> Result<()> {
     finish(chart, &root, SeriesLabelPosition::MiddleRight)
 }
 
+/// Every robot's path as followed, um, thinned to half a pixel of the workspace figure
+/// ([`thin_path`]; the trace keeps every tick).
+pub(crate) fn followed_paths(run: &RunOutput) -> Vec<Vec<(f64, f64)>> {
+    let mut paths = vec![Vec::new(); run.summary.robots.len()];
+    for r in &run.trace {
+        if let Some(p) = paths.get_mut(r.id) {
+            p.push((r.x_m * 1e6, r.y_m * 1e6));
+        }
+    }
+    // The figure is 820 pixels wide; its plot area less, so this is under half a pixel.
+    let half_pixel_um = 0.5 * run.rig.workspace.size().x * 1e6 / f64::from(FIGURE_WIDTH_PX);
+    paths
+        .into_iter()
+        .map(|p| thin_path(p, half_pixel_um))
+        .collect()
+}
+
+/// The coils the currents figure draws, in index order, and how many carry current: those
+/// whose peak reaches `floor` (A; most of an array is idle), at most [`MAX_DRAWN_COILS`] of
+/// them, the highest peaks first (a thousand lines in one plot show nothing; `currents.csv`
+/// has them all).
+fn drawn_coils(run: &RunOutput, floor: f64) -> (Vec<usize>, usize) {
+    let n = run.rig.limits.len();
+    let mut peaks = vec![0.0_f64; n];
+    for (_, currents) in &run.currents {
+        for (p, i) in peaks.iter_mut().zip(currents) {
+            *p = p.max(i.abs());
+        }
+    }
+    let mut carrying: Vec<usize> = (0..n).filter(|&l| peaks[l] >= floor).collect();
+    let count = carrying.len();
+    carrying.sort_by(|a, b| peaks[*b].total_cmp(&peaks[*a]).then(a.cmp(b)));
+    carrying.truncate(MAX_DRAWN_COILS);
+    carrying.sort_unstable();
+    (carrying, count)
+}
+
 /// Draws the legend of `chart` at `position` and writes `root` out.
 ///
 /// # Errors
@@ -192,7 +230,7 @@ pub(crate) fn finish(
 }
 
 fn draw_currents(run: &RunOutput, path: &Path) -> Result<()> {
-    let root = SVGBackend::new(path, (900, 420)).into_drawing_area();
+    let root = SVGBackend::new(path, (CURRENTS_WIDTH_PX, 420)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
     let t_end = run.currents.last().map_or(1.0, |(t, _)| t.max(1e-3));
     let imax = run
@@ -202,8 +240,18 @@ fn draw_currents(run: &RunOutput, path: &Path) -> Result<()> {
         .map(|l| l.max_current_a)
         .fold(0.0, f64::max)
         .max(1e-6);
+    let n = run.rig.limits.len();
+    let (drawn, carrying) = drawn_coils(run, 1e-3 * imax);
+    let caption = if drawn.len() < carrying {
+        format!(
+            "coil currents: the {} of {carrying} coils carrying current with the highest peaks",
+            drawn.len()
+        )
+    } else {
+        "coil currents".to_owned()
+    };
     let mut chart = ChartBuilder::on(&root)
-        .caption("coil currents", ("sans-serif", 18))
+        .caption(caption, ("sans-serif", 18))
         .margin(10)
         .x_label_area_size(40)
         .y_label_area_size(60)
@@ -215,23 +263,17 @@ fn draw_currents(run: &RunOutput, path: &Path) -> Result<()> {
         .y_desc("I (A)")
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
-    let n = run.rig.limits.len();
-    // Only coils that ever carry current: a 64-coil array is mostly idle.
-    for l in 0..n {
-        let peak = run
-            .currents
-            .iter()
-            .map(|(_, i)| i[l].abs())
-            .fold(0.0, f64::max);
-        if peak < 1e-3 * imax {
-            continue;
-        }
+    for l in drawn.into_iter().filter(|l| *l < n) {
         let c = Palette99::pick(l).to_rgba();
+        // Per pixel column its extremes: the figure is the same, and 30000 ticks no longer
+        // make a file no viewer opens.
+        let line = envelope(
+            run.currents.iter().map(|(t, i)| (*t, i[l])),
+            (0.0, t_end),
+            CURRENTS_WIDTH_PX as usize,
+        );
         chart
-            .draw_series(LineSeries::new(
-                run.currents.iter().map(|(t, i)| (*t, i[l])),
-                c.stroke_width(1),
-            ))
+            .draw_series(LineSeries::new(line, c.stroke_width(1)))
             .map_err(|e| anyhow!("{e}"))?;
     }
     root.present().map_err(|e| anyhow!("{e}"))?;

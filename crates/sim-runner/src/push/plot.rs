@@ -67,16 +67,14 @@ pub fn draw_push(run: &RunOutput, push: &PushTrace, path: &Path) -> Result<()> {
         .map_err(|e| anyhow!("{e}"))?
         .label("object route (planned)")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(1)));
+    let followed = crate::plot::followed_paths(run);
     for (k, r) in run.summary.robots.iter().enumerate() {
         let c = color(k);
-        let followed: Vec<(f64, f64)> = run
-            .trace
-            .iter()
-            .filter(|row| row.id == k)
-            .map(|row| (row.x_m * 1e6, row.y_m * 1e6))
-            .collect();
         chart
-            .draw_series(LineSeries::new(followed, c.stroke_width(1)))
+            .draw_series(LineSeries::new(
+                followed[k].iter().copied(),
+                c.stroke_width(1),
+            ))
             .map_err(|e| anyhow!("{e}"))?
             .label(format!("{} path", r.name))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
