@@ -415,6 +415,7 @@ impl FieldTable {
         (c, fit)
     }
 
+    /// [`FieldTable::fit_cell`] into `c`, which keeps what was written when a point fails.
     fn fit_cell_into(&self, iw: usize, iz: usize, c: &mut CellCoeffs) -> Option<(f64, f64)> {
         let tw: [f64; NW] = cheb_nodes();
         let tz: [f64; NZ] = cheb_nodes();

@@ -68,13 +68,10 @@ pub fn draw_push(run: &RunOutput, push: &PushTrace, path: &Path) -> Result<()> {
         .label("object route (planned)")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(1)));
     let followed = crate::plot::followed_paths(run);
-    for (k, r) in run.summary.robots.iter().enumerate() {
+    for ((k, r), followed) in run.summary.robots.iter().enumerate().zip(followed) {
         let c = color(k);
         chart
-            .draw_series(LineSeries::new(
-                followed[k].iter().copied(),
-                c.stroke_width(1),
-            ))
+            .draw_series(LineSeries::new(followed, c.stroke_width(1)))
             .map_err(|e| anyhow!("{e}"))?
             .label(format!("{} path", r.name))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
