@@ -141,6 +141,17 @@ fn dispatch(command: Command) -> Result<()> {
             for w in &report.warnings {
                 eprintln!("{w}");
             }
+            // A rerun into the same directory is a restart: say so, or a finished sweep looks
+            // like one that ran in no time.
+            if report.reused > 0 {
+                eprintln!(
+                    "{} of {} runs reused from {} (same scenario and seed); delete their records \
+                     there to run them again",
+                    report.reused,
+                    report.reused + report.executed,
+                    report.out_dir.join("runs").display()
+                );
+            }
             println!("{}", report.table());
             Ok(())
         }

@@ -152,6 +152,33 @@ fn merge_reports_missing_runs_and_refuses_other_sweeps() {
     assert!(err.to_string().contains("seeds"), "{err}");
 }
 
+/// The command line says when a rerun reused its records: a finished sweep rerun into its
+/// directory otherwise prints its table at once, as if it had run in no time.
+#[test]
+fn a_rerun_from_the_command_line_says_it_reused_its_runs() {
+    let dir = scratch("cli-rerun");
+    let file = fixture(&dir, TINY);
+    let out = dir.join("out");
+    let sweep = || {
+        std::process::Command::new(env!("CARGO_BIN_EXE_sim-runner"))
+            .arg("sweep")
+            .arg(&file)
+            .args(["--runs", "2", "--jobs", "2", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap()
+    };
+    let first = sweep();
+    assert!(first.status.success(), "{first:?}");
+    let stderr = String::from_utf8_lossy(&first.stderr);
+    assert!(!stderr.contains("reused"), "{stderr}");
+    let again = sweep();
+    assert!(again.status.success(), "{again:?}");
+    let stderr = String::from_utf8_lossy(&again.stderr);
+    assert!(stderr.contains("2 of 2 runs reused from"), "{stderr}");
+    assert_eq!(first.stdout, again.stdout, "the same table");
+}
+
 #[test]
 fn restart_redoes_nothing_and_fills_only_the_gaps() {
     let dir = scratch("restart");
