@@ -23,11 +23,9 @@ pub fn write_all(run: &RunOutput, scenario: &Scenario, dir: &Path) -> Result<Vec
         || rayon::join(|| write_trace(run, dir), || write_currents(run, dir)),
         || write_rest(run, scenario, dir),
     );
-    let (scenario_and_plans, rest) = rest?;
-    let mut written = scenario_and_plans;
+    let mut written = rest?;
     written.push(trace?);
     written.push(currents?);
-    written.extend(rest);
     Ok(written)
 }
 
@@ -59,19 +57,15 @@ fn write_currents(run: &RunOutput, dir: &Path) -> Result<String> {
     Ok(path.display().to_string())
 }
 
-/// Everything but the trace and the currents: the files written before them (`scenario.ron`,
-/// `plans.csv`) and after them (events, summary, the push files, the figures), in that order.
-fn write_rest(
-    run: &RunOutput,
-    scenario: &Scenario,
-    dir: &Path,
-) -> Result<(Vec<String>, Vec<String>)> {
-    let mut before = Vec::new();
+/// Every file but the trace and the currents (`scenario.ron`, `plans.csv`, events, summary,
+/// the push files, the figures); returns their paths.
+fn write_rest(run: &RunOutput, scenario: &Scenario, dir: &Path) -> Result<Vec<String>> {
+    let mut written = Vec::new();
     // The scenario as run (seed included), so that `sim-runner plot DIR` can redraw from files.
     let path = dir.join("scenario.ron");
     let text = ron::ser::to_string_pretty(scenario, ron::ser::PrettyConfig::default())?;
     std::fs::write(&path, text + "\n").with_context(|| path.display().to_string())?;
-    before.push(path.display().to_string());
+    written.push(path.display().to_string());
 
     let path = dir.join("plans.csv");
     let mut w = csv::Writer::from_path(&path).with_context(|| path.display().to_string())?;
@@ -82,9 +76,8 @@ fn write_rest(
         }
     }
     w.flush()?;
-    before.push(path.display().to_string());
+    written.push(path.display().to_string());
 
-    let mut after = Vec::new();
     let path = dir.join("events.csv");
     let mut w = csv::Writer::from_path(&path).with_context(|| path.display().to_string())?;
     w.write_record(["t_s", "kind", "robot", "detail"])?;
@@ -97,18 +90,18 @@ fn write_rest(
         ])?;
     }
     w.flush()?;
-    after.push(path.display().to_string());
+    written.push(path.display().to_string());
 
     let path = dir.join("summary.json");
     std::fs::write(&path, serde_json::to_string_pretty(&run.summary)? + "\n")
         .with_context(|| path.display().to_string())?;
-    after.push(path.display().to_string());
+    written.push(path.display().to_string());
 
     if let Some(push) = &run.push {
-        after.extend(crate::push::write_push_files(push, dir)?);
+        written.extend(crate::push::write_push_files(push, dir)?);
     }
-    after.extend(crate::plot::write_figures(run, dir)?);
-    Ok((before, after))
+    written.extend(crate::plot::write_figures(run, dir)?);
+    Ok(written)
 }
 
 /// Reads a run's files back from `dir` (as [`write_all`] wrote them) and redraws its figures

@@ -240,7 +240,6 @@ fn draw_currents(run: &RunOutput, path: &Path) -> Result<()> {
         .map(|l| l.max_current_a)
         .fold(0.0, f64::max)
         .max(1e-6);
-    let n = run.rig.limits.len();
     let (drawn, carrying) = drawn_coils(run, 1e-3 * imax);
     let caption = if drawn.len() < carrying {
         format!(
@@ -263,7 +262,7 @@ fn draw_currents(run: &RunOutput, path: &Path) -> Result<()> {
         .y_desc("I (A)")
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
-    for l in drawn.into_iter().filter(|l| *l < n) {
+    for l in drawn {
         let c = Palette99::pick(l).to_rgba();
         // Per pixel column its extremes: the figure is the same, and 30000 ticks no longer
         // make a file no viewer opens.
