@@ -15,6 +15,11 @@
 //! (Saad, *Iterative Methods for Sparse Linear Systems*, 2nd ed., §9.2), so the step is that
 //! of the exact solve to the tolerance; a solve that does not meet it within its iterations
 //! reports so, and the caller factors the matrix after all.
+//!
+//! From [`PARALLEL_TILES`] tiles (a crowded swarm's) a product runs on two threads, each over
+//! half of the block rows, reading the lower triangle's tiles from below and, transposed, from
+//! above the diagonal; every entry sums its terms in the one-thread order, so the steps are the
+//! same bit for bit.
 
 use crate::dense::{self, axpy, dot};
 
@@ -38,6 +43,13 @@ pub(crate) struct BlockCg {
     tile_ptr: Vec<usize>,
     tiles: Vec<(usize, usize)>,
     values: Vec<f64>,
+    /// The same tiles seen from above the diagonal, for products on two threads: block row `k`
+    /// reads the transposes of `(l, at)` for `upper[upper_ptr[k]..upper_ptr[k + 1]]`, the
+    /// stored blocks `(l, k)` with `l > k` in ascending `l`. Empty below [`PARALLEL_TILES`].
+    upper_ptr: Vec<usize>,
+    upper: Vec<(usize, usize)>,
+    /// The block row where the second thread's part of a product starts (0: one thread).
+    split: usize,
     /// Whether every block has the same size, at most [`MAX_UNIFORM`] (its tiles' loops are
     /// then unrolled).
     uniform: bool,
@@ -86,6 +98,7 @@ impl BlockCg {
             Some(6) => self.gather::<6>(lower, m, shift),
             _ => self.gather_any(lower, m, shift),
         }
+        self.index_upper();
         // Each block row's last tile is its diagonal one, factored in place of a copy.
         self.factors.clear();
         self.offsets.clear();
@@ -150,6 +163,46 @@ impl BlockCg {
             }
         }
         false
+    }
+
+    /// From [`PARALLEL_TILES`] tiles of one uniform size: the transposed index `upper` of the
+    /// lower block triangle, and the block row that halves a product's tile reads.
+    fn index_upper(&mut self) {
+        self.upper_ptr.clear();
+        self.upper.clear();
+        self.split = 0;
+        let nb = self.starts.len() - 1;
+        if self.block_size().is_none() || self.tiles.len() < PARALLEL_TILES {
+            return;
+        }
+        self.upper_ptr.resize(nb + 1, 0);
+        for k in 0..nb {
+            for &(l, _) in &self.tiles[self.tile_ptr[k]..self.tile_ptr[k + 1] - 1] {
+                self.upper_ptr[l + 1] += 1;
+            }
+        }
+        for k in 0..nb {
+            self.upper_ptr[k + 1] += self.upper_ptr[k];
+        }
+        self.upper.resize(self.upper_ptr[nb], (0, 0));
+        let mut next = self.upper_ptr.clone();
+        for k in 0..nb {
+            for &(l, at) in &self.tiles[self.tile_ptr[k]..self.tile_ptr[k + 1] - 1] {
+                self.upper[next[l]] = (k, at);
+                next[l] += 1;
+            }
+        }
+        // Block row k reads its lower tiles and its upper ones.
+        let total = self.tiles.len() + self.upper.len();
+        let mut read = 0;
+        self.split = (0..nb)
+            .find(|&k| {
+                read += self.tile_ptr[k + 1] - self.tile_ptr[k] + self.upper_ptr[k + 1]
+                    - self.upper_ptr[k];
+                2 * read >= total
+            })
+            .map_or(0, |k| k + 1)
+            .min(nb - 1);
     }
 
     /// Every block's size, when all are the same and at most [`MAX_UNIFORM`].
@@ -228,8 +281,25 @@ impl BlockCg {
         }
     }
 
-    /// [`Self::tiled_product`] for tiles of `B x B`: sizes known, the loops unroll.
+    /// [`Self::tiled_product`] for tiles of `B x B`: sizes known, the loops unroll. Split in two
+    /// block-row parts on two threads where [`Self::index_upper`] made the index.
     fn product_of<const B: usize>(&mut self) {
+        if self.split > 0 {
+            let tiles = Tiles {
+                tile_ptr: &self.tile_ptr,
+                tiles: &self.tiles,
+                upper_ptr: &self.upper_ptr,
+                upper: &self.upper,
+                values: &self.values,
+            };
+            let v = &self.direction;
+            let (first, second) = self.product.split_at_mut(self.split * B);
+            rayon::join(
+                || tiles.rows::<B>(0, v, first),
+                || tiles.rows::<B>(self.split, v, second),
+            );
+            return;
+        }
         uniform_product::<B>(
             &self.tile_ptr,
             &self.tiles,
@@ -271,6 +341,56 @@ impl BlockCg {
                 b,
                 &mut self.preconditioned[from..to],
             );
+        }
+    }
+}
+
+/// Tiles from which [`BlockCg`]'s products run on two threads (a crowded 100-robot swarm's
+/// 1200 or more; a 16-robot swarm's few dozen stay on one).
+const PARALLEL_TILES: usize = 512;
+
+/// A uniform matrix's tiles, from below and from above the diagonal ([`BlockCg`]'s fields).
+struct Tiles<'a> {
+    tile_ptr: &'a [usize],
+    tiles: &'a [(usize, usize)],
+    upper_ptr: &'a [usize],
+    upper: &'a [(usize, usize)],
+    values: &'a [f64],
+}
+
+impl Tiles<'_> {
+    /// `out = (G v)` on the block rows from `from` on, `out.len() / B` of them. Each entry sums
+    /// its terms in the order [`uniform_product`] does (the row's own tiles, then the
+    /// transposed ones below it by ascending block row, each of those summed on its own
+    /// first), so the two are the same bit for bit.
+    fn rows<const B: usize>(&self, from: usize, v: &[f64], out: &mut [f64]) {
+        let (blocks, _) = out.as_chunks_mut::<B>();
+        for (k, o) in (from..).zip(blocks) {
+            let mut yk = [0.0; B];
+            for &(l, at) in &self.tiles[self.tile_ptr[k]..self.tile_ptr[k + 1]] {
+                let (tile, _) = self.values[at..at + B * B].as_chunks::<B>();
+                let vl: [f64; B] = std::array::from_fn(|j| v[l * B + j]);
+                for (i, row) in tile.iter().enumerate().take(B) {
+                    for j in 0..B {
+                        yk[i] += row[j] * vl[j];
+                    }
+                }
+            }
+            let mut sum = yk;
+            for &(l, at) in &self.upper[self.upper_ptr[k]..self.upper_ptr[k + 1]] {
+                let (tile, _) = self.values[at..at + B * B].as_chunks::<B>();
+                let vl: [f64; B] = std::array::from_fn(|i| v[l * B + i]);
+                let mut yl = [0.0; B];
+                for (i, row) in tile.iter().enumerate().take(B) {
+                    for j in 0..B {
+                        yl[j] += row[j] * vl[i];
+                    }
+                }
+                for (s, y) in sum.iter_mut().zip(yl) {
+                    *s += y;
+                }
+            }
+            *o = sum;
         }
     }
 }
@@ -415,6 +535,80 @@ mod tests {
             let scale = dense::max_abs(&want);
             for (g, w) in got.iter().zip(&want) {
                 prop_assert!((g - w).abs() <= 1e-6 * scale, "{g} vs {w}");
+            }
+        }
+    }
+
+    /// The lower triangle of an SPD matrix of `blocks` 3 x 3 blocks, with each pair of blocks
+    /// coupled with probability `density` (a swarm's Newton matrix in shape).
+    fn scattered(seed: u64, blocks: usize, density: f64) -> Vec<f64> {
+        let m = 3 * blocks;
+        let mut state = seed | 1;
+        let mut next = || {
+            state ^= state >> 12;
+            state ^= state << 25;
+            state ^= state >> 27;
+            (state.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut lower = vec![0.0; m * m];
+        for k in 0..blocks {
+            for l in 0..k {
+                if next() < density {
+                    for i in 0..3 {
+                        for j in 0..3 {
+                            lower[(3 * k + i) * m + 3 * l + j] = next() - 0.5;
+                        }
+                    }
+                }
+            }
+            // Diagonally dominant: every off-diagonal entry is below 1/2.
+            for i in 0..3 {
+                for j in 0..i {
+                    lower[(3 * k + i) * m + 3 * k + j] = 0.1 * (next() - 0.5);
+                }
+                lower[(3 * k + i) * m + 3 * k + i] = 2.0 * m as f64;
+            }
+        }
+        lower
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+        /// The product on two threads sums every entry's terms as the one-thread product does.
+        #[test]
+        fn the_product_on_two_threads_is_the_serial_one(
+            seed in any::<u64>(),
+            blocks in 60usize..120,
+            density in 0.1f64..0.5,
+        ) {
+            let m = 3 * blocks;
+            let lower = scattered(seed, blocks, density);
+            let starts: Vec<usize> = (0..blocks).map(|k| 3 * k).collect();
+            let mut cg = BlockCg::default();
+            prop_assert!(cg.prepare(&lower, m, 1e-9, 1e-300, &starts));
+            prop_assert_eq!(cg.split > 0, cg.tiles.len() >= PARALLEL_TILES);
+            prop_assume!(cg.split > 0);
+            // Exact zeros and a negative zero among the entries.
+            cg.direction = (0..m)
+                .map(|i| match i % 17 {
+                    0 => 0.0,
+                    5 => -0.0,
+                    _ => ((i * 7919) % 1000) as f64 / 300.0 - 1.5,
+                })
+                .collect();
+            cg.tiled_product();
+            let two = cg.product.clone();
+            let mut one = vec![0.0; m];
+            uniform_product::<3>(&cg.tile_ptr, &cg.tiles, &cg.values, &cg.direction, &mut one);
+            prop_assert_eq!(
+                two.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                one.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            );
+            // And both are the matrix's product.
+            let mut want = vec![0.0; m];
+            symmetric_product(&lower, m, 1e-9, &cg.direction, &mut want);
+            for (g, w) in two.iter().zip(&want) {
+                prop_assert!((g - w).abs() <= 1e-12 * (1.0 + w.abs()) * m as f64);
             }
         }
     }

@@ -65,6 +65,10 @@ impl ByCoil {
     /// [`Self::build`] would get from the `m x width` matrix of those entries, row-normalised,
     /// without that matrix being written. False after the counting pass when more than
     /// `max_entries` entries would be kept (the structure must not be used then).
+    ///
+    /// From [`PARALLEL_BUILD_ENTRIES`] dense entries the coils are split in two halves, each
+    /// counted and written on its own rayon worker: a coil's entries still come row by row, so
+    /// the columns are those of one thread, entry for entry.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn build_scaled(
         &mut self,
@@ -76,30 +80,53 @@ impl ByCoil {
         scale: &[f64],
         max_entries: usize,
     ) -> bool {
+        let split = if m * n >= PARALLEL_BUILD_ENTRIES {
+            n / 2
+        } else {
+            0
+        };
+        let dense = Dense { a, m, n, scale };
         self.ptr.clear();
         self.ptr.resize(width + 1, 0);
-        for r in 0..m {
-            for (count, v) in self.ptr[1..=n].iter_mut().zip(&a[r * n..(r + 1) * n]) {
-                *count += usize::from(v.abs() > 0.0);
-            }
-        }
+        let (head, tail) = self.ptr[1..=n].split_at_mut(split);
+        both(
+            split > 0,
+            || dense.count(0, head),
+            || dense.count(split, tail),
+        );
         for &(c, _, v) in extra {
             self.ptr[c + 1] += usize::from(v.abs() > 0.0);
         }
         if !self.reserve_counted(width, max_entries) {
             return false;
         }
-        let mut out = self.placing();
-        for r in 0..m {
-            for (i, v) in a[r * n..(r + 1) * n].iter().enumerate() {
-                if v.abs() > 0.0 {
-                    out.place(i, r, v / scale[r]);
-                }
-            }
-        }
+        // The first half's entries come first: its coils' places are below `first`.
+        let first = self.ptr[split];
+        let (next_head, next_tail) = self.next.split_at_mut(split);
+        let (row_head, row_tail) = self.row.split_at_mut(first);
+        let (val_head, val_tail) = self.val.split_at_mut(first);
+        let mut head = Placing {
+            next: next_head,
+            row: row_head,
+            val: val_head,
+            from: 0,
+            base: 0,
+        };
+        let mut tail = Placing {
+            next: next_tail,
+            row: row_tail,
+            val: val_tail,
+            from: split,
+            base: first,
+        };
+        both(
+            split > 0,
+            || dense.place(0..split, &mut head),
+            || dense.place(split..n, &mut tail),
+        );
         for &(c, r, v) in extra {
             if v.abs() > 0.0 {
-                out.place(c, r, v / scale[r]);
+                tail.place(c, r, v / scale[r]);
             }
         }
         true
@@ -131,6 +158,8 @@ impl ByCoil {
             next: &mut self.next,
             row: &mut self.row,
             val: &mut self.val,
+            from: 0,
+            base: 0,
         }
     }
 
@@ -176,7 +205,6 @@ impl ByCoil {
     }
 
     /// Entries kept.
-    #[cfg(test)]
     pub(crate) fn nnz(&self) -> usize {
         self.ptr.last().copied().unwrap_or(0)
     }
@@ -193,6 +221,33 @@ impl ByCoil {
     pub(crate) fn column_dot(&self, i: usize, v: &[f64]) -> f64 {
         let (rows, vals) = self.column(i);
         rows.iter().zip(vals).map(|(r, a)| a * v[*r]).sum()
+    }
+
+    /// `out[i] += a_i . v` for every column `i` ([`Self::column_dot`]).
+    ///
+    /// From [`PARALLEL_DOT_NONZEROS`] entries the columns are split in two where the entries
+    /// are (about half on either side) and each part is summed on its own rayon worker. Each
+    /// column's dot is the serial one, so the result does not depend on the split.
+    pub(crate) fn column_dots(&self, v: &[f64], out: &mut [f64]) {
+        let n = self.ptr.len().saturating_sub(1).min(out.len());
+        let nnz = self.nnz();
+        if nnz < PARALLEL_DOT_NONZEROS {
+            self.column_dots_from(0, v, &mut out[..n]);
+            return;
+        }
+        let split = self.ptr[..=n].partition_point(|p| *p < nnz / 2).min(n);
+        let (left, right) = out[..n].split_at_mut(split);
+        rayon::join(
+            || self.column_dots_from(0, v, left),
+            || self.column_dots_from(split, v, right),
+        );
+    }
+
+    /// `out[j] += a_(from + j) . v` for the columns from `from` on.
+    fn column_dots_from(&self, from: usize, v: &[f64], out: &mut [f64]) {
+        for (j, o) in out.iter_mut().enumerate() {
+            *o += self.column_dot(from + j, v);
+        }
     }
 
     /// `out += s a_i` for column `i`.
@@ -265,23 +320,78 @@ impl ByCoil {
     }
 }
 
-/// Where [`ByCoil::reserve_counted`]'s entries go ([`ByCoil::placing`]).
+/// Where [`ByCoil::reserve_counted`]'s entries go ([`ByCoil::placing`]): the columns from
+/// `from` on, whose places start at `base` (a part of the whole, for one thread).
 struct Placing<'a> {
     next: &'a mut [usize],
     row: &'a mut [usize],
     val: &'a mut [f64],
+    from: usize,
+    base: usize,
 }
 
 impl Placing<'_> {
     /// Writes the entry `v` of row `r` at column `i`'s next place (rows come in ascending order).
     #[inline]
     fn place(&mut self, i: usize, r: usize, v: f64) {
-        let at = self.next[i];
+        let next = &mut self.next[i - self.from];
+        let at = *next - self.base;
         self.row[at] = r;
         self.val[at] = v;
-        self.next[i] = at + 1;
+        *next += 1;
     }
 }
+
+/// A row-major `m x n` matrix whose rows are divided by `scale` ([`ByCoil::build_scaled`]).
+#[derive(Clone, Copy)]
+struct Dense<'a> {
+    a: &'a [f64],
+    m: usize,
+    n: usize,
+    scale: &'a [f64],
+}
+
+impl Dense<'_> {
+    /// Adds the nonzeros of the columns `from..from + counts.len()` to `counts`.
+    fn count(&self, from: usize, counts: &mut [usize]) {
+        for r in 0..self.m {
+            let row = &self.a[r * self.n + from..r * self.n + from + counts.len()];
+            for (count, v) in counts.iter_mut().zip(row) {
+                *count += usize::from(v.abs() > 0.0);
+            }
+        }
+    }
+
+    /// Writes the scaled nonzeros of the columns `cols`, row by row.
+    fn place(&self, cols: std::ops::Range<usize>, out: &mut Placing<'_>) {
+        for r in 0..self.m {
+            let row = &self.a[r * self.n + cols.start..r * self.n + cols.end];
+            for (i, v) in (cols.start..).zip(row) {
+                if v.abs() > 0.0 {
+                    out.place(i, r, v / self.scale[r]);
+                }
+            }
+        }
+    }
+}
+
+/// `a()` and `b()`, side by side on rayon's workers when `parallel`.
+fn both(parallel: bool, a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
+    if parallel {
+        rayon::join(a, b);
+    } else {
+        a();
+        b();
+    }
+}
+
+/// Dense entries (rows times coils) from which [`ByCoil::build_scaled`] counts and writes on
+/// two threads (a 100-robot swarm's 300 x 1024; a 16-robot swarm's 48 x 256 stay on one).
+pub(crate) const PARALLEL_BUILD_ENTRIES: usize = 65_536;
+
+/// Entries from which [`ByCoil::column_dots`] sums on two threads (a 100-robot swarm's
+/// 50 000 or so on 32 x 32 coils; a 16-robot swarm's few thousand stay on one).
+pub(crate) const PARALLEL_DOT_NONZEROS: usize = 16_384;
 
 /// Rows of the Newton matrix from which [`ByCoil::add_outers`] writes on two threads (a
 /// 100-robot swarm's 300; a 16-robot one's 48 stay on one).
@@ -340,7 +450,13 @@ mod tests {
     /// matrix with each row divided by its scale, entry for entry.
     #[test]
     fn scaled_columns_are_those_of_the_assembled_matrix() {
-        let (m, n, width) = (30, 50, 55);
+        // One thread, and two (from `PARALLEL_BUILD_ENTRIES`).
+        for (m, n, width) in [(30, 50, 55), (64, 1100, 1110)] {
+            scaled_columns_match(m, n, width);
+        }
+    }
+
+    fn scaled_columns_match(m: usize, n: usize, width: usize) {
         let a = sparse_matrix(m, n, 11);
         // Column n + k holds rows 6k..6k+5 of "robot" k, one of them zero.
         let extra: Vec<(usize, usize, f64)> = (0..width - n)
@@ -368,6 +484,28 @@ mod tests {
             (&want.ptr, &want.row, &want.val)
         );
         assert!(!got.build_scaled(&a, m, n, width, &extra, &scale, want.nnz() - 1));
+    }
+
+    /// Split in two (from `PARALLEL_DOT_NONZEROS` entries) or not, every column's dot is
+    /// added once to its own entry.
+    #[test]
+    fn column_dots_on_two_threads_are_the_serial_ones() {
+        for (m, n, seed) in [(30, 50, 3), (300, 1024, 5), (300, 1023, 7)] {
+            let a = sparse_matrix(m, n, seed);
+            let mut by = ByCoil::default();
+            by.build(&a, m, n, &vec![0.0; m]);
+            assert_eq!(by.nnz() >= PARALLEL_DOT_NONZEROS, m == 300);
+            let v: Vec<f64> = (0..m).map(|r| ((r * 37) % 19) as f64 - 9.0).collect();
+            let start: Vec<f64> = (0..n).map(|i| i as f64).collect();
+            let mut got = start.clone();
+            by.column_dots(&v, &mut got);
+            let want: Vec<f64> = (0..n).map(|i| start[i] + by.column_dot(i, &v)).collect();
+            assert_eq!(
+                got.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                want.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                "{m} x {n}"
+            );
+        }
     }
 
     /// Against the dense products, on a matrix with zeros and entries under a floor.

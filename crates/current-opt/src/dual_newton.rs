@@ -901,9 +901,7 @@ fn evaluate(
     // z holds c + A^T lambda first (m axpys over contiguous rows, or a dot per coil).
     z.copy_from_slice(p.c);
     if let Some(nz) = by_coil {
-        for (i, zi) in z.iter_mut().enumerate() {
-            *zi += nz.column_dot(i, lambda);
-        }
+        nz.column_dots(lambda, z);
     } else {
         for (k, l) in lambda.iter().enumerate() {
             if *l != 0.0 {
