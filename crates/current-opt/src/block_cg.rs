@@ -332,6 +332,14 @@ impl BlockCg {
     /// `preconditioned = B^-1 residual`, block by block.
     fn precondition(&mut self) {
         self.preconditioned.copy_from_slice(&self.residual);
+        if self.block_size() == Some(3) {
+            let (factors, _) = self.factors.as_chunks::<9>();
+            let (blocks, _) = self.preconditioned.as_chunks_mut::<3>();
+            for (l, b) in factors.iter().zip(blocks) {
+                solve_three(l, b);
+            }
+            return;
+        }
         for k in 0..self.starts.len() - 1 {
             let (from, to) = (self.starts[k], self.starts[k + 1]);
             let b = to - from;
@@ -393,6 +401,19 @@ impl Tiles<'_> {
             *o = sum;
         }
     }
+}
+
+/// [`dense::cholesky_solve`] of a 3 x 3 factor, unrolled: the same operations in the same
+/// order (its dot products of fewer than four terms are sums from zero), so the same bits, for
+/// the block of every NdFeB robot of a swarm at every conjugate-gradient iteration.
+#[inline]
+fn solve_three(l: &[f64; 9], b: &mut [f64; 3]) {
+    b[0] *= l[0];
+    b[1] = (b[1] - (0.0 + l[3] * b[0])) * l[4];
+    b[2] = (b[2] - (0.0 + l[6] * b[0] + l[7] * b[1])) * l[8];
+    b[2] *= l[8];
+    b[1] = (b[1] - l[7] * b[2]) * l[4];
+    b[0] = (b[0] - l[3] * b[1] - l[6] * b[2]) * l[0];
 }
 
 /// Factors the row-major `b x b` symmetric `block` in place, as [`dense::cholesky_solve`] reads
@@ -610,6 +631,21 @@ mod tests {
             for (g, w) in two.iter().zip(&want) {
                 prop_assert!((g - w).abs() <= 1e-12 * (1.0 + w.abs()) * m as f64);
             }
+        }
+    }
+
+    proptest! {
+        /// The unrolled 3 x 3 solve is the general one, bit for bit (signed zeros included).
+        #[test]
+        fn the_unrolled_block_solve_is_the_general_one(
+            l in prop::array::uniform9(prop_oneof![Just(0.0), Just(-0.0), -10.0f64..10.0]),
+            b in prop::array::uniform3(prop_oneof![Just(0.0), Just(-0.0), -10.0f64..10.0]),
+        ) {
+            let mut want = b;
+            dense::cholesky_solve(&l, 3, &mut want);
+            let mut got = b;
+            solve_three(&l, &mut got);
+            prop_assert_eq!(got.map(f64::to_bits), want.map(f64::to_bits));
         }
     }
 

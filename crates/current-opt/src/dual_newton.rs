@@ -256,8 +256,12 @@ impl DualNewton {
         }
         self.h_inv.clear();
         self.h_inv.extend(p.h.iter().map(|h| 1.0 / h));
-        self.gram_raw.clear();
-        self.gram_raw.resize(m * m, 0.0);
+        // Only ever read after a build from scratch, which writes or zeroes its lower triangle
+        // (the upper one is never read): a swarm's 720 kB are not zeroed at every solve.
+        if self.gram_raw.len() != m * m {
+            self.gram_raw.clear();
+            self.gram_raw.resize(m * m, 0.0);
+        }
         self.gram_free.clear();
         self.gram_free.resize(n, false);
         self.raw_valid = false;
@@ -699,7 +703,9 @@ impl DualNewton {
                 }
             }
         } else if let Some(by) = newton_entries(self.truncated, self.by_coil, &self.sig, &self.nz) {
-            self.gram_raw.fill(0.0);
+            for a in 0..m {
+                self.gram_raw[a * m..=a * m + a].fill(0.0);
+            }
             self.terms.clear();
             for i in 0..n {
                 self.gram_free[i] = p.lo[i] < self.z[i] && self.z[i] < p.hi[i];
