@@ -1032,12 +1032,21 @@ pub(crate) fn feed_forward_robot_robot(
         return;
     }
     let dipoles = RobotDipole::all(bodies);
-    for (k, demand) in demands.iter_mut().enumerate() {
+    let feed = |k: usize, demand: &mut RobotDemand| {
         let mut known = Vec3::ZERO;
         for (_, src) in dipoles.iter().enumerate().filter(|(j, _)| *j != k) {
             known += src.pull_on(&dipoles[k]).force_world_n;
         }
         current_opt::subtract_feed_forward(demand, known);
+    };
+    // A swarm's hundred robots feel 99 dipoles each: one robot per core, each sum as alone.
+    if demands.len() < PARALLEL_ROBOTS {
+        demands.iter_mut().enumerate().for_each(|(k, d)| feed(k, d));
+    } else {
+        demands
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(k, d)| feed(k, d));
     }
 }
 
@@ -1872,6 +1881,52 @@ mod tests {
             dt_s: 0.01,
         };
         allocate_joint(allocator, &request).unwrap()
+    }
+
+    /// Fed forward one robot per core (a swarm) or on the calling thread (a few robots), each
+    /// robot's targets lose exactly the other robots' pull summed for it alone.
+    #[test]
+    fn each_robot_is_fed_forward_the_pull_of_the_others() {
+        let model =
+            crate::build::robot_model_uncalibrated(crate::scenario::RobotKind::NdFeB).unwrap();
+        for robots in [3usize, 12] {
+            let bodies: Vec<(&RobotModel, Pose2)> = (0..robots)
+                .map(|k| {
+                    // Off a lattice: no robot's pull cancels by symmetry.
+                    let (x, y) = ((k % 4) as f64, (k / 4) as f64);
+                    let p = Vec2::new(1e-3 * x + 1e-5 * y * y, 1.1e-3 * y + 2e-5 * x * x);
+                    (&model, Pose2::new(p, 0.3 * k as f64))
+                })
+                .collect();
+            let targets = vec![
+                (RowKind::ForceX, 1e-6),
+                (RowKind::ForceY, -2e-6),
+                (RowKind::ForceZ, 0.0),
+            ];
+            let demand = RobotDemand {
+                actuation: Actuation::zeros(
+                    vec![RowKind::ForceX, RowKind::ForceY, RowKind::ForceZ],
+                    4,
+                ),
+                targets,
+            };
+            let mut demands = vec![demand.clone(); robots];
+            feed_forward_robot_robot(&mut demands, &bodies);
+            let dipoles = RobotDipole::all(&bodies);
+            for (k, got) in demands.iter().enumerate() {
+                let mut known = Vec3::ZERO;
+                for j in (0..robots).filter(|j| *j != k) {
+                    known += dipoles[j].pull_on(&dipoles[k]).force_world_n;
+                }
+                assert!(known.length() > 0.0);
+                let mut want = demand.clone();
+                current_opt::subtract_feed_forward(&mut want, known);
+                let bits = |d: &RobotDemand| -> Vec<u64> {
+                    d.targets.iter().map(|(_, v)| v.to_bits()).collect()
+                };
+                assert_eq!(bits(got), bits(&want), "robot {k} of {robots}");
+            }
+        }
     }
 
     /// Regression: one robot the coils could not reach made the joint allocation least-squares,
