@@ -11,8 +11,13 @@
 
 use coilsys_hw::{LagFactors, SafetyConfig, SafetyEvent, SafetyGuard, SimDriver, SimDriverConfig};
 use magnav_core::{CoilDriver, CoilLimits};
+use rayon::prelude::*;
 
 use crate::build::CoilRig;
+
+/// Coils from which the next tick's thermal limits are searched on every core (a 32 x 32
+/// array's 1024; fig8's 64 stay on one).
+const PARALLEL_COILS: usize = 512;
 
 /// The guarded, simulated coil driver of one run.
 #[derive(Debug)]
@@ -91,42 +96,61 @@ impl HardwareLoop {
     /// the tick.
     #[must_use]
     pub fn limits_for_next_tick(&mut self, dt_s: f64, substep_s: f64) -> Vec<CoilLimits> {
+        let parallel = self.guard.config().limits.len() >= PARALLEL_COILS;
+        self.next_tick_limits(dt_s, substep_s, parallel)
+    }
+
+    /// [`Self::limits_for_next_tick`], the coils searched on every core when `parallel`.
+    fn next_tick_limits(&mut self, dt_s: f64, substep_s: f64, parallel: bool) -> Vec<CoilLimits> {
         let h = substep_s.min(dt_s);
         let config = self.guard.config();
         let temps = self.guard.temperatures_c();
         let held = self.guard.sent_a();
         self.last_safe_sq.resize(config.limits.len(), None);
-        let hints = &mut self.last_safe_sq;
-        config
-            .limits
-            .iter()
-            .enumerate()
-            .map(|(i, l)| {
-                let (Some(model), Some(&t_last)) = (config.thermal.get(i), temps.get(i)) else {
-                    return *l;
-                };
-                let i_held = held.get(i).copied().unwrap_or(0.0).abs();
-                let r = l.resistance_ohm;
-                let t = model.step(r, t_last, i_held, h);
-                let threshold = model.max_c - config.derate_band_k;
-                let max_current_a = largest_safe_current(
-                    model,
-                    r,
-                    t,
-                    i_held,
-                    (h, dt_s),
-                    threshold,
-                    l.max_current_a,
-                    hints[i],
-                );
-                hints[i] = (max_current_a > 0.0 && max_current_a < l.max_current_a)
-                    .then_some(max_current_a * max_current_a);
-                CoilLimits {
-                    max_current_a,
-                    ..*l
-                }
-            })
-            .collect()
+        let limit = |(i, (l, hint)): (usize, (&CoilLimits, &mut Option<f64>))| {
+            let (Some(model), Some(&t_last)) = (config.thermal.get(i), temps.get(i)) else {
+                return *l;
+            };
+            let i_held = held.get(i).copied().unwrap_or(0.0).abs();
+            let r = l.resistance_ohm;
+            let t = model.step(r, t_last, i_held, h);
+            let threshold = model.max_c - config.derate_band_k;
+            let max_current_a = largest_safe_current(
+                model,
+                r,
+                t,
+                i_held,
+                (h, dt_s),
+                threshold,
+                l.max_current_a,
+                *hint,
+            );
+            *hint = (max_current_a > 0.0 && max_current_a < l.max_current_a)
+                .then_some(max_current_a * max_current_a);
+            CoilLimits {
+                max_current_a,
+                ..*l
+            }
+        };
+        // Each coil's search is its own: a large array's go to both cores (fig8's 64 coils cost
+        // about what handing them over would, session 16).
+        if !parallel {
+            config
+                .limits
+                .iter()
+                .zip(self.last_safe_sq.iter_mut())
+                .enumerate()
+                .map(limit)
+                .collect()
+        } else {
+            config
+                .limits
+                .par_iter()
+                .zip(self.last_safe_sq.par_iter_mut())
+                .enumerate()
+                .map(limit)
+                .collect()
+        }
     }
 
     /// Commands `commanded_a` at `t_s` through the guard (or holds the last command, re-sent as a
@@ -374,6 +398,46 @@ mod tests {
         // From cold the full 1 A is allowed for a tick; hot, about the continuous limit of
         // the threshold temperature (0.595 A at 100 deg C; lower at 90).
         assert!(last < 0.6 && last > 0.4, "{last}");
+    }
+
+    /// On every core or on one, the limits and the hints they leave are the same bit for bit,
+    /// tick after tick, on an array where some coils run hot and some cool.
+    #[test]
+    fn the_limits_on_every_core_are_those_on_one() {
+        let rig = crate::build::coil_rig(&CoilSystemSpec::MicrocoilArray {
+            rows: 32,
+            cols: 32,
+            pitch_um: Some(500.0),
+            max_current_a: Some(1.0),
+        })
+        .unwrap();
+        let (dt, h) = (0.01, 0.005);
+        let mut one = HardwareLoop::new(&rig, 0.05).unwrap();
+        one.start(-h).unwrap();
+        let mut every = HardwareLoop::new(&rig, 0.05).unwrap();
+        every.start(-h).unwrap();
+        for tick in 0..20 {
+            let serial = one.next_tick_limits(dt, h, false);
+            let parallel = every.next_tick_limits(dt, h, true);
+            let bits = |l: &[CoilLimits]| -> Vec<u64> {
+                l.iter().map(|c| c.max_current_a.to_bits()).collect()
+            };
+            assert_eq!(bits(&serial), bits(&parallel), "tick {tick}");
+            assert_eq!(one.last_safe_sq, every.last_safe_sq, "tick {tick}");
+            // Each coil at its own fraction of its limit, none in step with another's.
+            let command: Vec<f64> = serial
+                .iter()
+                .enumerate()
+                .map(|(i, l)| l.max_current_a * ((i * 37) % 101) as f64 / 100.0)
+                .collect();
+            let t = f64::from(tick) * dt;
+            for s in 0..2 {
+                one.apply(t + f64::from(s) * h, &command).unwrap();
+                every.apply(t + f64::from(s) * h, &command).unwrap();
+            }
+        }
+        // The hot coils' searches started from their hints.
+        assert!(one.last_safe_sq.iter().filter(|h| h.is_some()).count() > 300);
     }
 
     /// Regression: a hint far below a limit that is itself below the full current (a cool,
