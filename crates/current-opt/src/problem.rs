@@ -1,7 +1,12 @@
 //! The one matrix builder every allocator shares: all robots' targeted rows stacked over one coil set.
 
 use magnav_core::{AllocError, AllocationRequest, CoilLimits, RowKind};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+
+/// Matrix entries (rows times coils) from which a request's rows are checked and copied on
+/// two threads (a 100-robot swarm's 300 x 1024; fig8's 9 x 64 stay on one).
+const PARALLEL_ENTRIES: usize = 65_536;
 
 /// All robots' constrained rows stacked into one dense problem, with the per-tick current box.
 ///
@@ -73,7 +78,6 @@ impl StackedProblem {
         }
         self.n_coils = n;
         self.n_robots = request.robots.len();
-        self.a.clear();
         self.d.clear();
         self.kinds.clear();
         self.robot_of_row.clear();
@@ -91,37 +95,73 @@ impl StackedProblem {
             self.previous_a.push(previous);
         }
 
-        for (k, robot) in request.robots.iter().enumerate() {
+        // Shapes and targets first, in request order, up to the first error; the rows' values
+        // (a swarm's 300 x 1024) are then checked and copied, on two threads when large. A
+        // non-finite row before that first error is still the error reported.
+        let mut rows: Vec<(usize, usize)> = Vec::new();
+        let mut first_error = None;
+        'robots: for (k, robot) in request.robots.iter().enumerate() {
             let act = &robot.actuation;
             if act.n_coils() != n {
-                return Err(shape(format!(
+                first_error = Some(shape(format!(
                     "robot {k}: actuation has {} coils, limits {n}",
                     act.n_coils()
                 )));
+                break;
             }
             for (t, &(kind, value)) in robot.targets.iter().enumerate() {
                 if !value.is_finite() {
-                    return Err(non_finite(format!("robot {k}: target {kind:?}")));
+                    first_error = Some(non_finite(format!("robot {k}: target {kind:?}")));
+                    break 'robots;
                 }
                 if robot.targets[..t].iter().any(|(other, _)| *other == kind) {
-                    return Err(shape(format!("robot {k}: target {kind:?} given twice")));
+                    first_error = Some(shape(format!("robot {k}: target {kind:?} given twice")));
+                    break 'robots;
                 }
-                let r = act
-                    .row_index(kind)
-                    .ok_or_else(|| shape(format!("robot {k}: target {kind:?} not in actuation")))?;
-                // Only the rows the problem uses are checked: a swarm's actuations carry rows
-                // (torques, the field's other components) no target asks for.
-                if !act.row_is_finite(r) {
-                    return Err(non_finite(format!("robot {k}: actuation row {kind:?}")));
-                }
-                let row = act.row(r);
-                self.a.extend_from_slice(row);
+                let Some(r) = act.row_index(kind) else {
+                    first_error = Some(shape(format!(
+                        "robot {k}: target {kind:?} not in actuation"
+                    )));
+                    break 'robots;
+                };
+                rows.push((k, r));
                 self.d.push(value);
                 self.kinds.push(kind);
                 self.robot_of_row.push(k);
             }
         }
-        Ok(())
+        // Only the rows the problem uses are checked: a swarm's actuations carry rows
+        // (torques, the field's other components) no target asks for.
+        let copy = |(dst, &(k, r)): (&mut [f64], &(usize, usize))| {
+            let act = &request.robots[k].actuation;
+            let finite = act.row_is_finite(r);
+            if finite {
+                dst.copy_from_slice(act.row(r));
+            }
+            finite
+        };
+        if self.a.len() != rows.len() * n {
+            self.a.clear();
+            self.a.resize(rows.len() * n, 0.0);
+        }
+        let first_bad = if n > 0 && rows.len() * n >= PARALLEL_ENTRIES {
+            self.a
+                .par_chunks_mut(n)
+                .zip(rows.par_iter())
+                .map(copy)
+                .position_first(|finite| !finite)
+        } else {
+            self.a
+                .chunks_mut(n.max(1))
+                .zip(&rows)
+                .map(copy)
+                .position(|finite| !finite)
+        };
+        if let Some(i) = first_bad {
+            let (k, kind) = (self.robot_of_row[i], self.kinds[i]);
+            return Err(non_finite(format!("robot {k}: actuation row {kind:?}")));
+        }
+        first_error.map_or(Ok(()), Err)
     }
 
     /// A problem from a dense matrix (one robot, force rows named by `kinds`), for benches and tests.
@@ -328,3 +368,86 @@ fn check_limits(l: usize, limits: &CoilLimits, previous: f64) -> Result<(), Allo
 }
 
 pub(crate) use crate::dense::dot;
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use magnav_core::{Actuation, RobotDemand};
+
+    /// `robots` robots on `coils` coils, each asking Fx, Fy, Fz of rows with distinct entries.
+    fn robots(robots: usize, coils: usize) -> Vec<RobotDemand> {
+        let kinds = vec![RowKind::ForceX, RowKind::ForceY, RowKind::ForceZ];
+        (0..robots)
+            .map(|k| {
+                let mut a = Actuation::zeros(kinds.clone(), coils);
+                for (r, kind) in kinds.iter().enumerate() {
+                    for i in 0..coils {
+                        a.set(*kind, i, ((k * 7 + r * 3 + i) % 11) as f64 * 1e-7);
+                    }
+                }
+                RobotDemand {
+                    actuation: a,
+                    targets: kinds.iter().map(|kind| (*kind, 1e-6)).collect(),
+                }
+            })
+            .collect()
+    }
+
+    fn fill(problem: &mut StackedProblem, robots: &[RobotDemand]) -> Result<(), AllocError> {
+        let n = robots[0].actuation.n_coils();
+        let limits = vec![CoilLimits::new(1.0, 2.0); n];
+        problem.fill_from_request(&AllocationRequest {
+            robots,
+            limits: &limits,
+            previous_a: &vec![0.0; n],
+            dt_s: 0.01,
+        })
+    }
+
+    fn message(e: AllocError) -> String {
+        let (AllocError::NonFinite { what } | AllocError::Shape { what }) = e;
+        what
+    }
+
+    /// On one thread (fig8's size) and on two (a swarm's), the rows are the robots' own, and
+    /// of several errors the one met first in request order is reported.
+    #[test]
+    fn a_request_s_rows_and_first_error_do_not_depend_on_its_size() {
+        for (count, coils) in [(3, 64), (100, 1024)] {
+            let good = robots(count, coils);
+            // A problem filled before, then refilled: its buffers are reused.
+            let mut problem = StackedProblem::default();
+            fill(&mut problem, &robots(count, coils)[..1]).unwrap();
+            fill(&mut problem, &good).unwrap();
+            for (row, (k, kind)) in problem.robot_of_row.iter().zip(&problem.kinds).enumerate() {
+                let want = good[*k]
+                    .actuation
+                    .row(good[*k].actuation.row_index(*kind).unwrap());
+                assert_eq!(&problem.a[row * coils..(row + 1) * coils], want);
+            }
+            assert_eq!(problem.a.len(), 3 * count * coils);
+
+            // A NaN row of robot 1 before a repeated target of robot 2, and the other way round.
+            let mut nan_first = good.clone();
+            nan_first[1]
+                .actuation
+                .set(RowKind::ForceY, coils - 1, f64::NAN);
+            nan_first[2].targets[2].0 = RowKind::ForceX;
+            let e = message(fill(&mut problem, &nan_first).unwrap_err());
+            assert_eq!(e, "robot 1: actuation row ForceY", "{count} robots");
+            let mut twice_first = good.clone();
+            twice_first[1].targets[1].0 = RowKind::ForceX;
+            twice_first[2]
+                .actuation
+                .set(RowKind::ForceX, 0, f64::INFINITY);
+            let e = message(fill(&mut problem, &twice_first).unwrap_err());
+            assert_eq!(e, "robot 1: target ForceX given twice", "{count} robots");
+            // Only the last robot's row: every earlier one is checked and passes.
+            let mut last = good.clone();
+            last[count - 1].actuation.set(RowKind::ForceZ, 5, f64::NAN);
+            let e = message(fill(&mut problem, &last).unwrap_err());
+            assert_eq!(e, format!("robot {}: actuation row ForceZ", count - 1));
+        }
+    }
+}
