@@ -231,13 +231,11 @@ impl ByCoil {
     pub(crate) fn column_dots(&self, v: &[f64], out: &mut [f64]) {
         let n = self.ptr.len().saturating_sub(1).min(out.len());
         let nnz = self.nnz();
-        if nnz < PARALLEL_DOT_NONZEROS {
-            self.column_dots_from(0, v, &mut out[..n]);
-            return;
-        }
+        let parallel = nnz >= PARALLEL_DOT_NONZEROS;
         let split = self.ptr[..=n].partition_point(|p| *p < nnz / 2).min(n);
         let (left, right) = out[..n].split_at_mut(split);
-        rayon::join(
+        both(
+            parallel,
             || self.column_dots_from(0, v, left),
             || self.column_dots_from(split, v, right),
         );

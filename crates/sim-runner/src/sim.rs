@@ -1032,21 +1032,16 @@ pub(crate) fn feed_forward_robot_robot(
         return;
     }
     let dipoles = RobotDipole::all(bodies);
-    let feed = |k: usize, demand: &mut RobotDemand| {
+    // A swarm's hundred robots feel 99 dipoles each: one robot per core, each sum as alone.
+    let Ok(known) = per_robot(demands.len(), |k| {
         let mut known = Vec3::ZERO;
         for (_, src) in dipoles.iter().enumerate().filter(|(j, _)| *j != k) {
             known += src.pull_on(&dipoles[k]).force_world_n;
         }
+        Ok::<_, std::convert::Infallible>(known)
+    });
+    for (demand, known) in demands.iter_mut().zip(known) {
         current_opt::subtract_feed_forward(demand, known);
-    };
-    // A swarm's hundred robots feel 99 dipoles each: one robot per core, each sum as alone.
-    if demands.len() < PARALLEL_ROBOTS {
-        demands.iter_mut().enumerate().for_each(|(k, d)| feed(k, d));
-    } else {
-        demands
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(k, d)| feed(k, d));
     }
 }
 
