@@ -158,14 +158,8 @@ fn source_b(
             // The filaments share one frame: transform the point once, sum the two scalars.
             let p = frame.coil_from_world(p_world);
             let r = (p.x * p.x + p.y * p.y).sqrt();
-            let (mut q, mut bz) = (0.0, 0.0);
-            for f in filaments {
-                let (fq, fbz) = f
-                    .field_parts(r, p.z)
-                    .ok_or_else(|| on_wire(coil, p_world))?;
-                q += fq;
-                bz += fbz;
-            }
+            let (q, bz) = Filament::sum_field_parts(filaments, r, p.z)
+                .ok_or_else(|| on_wire(coil, p_world))?;
             Ok(frame.vector_to_world(Vec3::new(p.x * q, p.y * q, bz)))
         }
         Source::Table(_, table, loose) => {

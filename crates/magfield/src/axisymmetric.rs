@@ -6,7 +6,7 @@
 
 use magnav_core::{Mat3, Vec3, units::MU0};
 
-use crate::elliptic::EllipticParts;
+use crate::elliptic::{EllipticParts, Lanes, field_only_lanes};
 
 /// Points closer than this many loop radii to the filament are on the wire.
 ///
@@ -129,6 +129,53 @@ impl Filament {
         Some((q, bz))
     }
 
+    /// Q and B_z per ampere of `filaments` at (r, z), summed in their order, or `None` when the
+    /// point is on one of their wires: the bits of adding [`Filament::field_parts`] one filament
+    /// at a time, with four filaments computed side by side (a spiral's ten turns at one node
+    /// are most of a column table's build).
+    #[inline]
+    pub(crate) fn sum_field_parts(filaments: &[Self], r: f64, z: f64) -> Option<(f64, f64)> {
+        let (mut q, mut bz) = (0.0, 0.0);
+        let mut groups = filaments.chunks_exact(4);
+        for group in &mut groups {
+            let (gq, gbz) = Self::field_parts_lanes(group, r, z)?;
+            for (fq, fbz) in gq.to_array().into_iter().zip(gbz.to_array()) {
+                q += fq;
+                bz += fbz;
+            }
+        }
+        for f in groups.remainder() {
+            let (fq, fbz) = f.field_parts(r, z)?;
+            q += fq;
+            bz += fbz;
+        }
+        Some((q, bz))
+    }
+
+    /// [`Filament::field_parts`] of four filaments (`group`) at one point, lane by lane the
+    /// scalar's operations.
+    #[inline]
+    fn field_parts_lanes(group: &[Self], r: f64, z: f64) -> Option<(Lanes, Lanes)> {
+        let lanes = |f: fn(&Self) -> f64| Lanes::new(std::array::from_fn(|l| f(&group[l])));
+        let big_r = lanes(|f| f.radius);
+        let (r, z) = (Lanes::splat(r), Lanes::splat(z));
+        let d_r = big_r - r;
+        let s_r = big_r + r;
+        let alpha2 = d_r * d_r + z * z;
+        if alpha2.simd_le(lanes(|f| f.wire_dist2)).any() {
+            return None;
+        }
+        let beta2 = s_r * s_r + z * z;
+        let inv_beta2 = Lanes::splat(1.0) / beta2;
+        let m = Lanes::splat(4.0) * big_r * r * inv_beta2;
+        let (e, d, f1) = field_only_lanes(m, alpha2 * inv_beta2);
+        let beta = beta2.sqrt();
+        let q = lanes(|f| f.kappa) * inv_beta2 * inv_beta2 / beta * z * f1;
+        let bz =
+            lanes(|f| f.bz_scale) / beta * (m * d + Lanes::splat(2.0) * big_r * d_r * e / alpha2);
+        Some((q, bz))
+    }
+
     /// Radius, m.
     pub(crate) fn radius(&self) -> f64 {
         self.radius
@@ -137,5 +184,87 @@ impl Filament {
     /// Turns (signed).
     pub(crate) fn turns(&self) -> f64 {
         self.turns
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Adding each filament's parts in turn, as the exact field did before it went in lanes.
+    fn one_at_a_time(filaments: &[Filament], r: f64, z: f64) -> Option<(f64, f64)> {
+        let (mut q, mut bz) = (0.0, 0.0);
+        for f in filaments {
+            let (fq, fbz) = f.field_parts(r, z)?;
+            q += fq;
+            bz += fbz;
+        }
+        Some((q, bz))
+    }
+
+    /// Filaments of radii `inner + pitch k` (k < count), turns alternating in sign.
+    fn spiral(inner: f64, pitch: f64, count: usize) -> Vec<Filament> {
+        (0..count)
+            .map(|k| {
+                Filament::new(
+                    inner + pitch * k as f64,
+                    if k % 3 == 2 { -2.0 } else { 1.0 },
+                )
+            })
+            .collect()
+    }
+
+    fn same_bits(a: Option<(f64, f64)>, b: Option<(f64, f64)>) -> bool {
+        match (a, b) {
+            (Some((aq, ab)), Some((bq, bb))) => {
+                aq.to_bits() == bq.to_bits() && ab.to_bits() == bb.to_bits()
+            }
+            (None, None) => true,
+            _ => false,
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2000))]
+
+        /// The lanes give the bits of one filament at a time: on the axis and far out (the
+        /// series branch), near the turns (long arithmetic-geometric means beside short ones in
+        /// the same group), for one to eleven filaments (whole groups and remainders).
+        #[test]
+        fn the_filaments_in_lanes_are_the_filaments_one_at_a_time(
+            count in 1usize..12,
+            inner in 5e-6..200e-6f64,
+            pitch in 1e-6..30e-6f64,
+            place in 0usize..3,
+            (x, y) in (0.0..1.0f64, -1.0..1.0f64),
+        ) {
+            let filaments = spiral(inner, pitch, count);
+            let (r, z) = match place {
+                // Anywhere from the axis to far out (mixed branches in one group), any height.
+                0 => (5e-3 * x, 2e-3 * y),
+                // On the axis.
+                1 => (0.0, 1e-3 * y),
+                // A hair from a turn, in or out of the plane: long means beside short ones.
+                _ => {
+                    let turn = filaments[((x * 12.0) as usize) % count].radius();
+                    (turn * (1.0 + 1e-6 * y), 1e-7 * turn * (x - 0.5))
+                }
+            };
+            let lanes = Filament::sum_field_parts(&filaments, r, z);
+            let serial = one_at_a_time(&filaments, r, z);
+            prop_assert!(same_bits(lanes, serial), "{lanes:?} against {serial:?} at r {r:e}, z {z:e}");
+        }
+    }
+
+    #[test]
+    fn a_point_on_any_wire_of_a_group_has_no_field() {
+        let filaments = spiral(24e-6, 14e-6, 10);
+        for f in &filaments {
+            assert_eq!(Filament::sum_field_parts(&filaments, f.radius(), 0.0), None);
+            assert_eq!(one_at_a_time(&filaments, f.radius(), 0.0), None);
+        }
+        let (q, bz) = Filament::sum_field_parts(&filaments, 0.0, 50e-6).expect("off the wires");
+        assert!(q.is_finite() && bz.is_finite() && bz != 0.0);
     }
 }

@@ -120,10 +120,143 @@ impl EllipticParts {
     }
 }
 
+/// Lanes of [`field_only_lanes`]: four parameters side by side.
+pub(crate) type Lanes = wide::f64x4;
+
+/// [`EllipticParts::field_only`] of four parameters at once, each lane bit for bit the scalar
+/// one: a lane takes the branch the scalar takes, and its arithmetic-geometric mean stops at the
+/// scalar's step while the other lanes go on. Square roots and divisions are most of a loop
+/// field's cost, and the SIMD units do two or four at once.
+#[inline]
+pub(crate) fn field_only_lanes(m: Lanes, m1: Lanes) -> (Lanes, Lanes, Lanes) {
+    let series = m.simd_lt(Lanes::splat(SERIES_BRANCH_M));
+    let horner_lanes = |coeffs: &[f64]| {
+        coeffs
+            .iter()
+            .rev()
+            .fold(Lanes::splat(0.0), |acc, c| acc * m + Lanes::splat(*c))
+    };
+    let any_series = series.any();
+    let (e_s, d_s, f1_s) = if any_series {
+        (
+            horner_lanes(&E_SERIES),
+            horner_lanes(&D_SERIES),
+            horner_lanes(&F1_SERIES),
+        )
+    } else {
+        (Lanes::splat(0.0), Lanes::splat(0.0), Lanes::splat(0.0))
+    };
+    if any_series && series.all() {
+        return (e_s, d_s, f1_s);
+    }
+    let (k, e) = agm_lanes(m, m1);
+    let two = Lanes::splat(2.0);
+    let d = (k - e) / m;
+    let f1 = ((two - m) * e - two * m1 * k) / (two * m1 * m * m);
+    (
+        series.select(e_s, e),
+        series.select(d_s, d),
+        series.select(f1_s, f1),
+    )
+}
+
+/// [`agm`] of four parameters: each lane's steps are the scalar's, and a lane that has
+/// converged keeps its values while the others go on.
+#[inline]
+fn agm_lanes(m: Lanes, m1: Lanes) -> (Lanes, Lanes) {
+    let (zero, half, one, two) = (
+        Lanes::splat(0.0),
+        Lanes::splat(0.5),
+        Lanes::splat(1.0),
+        Lanes::splat(2.0),
+    );
+    // A lane whose complement is not positive gets the scalar's (inf, 1) at the end.
+    let not_positive = m1.simd_le(zero);
+    let mut a = one;
+    let mut b = not_positive.select(zero, m1.sqrt());
+    let mut sum = half * m;
+    let mut weight = half;
+    let mut active = !not_positive;
+    let converged = Lanes::splat(1e-8);
+    for _ in 0..40 {
+        if !active.any() {
+            break;
+        }
+        let c = half * (a - b);
+        let a_next = half * (a + b);
+        let b_next = (a * b).sqrt();
+        let w_next = weight * two;
+        let s_next = sum + w_next * c * c;
+        // K and E read only a and the sum; a stopped lane's b and weight feed only its own
+        // later steps, which are discarded.
+        a = active.select(a_next, a);
+        sum = active.select(s_next, sum);
+        b = b_next;
+        weight = w_next;
+        active &= !c.abs().simd_le(converged * a_next);
+    }
+    let k = Lanes::splat(std::f64::consts::FRAC_PI_2) / a;
+    (
+        not_positive.select(Lanes::splat(f64::INFINITY), k),
+        not_positive.select(one, k * (one - sum)),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
+
+    /// Each lane is the scalar `field_only` bit for bit, with lanes that converge in different
+    /// numbers of steps side by side. A converged lane that went on stepping would differ in
+    /// the last bit for about one parameter in a thousand, so the sweep is long.
+    #[test]
+    fn the_lanes_are_the_scalar_parts_bit_for_bit() {
+        let bits = |x: f64| x.to_bits();
+        // A low-discrepancy sweep of 1 - m over 1e-16 .. 1 for the first lane; the others
+        // fixed at a short mean, the series branch, and the far end of the sweep.
+        let mut t = 0.0_f64;
+        for i in 0..40_000 {
+            t = (t + 0.618_033_988_749_894_9) % 1.0;
+            let m1_long = 10f64.powf(-16.0 * t);
+            let others = [
+                (0.5, 0.5),
+                (0.05, 0.95),
+                (
+                    1.0 - 10f64.powf(-16.0 * (1.0 - t)),
+                    10f64.powf(-16.0 * (1.0 - t)),
+                ),
+            ];
+            let (m2, m1_2) = others[i % 3];
+            let m = [1.0 - m1_long, m2, 0.3 * t, 0.99];
+            let m1 = [m1_long, m1_2, 1.0 - 0.3 * t, 0.01];
+            let (e, d, f1) = field_only_lanes(Lanes::new(m), Lanes::new(m1));
+            for l in 0..4 {
+                let (se, sd, sf1) = EllipticParts::field_only(m[l], m1[l]);
+                assert!(
+                    bits(e.to_array()[l]) == bits(se)
+                        && bits(d.to_array()[l]) == bits(sd)
+                        && bits(f1.to_array()[l]) == bits(sf1),
+                    "lane {l} at m = {}, 1 - m = {:e}",
+                    m[l],
+                    m1[l]
+                );
+            }
+        }
+        // The complement at zero: K diverges in that lane alone, as in the scalar.
+        let (e, _, _) = field_only_lanes(
+            Lanes::new([1.0, 0.5, 0.2, 0.7]),
+            Lanes::new([0.0, 0.5, 0.8, 0.3]),
+        );
+        assert_eq!(
+            bits(e.to_array()[0]),
+            bits(EllipticParts::field_only(1.0, 0.0).0)
+        );
+        assert_eq!(
+            bits(e.to_array()[3]),
+            bits(EllipticParts::field_only(0.7, 0.3).0)
+        );
+    }
 
     #[test]
     fn branches_agree_at_the_seam() {

@@ -249,13 +249,7 @@ fn pow2_floor(x: f64) -> f64 {
 /// The exact (Q, B_z) per ampere of `filaments` at (r, z), or `None` on a wire.
 #[inline]
 pub(crate) fn exact_parts(filaments: &[Filament], r: f64, z: f64) -> Option<(f64, f64)> {
-    let (mut q, mut bz) = (0.0, 0.0);
-    for f in filaments {
-        let (fq, fbz) = f.field_parts(r, z)?;
-        q += fq;
-        bz += fbz;
-    }
-    Some((q, bz))
+    Filament::sum_field_parts(filaments, r, z)
 }
 
 impl FieldTable {
