@@ -388,11 +388,23 @@ impl ColumnTable {
                 }
             }
         }
+        // The transforms' weights, computed once: [harmonic * m] as (cos, sin), and [k][j].
+        let dft: Vec<(f64, f64)> = (0..harmonics * N_PSI)
+            .map(|hm| {
+                let angle = TAU * hm as f64 / N_PSI as f64;
+                (angle.cos(), angle.sin())
+            })
+            .collect();
+        let dct: [[f64; NR]; NR] = std::array::from_fn(|k| {
+            std::array::from_fn(|j| {
+                (std::f64::consts::PI * (k as f64) * (j as f64 + 0.5) / NR as f64).cos()
+            })
+        });
         let fourier = |cell: usize, j: usize, s: &Series| -> f64 {
             let mut acc = 0.0;
             for m in 0..N_PSI {
-                let angle = TAU * (s.harmonic * m) as f64 / N_PSI as f64;
-                let w = if s.sine { angle.sin() } else { angle.cos() };
+                let (cos, sin) = dft[s.harmonic * m];
+                let w = if s.sine { sin } else { cos };
                 acc += w * samples[(cell * NR + j) * N_PSI + m][s.comp];
             }
             let norm = if s.harmonic == 0 || s.harmonic == N_PSI / 2 {
@@ -408,10 +420,8 @@ impl ColumnTable {
                 let values: [f64; NR] = std::array::from_fn(|j| fourier(cell, j, s));
                 for k in 0..NR {
                     let mut acc = 0.0;
-                    for (j, v) in values.iter().enumerate() {
-                        acc += v
-                            * (std::f64::consts::PI * (k as f64) * (j as f64 + 0.5) / NR as f64)
-                                .cos();
+                    for (v, w) in values.iter().zip(&dct[k]) {
+                        acc += v * w;
                     }
                     let norm = if k == 0 { 1.0 } else { 2.0 };
                     coefs_all[(cell * all.len() + si) * NR + k] = acc * norm / NR as f64;
