@@ -257,6 +257,14 @@ impl<D: CoilDriver> SafetyGuard<D> {
         &self.sent_a
     }
 
+    /// The currents the driver last reported, A (infinite where it reported a non-finite one).
+    /// Until the next command the temperature estimate integrates, per coil, the larger of
+    /// these and [`Self::sent_a`].
+    #[must_use]
+    pub fn measured_a(&self) -> &[f64] {
+        &self.measured_a
+    }
+
     /// The guard's coil temperature estimates, deg C (empty without thermal models).
     #[must_use]
     pub fn temperatures_c(&self) -> &[f64] {

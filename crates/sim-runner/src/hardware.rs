@@ -105,13 +105,21 @@ impl HardwareLoop {
         let h = substep_s.min(dt_s);
         let config = self.guard.config();
         let temps = self.guard.temperatures_c();
-        let held = self.guard.sent_a();
+        let (sent, measured) = (self.guard.sent_a(), self.guard.measured_a());
         self.last_safe_sq.resize(config.limits.len(), None);
         let limit = |(i, (l, hint)): (usize, (&CoilLimits, &mut Option<f64>))| {
             let (Some(model), Some(&t_last)) = (config.thermal.get(i), temps.get(i)) else {
                 return *l;
             };
-            let i_held = held.get(i).copied().unwrap_or(0.0).abs();
+            // What the guard heats the coil with until this tick's command: the larger of what
+            // it sent and what the driver last reported. With one substep a tick the report is
+            // the current of the tick before the sent one, and a limit on the sent one alone
+            // let the estimate pass the threshold and trip the guard
+            // (`regression_one_substep_a_tick_does_not_trip_the_guard`).
+            let i_held = [sent, measured]
+                .iter()
+                .map(|v| v.get(i).copied().unwrap_or(0.0).abs())
+                .fold(0.0, f64::max);
             let r = l.resistance_ohm;
             let t = model.step(r, t_last, i_held, h);
             let threshold = model.max_c - config.derate_band_k;
@@ -398,6 +406,50 @@ mod tests {
         // From cold the full 1 A is allowed for a tick; hot, about the continuous limit of
         // the threshold temperature (0.595 A at 100 deg C; lower at 90).
         assert!(last < 0.6 && last > 0.4, "{last}");
+    }
+
+    /// Regression (fig8 with `substeps: 1` tripped the guard at 0.54 s on every seed, and the
+    /// robots stood still for the rest of the run): with one substep a tick, the driver's report
+    /// at the guard's last update is the current of the tick before the one sent, and the guard
+    /// heats with the larger of the two until the next command. The limits assumed the sent
+    /// one. A coil switched on at its limit every other tick and off between then passed the
+    /// derating threshold.
+    #[test]
+    fn regression_one_substep_a_tick_does_not_trip_the_guard() {
+        let rig = array();
+        let mut hw = HardwareLoop::new(&rig, 0.05).unwrap();
+        let dt = 0.01;
+        hw.start(-dt).unwrap();
+        let mut on_ticks = 0;
+        for tick in 0..200 {
+            let limits = hw.limits_for_next_tick(dt, dt);
+            let on = tick % 2 == 0;
+            let command = [
+                if on { limits[0].max_current_a } else { 0.0 },
+                0.0,
+                0.0,
+                0.0,
+            ];
+            if on && command[0] > 0.6 {
+                on_ticks += 1;
+            }
+            hw.apply(f64::from(tick) * dt, &command).unwrap();
+            let events = hw.take_events();
+            assert!(
+                events.iter().all(|e| !matches!(
+                    e.kind,
+                    coilsys_hw::SafetyEventKind::Derated { .. }
+                        | coilsys_hw::SafetyEventKind::Clamped { .. }
+                        | coilsys_hw::SafetyEventKind::Tripped { .. }
+                )),
+                "tick {tick}: {events:?}"
+            );
+            assert!(hw.temperatures_c()[0] <= 90.0 + 1e-6, "tick {tick}");
+        }
+        // The coil is still driven hard: the guard heats it with the last on-current through
+        // the off tick after it, so the next on-tick's limit is small, and the one after that
+        // is 0.66 A again (a limit that gave up would give zeros).
+        assert!(on_ticks >= 45, "{on_ticks} ticks above 0.6 A");
     }
 
     /// On every core or on one, the limits and the hints they leave are the same bit for bit,
