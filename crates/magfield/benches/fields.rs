@@ -209,5 +209,33 @@ fn cutoff(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, loop_field, robot_actuation, cutoff);
+/// What a run's setup costs on an 8 x 8 array (fig8's): the field table, then the column table
+/// of the seed NdFeB cuboid at 275 um, sampled from face integrals of the exact spiral field
+/// (ten filaments a node) at 1e-9.
+fn table_builds(c: &mut Criterion) {
+    let radii: Vec<f64> = (0..10).map(|i| (150.0 - 14.0 * i as f64) * 1e-6).collect();
+    let set = CoilSet::spiral_array(8, 8, 500e-6, Vec3::ZERO, &radii).unwrap();
+    let hard = Material::Hard {
+        magnetization_body_a_per_m: Vec3::new(0.0, 0.0, -1.0e6),
+    };
+    let cuboid = Magnet::cuboid(Vec3::new(300e-6, 300e-6, 250e-6), hard).unwrap();
+    let domain = TableDomain::for_planar_robot(&set, &cuboid, 275e-6, 275e-6, 1e-3).unwrap();
+    let mut group = c.benchmark_group("setup_8x8");
+    group.sample_size(10);
+    group.bench_function("field_table", |b| {
+        b.iter(|| set.clone().with_field_tables(black_box(&domain)).unwrap())
+    });
+    let tabled = set.clone().with_field_tables(&domain).unwrap();
+    group.bench_function("column_table", |b| {
+        b.iter(|| {
+            tabled
+                .clone()
+                .with_column_tables(black_box(&cuboid), 275e-6, domain.rho_max_m)
+                .unwrap()
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, loop_field, robot_actuation, cutoff, table_builds);
 criterion_main!(benches);
