@@ -67,3 +67,17 @@ fn a_run_on_cached_tables_is_the_run_on_fresh_ones() {
         assert_eq!(a.y_m.to_bits(), b.y_m.to_bits());
     }
 }
+
+/// Regression: with one substep a tick the next tick's thermal limits ignored the driver's
+/// report, one tick old, that the guard heats with; the guard tripped at 0.54 s on every seed
+/// and the robots stood still for the rest of the run. Now one substep reaches every goal, and
+/// the guard never has to step in.
+#[test]
+fn regression_fig8_on_one_substep_a_tick_reaches_every_goal() {
+    let mut s = fig8();
+    s.rates.substeps = 1;
+    let run = common::clean_run(&s, 8, 1.0);
+    assert!(run.summary.robots.iter().all(|r| r.reached_goal));
+    let guard: Vec<_> = run.events.iter().filter(|e| e.kind == "guard").collect();
+    assert!(guard.is_empty(), "{guard:?}");
+}
