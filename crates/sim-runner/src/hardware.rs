@@ -371,6 +371,22 @@ mod tests {
         .unwrap()
     }
 
+    /// The guard neither derated, clamped nor tripped since the last call, and coil 0 is at or
+    /// below its derating threshold (90 deg C).
+    fn assert_guard_silent(hw: &mut HardwareLoop, tick: u32) {
+        let events = hw.take_events();
+        assert!(
+            events.iter().all(|e| !matches!(
+                e.kind,
+                coilsys_hw::SafetyEventKind::Derated { .. }
+                    | coilsys_hw::SafetyEventKind::Clamped { .. }
+                    | coilsys_hw::SafetyEventKind::Tripped { .. }
+            )),
+            "tick {tick}: {events:?}"
+        );
+        assert!(hw.temperatures_c()[0] <= 90.0 + 1e-6, "tick {tick}");
+    }
+
     /// Driving a coil at whatever the one-tick-ahead limit allows, tick after tick, never makes
     /// the guard derate or clamp, and the coil settles at its continuous limit.
     #[test]
@@ -391,17 +407,7 @@ mod tests {
                 flowing = hw.apply(t + f64::from(s) * h, &command).unwrap();
             }
             assert!(flowing[0].abs() <= 1.0 + 1e-12);
-            let events = hw.take_events();
-            assert!(
-                events.iter().all(|e| !matches!(
-                    e.kind,
-                    coilsys_hw::SafetyEventKind::Derated { .. }
-                        | coilsys_hw::SafetyEventKind::Clamped { .. }
-                        | coilsys_hw::SafetyEventKind::Tripped { .. }
-                )),
-                "tick {tick}: {events:?}"
-            );
-            assert!(hw.temperatures_c()[0] <= 90.0 + 1e-6, "tick {tick}");
+            assert_guard_silent(&mut hw, tick);
         }
         // From cold the full 1 A is allowed for a tick; hot, about the continuous limit of
         // the threshold temperature (0.595 A at 100 deg C; lower at 90).
@@ -434,17 +440,7 @@ mod tests {
                 on_ticks += 1;
             }
             hw.apply(f64::from(tick) * dt, &command).unwrap();
-            let events = hw.take_events();
-            assert!(
-                events.iter().all(|e| !matches!(
-                    e.kind,
-                    coilsys_hw::SafetyEventKind::Derated { .. }
-                        | coilsys_hw::SafetyEventKind::Clamped { .. }
-                        | coilsys_hw::SafetyEventKind::Tripped { .. }
-                )),
-                "tick {tick}: {events:?}"
-            );
-            assert!(hw.temperatures_c()[0] <= 90.0 + 1e-6, "tick {tick}");
+            assert_guard_silent(&mut hw, tick);
         }
         // The coil is still driven hard: the guard heats it with the last on-current through
         // the off tick after it, so the next on-tick's limit is small, and the one after that
