@@ -30,7 +30,7 @@ use std::sync::Arc;
 use crate::column_table::{ColumnTable, Radial};
 use crate::cutoff::{Extent, Triple, point_model, threshold};
 use crate::dipole::dipole_field;
-use crate::field_table::{FieldTable, SliceCache, exact_parts};
+use crate::field_table::{FieldTable, SliceCache};
 use crate::frame::CoilFrame;
 use crate::magnet::{Body, Magnet, MagnetPose};
 use crate::multipole::{FarParams, dipole_b};
@@ -167,7 +167,7 @@ fn source_b(
             let w = p.x * p.x + p.y * p.y;
             let (q, bz) = match table.lookup(w, p.z, loose) {
                 Some(parts) => parts,
-                None => exact_parts(table.filaments(), w.sqrt(), p.z)
+                None => Filament::sum_field_parts(table.filaments(), w.sqrt(), p.z)
                     .ok_or_else(|| on_wire(coil, p_world))?,
             };
             Ok(frame.vector_to_world(Vec3::new(p.x * q, p.y * q, bz)))
@@ -1051,7 +1051,7 @@ fn table_face<'a>(
     let (e0_coil, e1_coil) = (frame.vector_from_world(e0), frame.vector_from_world(e1));
     let (mut sum, mut sum_u, mut sum_v) = (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO);
     let exact = |n: Vec3, w: f64| {
-        exact_parts(table.filaments(), w.sqrt(), n.z)
+        Filament::sum_field_parts(table.filaments(), w.sqrt(), n.z)
             .ok_or_else(|| on_wire(coil, frame.center_world() + frame.vector_to_world(n)))
     };
     // A row along e1 at constant coil-frame height (a horizontal face over a z-facing coil) has

@@ -203,7 +203,7 @@ mod tests {
         Some((q, bz))
     }
 
-    /// Filaments of radii `inner + pitch k` (k < count), turns alternating in sign.
+    /// Filaments of radii `inner + pitch k` (k < count), every third of -2 turns, the others of 1.
     fn spiral(inner: f64, pitch: f64, count: usize) -> Vec<Filament> {
         (0..count)
             .map(|k| {

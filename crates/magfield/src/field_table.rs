@@ -246,12 +246,6 @@ fn pow2_floor(x: f64) -> f64 {
     f64::from_bits(x.to_bits() & 0xfff0_0000_0000_0000)
 }
 
-/// The exact (Q, B_z) per ampere of `filaments` at (r, z), or `None` on a wire.
-#[inline]
-pub(crate) fn exact_parts(filaments: &[Filament], r: f64, z: f64) -> Option<(f64, f64)> {
-    Filament::sum_field_parts(filaments, r, z)
-}
-
 impl FieldTable {
     /// Tabulates `filaments` (concentric, coplanar, at least one) over `domain`.
     pub(crate) fn build(filaments: &[Filament], domain: &TableDomain) -> Result<Self, FieldError> {
@@ -417,7 +411,7 @@ impl FieldTable {
         for (a, &z_t) in tz.iter().enumerate() {
             for (b, &w_t) in tw.iter().enumerate() {
                 let (w, z) = self.point(iw, iz, w_t, z_t);
-                let (q, bz) = exact_parts(&self.filaments, w.sqrt(), z)?;
+                let (q, bz) = Filament::sum_field_parts(&self.filaments, w.sqrt(), z)?;
                 values[0][a][b] = q;
                 values[1][a][b] = bz;
             }
@@ -447,7 +441,7 @@ impl FieldTable {
                 let w_t = (std::f64::consts::PI * n as f64 / NW as f64).cos();
                 let (w, z) = self.point(iw, iz, w_t, z_t);
                 let r = w.sqrt();
-                let (q, bz) = exact_parts(&self.filaments, r, z)?;
+                let (q, bz) = Filament::sum_field_parts(&self.filaments, r, z)?;
                 let (tq, tbz) = eval_coeffs(c, w_t, z_t);
                 err = err.max((r * (tq - q)).hypot(tbz - bz));
                 b_max = b_max.max((r * q).hypot(bz));
@@ -727,7 +721,7 @@ mod tests {
         ) {
             let t = seed_table();
             let w = rho * rho;
-            let (q, bz) = exact_parts(&seed(), rho, z).unwrap();
+            let (q, bz) = Filament::sum_field_parts(&seed(), rho, z).unwrap();
             let bound = t.error_bound(loose);
             // Cells left to the exact field decline; everywhere else the bound must hold.
             let Some((tq, tbz)) = t.lookup(w, z, loose) else {
