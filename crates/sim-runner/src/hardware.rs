@@ -488,6 +488,20 @@ mod tests {
         assert!(one.last_safe_sq.iter().filter(|h| h.is_some()).count() > 300);
     }
 
+    /// A driver that reported a non-finite current (the guard keeps it as infinite, and heats
+    /// with it) leaves the coil's temperature unknown: its limit is zero, with or without a
+    /// hint, never a NaN or the full current.
+    #[test]
+    fn a_coil_of_unknown_current_gets_no_current() {
+        let model = coilsys_hw::ThermalModel::copper(60.0, 5e-3 / 60.0, 20.0, 100.0);
+        let (r, h, dt) = (2.7, 0.005, 0.01);
+        let t = model.step(r, 40.0, f64::INFINITY, h);
+        for hint in [None, Some(0.25)] {
+            let limit = largest_safe_current(&model, r, t, f64::INFINITY, (h, dt), 90.0, 1.0, hint);
+            assert_eq!(limit, 0.0, "hint {hint:?}");
+        }
+    }
+
     /// Regression: a hint far below a limit that is itself below the full current (a cool,
     /// fast coil) probed upwards at a step capped at half the hint, forever (the proptest below
     /// hung on such a draw).
