@@ -21,7 +21,7 @@
 
 use magnav_core::{FieldError, FieldSample, Vec3, units::MU0};
 
-use crate::axisymmetric::{AxialParts, Filament};
+use crate::axisymmetric::Filament;
 use crate::circular_loop::on_wire;
 use crate::coil_set::CoilSet;
 use std::cell::Cell;
@@ -190,10 +190,8 @@ fn source_sample(
         Source::Filaments(filaments) => {
             let p = frame.coil_from_world(p_world);
             let r = (p.x * p.x + p.y * p.y).sqrt();
-            let mut sum = AxialParts::default();
-            for f in filaments {
-                sum.accumulate(&f.parts(r, p.z).ok_or_else(|| on_wire(coil, p_world))?);
-            }
+            let sum =
+                Filament::sum_parts(filaments, r, p.z).ok_or_else(|| on_wire(coil, p_world))?;
             let (b, grad) = sum.cartesian(p.x, p.y, r);
             let (b, grad) = frame.field_to_world(b, grad);
             Ok(FieldSample { b, grad })

@@ -6,7 +6,7 @@
 
 use magnav_core::{Mat3, Vec3, units::MU0};
 
-use crate::elliptic::{EllipticParts, Lanes, field_only_lanes};
+use crate::elliptic::{EllipticParts, Lanes, field_only_lanes, parts_lanes};
 
 /// Points closer than this many loop radii to the filament are on the wire.
 ///
@@ -138,7 +138,9 @@ impl Filament {
         let (mut q, mut bz) = (0.0, 0.0);
         let mut groups = filaments.chunks_exact(4);
         for group in &mut groups {
-            let (gq, gbz) = Self::field_parts_lanes(group, r, z)?;
+            let at = LanePoint::new(group, r, z)?;
+            let (e, d, f1) = field_only_lanes(at.m, at.m1);
+            let (gq, gbz) = (at.q_of_field_parts(f1), at.bz(e, d));
             for (fq, fbz) in gq.to_array().into_iter().zip(gbz.to_array()) {
                 q += fq;
                 bz += fbz;
@@ -152,28 +154,32 @@ impl Filament {
         Some((q, bz))
     }
 
-    /// [`Filament::field_parts`] of four filaments (`group`) at one point, lane by lane the
-    /// scalar's operations.
+    /// The four parts per ampere of `filaments` at (r, z), summed in their order, or `None` on
+    /// a wire: the bits of accumulating [`Filament::parts`] one filament at a time, four
+    /// filaments side by side as in [`Filament::sum_field_parts`].
     #[inline]
-    fn field_parts_lanes(group: &[Self], r: f64, z: f64) -> Option<(Lanes, Lanes)> {
-        let lanes = |f: fn(&Self) -> f64| Lanes::new(std::array::from_fn(|l| f(&group[l])));
-        let big_r = lanes(|f| f.radius);
-        let (r, z) = (Lanes::splat(r), Lanes::splat(z));
-        let d_r = big_r - r;
-        let s_r = big_r + r;
-        let alpha2 = d_r * d_r + z * z;
-        if alpha2.simd_le(lanes(|f| f.wire_dist2)).any() {
-            return None;
+    pub(crate) fn sum_parts(filaments: &[Self], r: f64, z: f64) -> Option<AxialParts> {
+        let mut sum = AxialParts::default();
+        let mut groups = filaments.chunks_exact(4);
+        for group in &mut groups {
+            let at = LanePoint::new(group, r, z)?;
+            let [e, d, f1, df1] = parts_lanes(at.m, at.m1);
+            let q = at.q_of_parts(f1).to_array();
+            let (q_r, s) = at.derivatives(f1, df1);
+            let (q_r, s, bz) = (q_r.to_array(), s.to_array(), at.bz(e, d).to_array());
+            for l in 0..4 {
+                sum.accumulate(&AxialParts {
+                    q: q[l],
+                    q_r: q_r[l],
+                    s: s[l],
+                    bz: bz[l],
+                });
+            }
         }
-        let beta2 = s_r * s_r + z * z;
-        let inv_beta2 = Lanes::splat(1.0) / beta2;
-        let m = Lanes::splat(4.0) * big_r * r * inv_beta2;
-        let (e, d, f1) = field_only_lanes(m, alpha2 * inv_beta2);
-        let beta = beta2.sqrt();
-        let q = lanes(|f| f.kappa) * inv_beta2 * inv_beta2 / beta * z * f1;
-        let bz =
-            lanes(|f| f.bz_scale) / beta * (m * d + Lanes::splat(2.0) * big_r * d_r * e / alpha2);
-        Some((q, bz))
+        for f in groups.remainder() {
+            sum.accumulate(&f.parts(r, z)?);
+        }
+        Some(sum)
     }
 
     /// Radius, m.
@@ -184,6 +190,93 @@ impl Filament {
     /// Turns (signed).
     pub(crate) fn turns(&self) -> f64 {
         self.turns
+    }
+}
+
+/// Four filaments seen from one point (r, z), lane by lane the scalar closed form's terms:
+/// [`Filament::parts`] and [`Filament::field_parts`] in SIMD lanes.
+struct LanePoint {
+    big_r: Lanes,
+    r: Lanes,
+    z: Lanes,
+    d_r: Lanes,
+    s_r: Lanes,
+    alpha2: Lanes,
+    inv_beta2: Lanes,
+    beta: Lanes,
+    m: Lanes,
+    m1: Lanes,
+    kappa: Lanes,
+    bz_scale: Lanes,
+}
+
+impl LanePoint {
+    /// The terms of `group` (four filaments) at (r, z), or `None` when the point is on a wire.
+    #[inline]
+    fn new(group: &[Filament], r: f64, z: f64) -> Option<Self> {
+        let lanes = |f: fn(&Filament) -> f64| Lanes::new(std::array::from_fn(|l| f(&group[l])));
+        let big_r = lanes(|f| f.radius);
+        let (r, z) = (Lanes::splat(r), Lanes::splat(z));
+        let d_r = big_r - r;
+        let s_r = big_r + r;
+        let alpha2 = d_r * d_r + z * z;
+        if alpha2.simd_le(lanes(|f| f.wire_dist2)).any() {
+            return None;
+        }
+        let beta2 = s_r * s_r + z * z;
+        let inv_beta2 = Lanes::splat(1.0) / beta2;
+        Some(Self {
+            big_r,
+            r,
+            z,
+            d_r,
+            s_r,
+            alpha2,
+            inv_beta2,
+            beta: beta2.sqrt(),
+            m: Lanes::splat(4.0) * big_r * r * inv_beta2,
+            m1: alpha2 * inv_beta2,
+            kappa: lanes(|f| f.kappa),
+            bz_scale: lanes(|f| f.bz_scale),
+        })
+    }
+
+    /// kappa / beta^5, as `parts` forms it.
+    #[inline]
+    fn k5(&self) -> Lanes {
+        self.kappa * (self.inv_beta2 * self.inv_beta2 / self.beta)
+    }
+
+    /// Q = B_r / r as `field_parts` forms it (its products grouped otherwise than `parts`').
+    #[inline]
+    fn q_of_field_parts(&self, f1: Lanes) -> Lanes {
+        self.kappa * self.inv_beta2 * self.inv_beta2 / self.beta * self.z * f1
+    }
+
+    /// Q = B_r / r as `parts` forms it: kappa / beta^5 times z F1.
+    #[inline]
+    fn q_of_parts(&self, f1: Lanes) -> Lanes {
+        self.k5() * self.z * f1
+    }
+
+    /// dQ/dr and S = dQ/dz.
+    #[inline]
+    fn derivatives(&self, f1: Lanes, df1: Lanes) -> (Lanes, Lanes) {
+        let (k5, z, ib2) = (self.k5(), self.z, self.inv_beta2);
+        let (four, five, two) = (Lanes::splat(4.0), Lanes::splat(5.0), Lanes::splat(2.0));
+        let z2 = z * z;
+        let s = k5 * (f1 - z2 * ib2 * (five * f1 + two * self.m * df1));
+        let dm_dr_scaled =
+            four * self.big_r * (self.big_r * self.big_r - self.r * self.r + z2) * ib2;
+        let q_r = k5 * z * ib2 * (dm_dr_scaled * df1 - five * self.s_r * f1);
+        (q_r, s)
+    }
+
+    /// B_z.
+    #[inline]
+    fn bz(&self, e: Lanes, d: Lanes) -> Lanes {
+        self.bz_scale / self.beta
+            * (self.m * d + Lanes::splat(2.0) * self.big_r * self.d_r * e / self.alpha2)
     }
 }
 
@@ -215,6 +308,15 @@ mod tests {
             .collect()
     }
 
+    /// Accumulating each filament's four parts in turn, as the gradient path did before.
+    fn all_parts_one_at_a_time(filaments: &[Filament], r: f64, z: f64) -> Option<[u64; 4]> {
+        let mut sum = AxialParts::default();
+        for f in filaments {
+            sum.accumulate(&f.parts(r, z)?);
+        }
+        Some([sum.q, sum.q_r, sum.s, sum.bz].map(f64::to_bits))
+    }
+
     fn same_bits(a: Option<(f64, f64)>, b: Option<(f64, f64)>) -> bool {
         match (a, b) {
             (Some((aq, ab)), Some((bq, bb))) => {
@@ -228,7 +330,8 @@ mod tests {
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(2000))]
 
-        /// The lanes give the bits of one filament at a time: on the axis and far out (the
+        /// The lanes give the bits of one filament at a time, for the field and for all four
+        /// parts (the gradient's too): on the axis and far out (the
         /// series branch), near the turns (long arithmetic-geometric means beside short ones in
         /// the same group), for one to eleven filaments (whole groups and remainders).
         #[test]
@@ -254,6 +357,10 @@ mod tests {
             let lanes = Filament::sum_field_parts(&filaments, r, z);
             let serial = one_at_a_time(&filaments, r, z);
             prop_assert!(same_bits(lanes, serial), "{lanes:?} against {serial:?} at r {r:e}, z {z:e}");
+            let all = Filament::sum_parts(&filaments, r, z)
+                .map(|p| [p.q, p.q_r, p.s, p.bz].map(f64::to_bits));
+            let all_serial = all_parts_one_at_a_time(&filaments, r, z);
+            prop_assert_eq!(all, all_serial, "all four parts at r {:e}, z {:e}", r, z);
         }
     }
 
@@ -263,6 +370,7 @@ mod tests {
         for f in &filaments {
             assert_eq!(Filament::sum_field_parts(&filaments, f.radius(), 0.0), None);
             assert_eq!(one_at_a_time(&filaments, f.radius(), 0.0), None);
+            assert_eq!(Filament::sum_parts(&filaments, f.radius(), 0.0), None);
         }
         let (q, bz) = Filament::sum_field_parts(&filaments, 0.0, 50e-6).expect("off the wires");
         assert!(q.is_finite() && bz.is_finite() && bz != 0.0);

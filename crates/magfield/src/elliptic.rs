@@ -120,7 +120,7 @@ impl EllipticParts {
     }
 }
 
-/// Lanes of [`field_only_lanes`]: four parameters side by side.
+/// Lanes of [`field_only_lanes`] and [`parts_lanes`]: four parameters side by side.
 pub(crate) type Lanes = wide::f64x4;
 
 /// [`EllipticParts::field_only`] of four parameters at once, each lane bit for bit the scalar
@@ -129,35 +129,65 @@ pub(crate) type Lanes = wide::f64x4;
 /// field's cost, and the SIMD units do two or four at once.
 #[inline]
 pub(crate) fn field_only_lanes(m: Lanes, m1: Lanes) -> (Lanes, Lanes, Lanes) {
-    let series = m.simd_lt(Lanes::splat(SERIES_BRANCH_M));
-    let horner_lanes = |coeffs: &[f64]| {
-        coeffs
-            .iter()
-            .rev()
-            .fold(Lanes::splat(0.0), |acc, c| acc * m + Lanes::splat(*c))
-    };
-    let any_series = series.any();
-    let (e_s, d_s, f1_s) = if any_series {
-        (
-            horner_lanes(&E_SERIES),
-            horner_lanes(&D_SERIES),
-            horner_lanes(&F1_SERIES),
-        )
+    let [e, d, f1] = by_branch(m, m1, [&E_SERIES, &D_SERIES, &F1_SERIES], |k, e| {
+        let (d, f1) = d_and_f1(m, m1, k, e);
+        [e, d, f1]
+    });
+    (e, d, f1)
+}
+
+/// [`EllipticParts::new`] of four parameters at once (E, D, F1, dF1/dm), each lane bit for bit
+/// the scalar one, as [`field_only_lanes`].
+#[inline]
+pub(crate) fn parts_lanes(m: Lanes, m1: Lanes) -> [Lanes; 4] {
+    by_branch(
+        m,
+        m1,
+        [&E_SERIES, &D_SERIES, &F1_SERIES, &DF1_SERIES],
+        |k, e| {
+            let (d, f1) = d_and_f1(m, m1, k, e);
+            let df1 = (Lanes::splat(0.75) * d + m * f1) / (m1 * m) - Lanes::splat(2.0) * f1 / m;
+            [e, d, f1, df1]
+        },
+    )
+}
+
+/// Each lane's series (below [`SERIES_BRANCH_M`]) or its closed forms from K and E, as the
+/// scalar branches choose; a branch no lane takes is not computed.
+#[inline]
+fn by_branch<const N: usize>(
+    m: Lanes,
+    m1: Lanes,
+    series: [&[f64]; N],
+    closed: impl Fn(Lanes, Lanes) -> [Lanes; N],
+) -> [Lanes; N] {
+    let in_series = m.simd_lt(Lanes::splat(SERIES_BRANCH_M));
+    let any_series = in_series.any();
+    let taylor: [Lanes; N] = if any_series {
+        std::array::from_fn(|i| {
+            series[i]
+                .iter()
+                .rev()
+                .fold(Lanes::splat(0.0), |acc, c| acc * m + Lanes::splat(*c))
+        })
     } else {
-        (Lanes::splat(0.0), Lanes::splat(0.0), Lanes::splat(0.0))
+        [Lanes::splat(0.0); N]
     };
-    if any_series && series.all() {
-        return (e_s, d_s, f1_s);
+    if any_series && in_series.all() {
+        return taylor;
     }
     let (k, e) = agm_lanes(m, m1);
+    let exact = closed(k, e);
+    std::array::from_fn(|i| in_series.select(taylor[i], exact[i]))
+}
+
+/// D = (K - E) / m and F1 from K and E, as [`EllipticParts::new`] forms them.
+#[inline]
+fn d_and_f1(m: Lanes, m1: Lanes, k: Lanes, e: Lanes) -> (Lanes, Lanes) {
     let two = Lanes::splat(2.0);
     let d = (k - e) / m;
     let f1 = ((two - m) * e - two * m1 * k) / (two * m1 * m * m);
-    (
-        series.select(e_s, e),
-        series.select(d_s, d),
-        series.select(f1_s, f1),
-    )
+    (d, f1)
 }
 
 /// [`agm`] of four parameters: each lane's steps are the scalar's, and a lane that has
@@ -207,7 +237,7 @@ mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
 
-    /// Each lane is the scalar `field_only` bit for bit, with lanes that converge in different
+    /// Each lane is the scalar `field_only` and `new` bit for bit, with lanes that converge in different
     /// numbers of steps side by side. A converged lane that went on stepping would differ in
     /// the last bit for about one parameter in a thousand, so the sweep is long.
     #[test]
@@ -231,6 +261,7 @@ mod tests {
             let m = [1.0 - m1_long, m2, 0.3 * t, 0.99];
             let m1 = [m1_long, m1_2, 1.0 - 0.3 * t, 0.01];
             let (e, d, f1) = field_only_lanes(Lanes::new(m), Lanes::new(m1));
+            let all = parts_lanes(Lanes::new(m), Lanes::new(m1)).map(|v| v.to_array());
             for l in 0..4 {
                 let (se, sd, sf1) = EllipticParts::field_only(m[l], m1[l]);
                 assert!(
@@ -238,6 +269,14 @@ mod tests {
                         && bits(d.to_array()[l]) == bits(sd)
                         && bits(f1.to_array()[l]) == bits(sf1),
                     "lane {l} at m = {}, 1 - m = {:e}",
+                    m[l],
+                    m1[l]
+                );
+                let p = EllipticParts::new(m[l], m1[l]);
+                assert_eq!(
+                    all.map(|v| bits(v[l])),
+                    [p.e, p.d, p.f1, p.df1].map(bits),
+                    "all parts, lane {l} at m = {}, 1 - m = {:e}",
                     m[l],
                     m1[l]
                 );

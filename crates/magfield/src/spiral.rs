@@ -3,7 +3,7 @@
 use magnav_core::{FieldError, FieldSample, Vec3};
 use serde::{Deserialize, Serialize};
 
-use crate::axisymmetric::{AxialParts, Filament};
+use crate::axisymmetric::Filament;
 use crate::circular_loop::{non_finite_point, on_wire};
 use crate::frame::CoilFrame;
 use crate::multipole::Multipole;
@@ -186,11 +186,8 @@ impl PlanarSpiral {
         let p = self.frame.coil_from_world(p_world);
         let r = (p.x * p.x + p.y * p.y).sqrt();
         // The filaments share the frame: sum the four axisymmetric scalars, convert once.
-        let mut sum = AxialParts::default();
-        for f in &self.filaments {
-            let parts = f.parts(r, p.z).ok_or_else(|| on_wire(coil, p_world))?;
-            sum.accumulate(&parts);
-        }
+        let sum =
+            Filament::sum_parts(&self.filaments, r, p.z).ok_or_else(|| on_wire(coil, p_world))?;
         let (b, grad) = sum.cartesian(p.x, p.y, r);
         let (b, grad) = self.frame.field_to_world(b, grad);
         Ok(FieldSample { b, grad })
