@@ -285,15 +285,16 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    /// Adding each filament's parts in turn, as the exact field did before it went in lanes.
-    fn one_at_a_time(filaments: &[Filament], r: f64, z: f64) -> Option<(f64, f64)> {
-        let (mut q, mut bz) = (0.0, 0.0);
+    /// The bits of Q and B_z from adding each filament's in turn, as the exact field did before
+    /// it went in lanes.
+    fn one_at_a_time(filaments: &[Filament], r: f64, z: f64) -> Option<[u64; 2]> {
+        let (mut q, mut bz) = (0.0_f64, 0.0_f64);
         for f in filaments {
             let (fq, fbz) = f.field_parts(r, z)?;
             q += fq;
             bz += fbz;
         }
-        Some((q, bz))
+        Some([q.to_bits(), bz.to_bits()])
     }
 
     /// Filaments of radii `inner + pitch k` (k < count), every third of -2 turns, the others of 1.
@@ -315,16 +316,6 @@ mod tests {
             sum.accumulate(&f.parts(r, z)?);
         }
         Some([sum.q, sum.q_r, sum.s, sum.bz].map(f64::to_bits))
-    }
-
-    fn same_bits(a: Option<(f64, f64)>, b: Option<(f64, f64)>) -> bool {
-        match (a, b) {
-            (Some((aq, ab)), Some((bq, bb))) => {
-                aq.to_bits() == bq.to_bits() && ab.to_bits() == bb.to_bits()
-            }
-            (None, None) => true,
-            _ => false,
-        }
     }
 
     proptest! {
@@ -354,9 +345,10 @@ mod tests {
                     (turn * (1.0 + 1e-6 * y), 1e-7 * turn * (x - 0.5))
                 }
             };
-            let lanes = Filament::sum_field_parts(&filaments, r, z);
+            let lanes = Filament::sum_field_parts(&filaments, r, z)
+                .map(|(q, bz)| [q.to_bits(), bz.to_bits()]);
             let serial = one_at_a_time(&filaments, r, z);
-            prop_assert!(same_bits(lanes, serial), "{lanes:?} against {serial:?} at r {r:e}, z {z:e}");
+            prop_assert_eq!(lanes, serial, "the field at r {:e}, z {:e}", r, z);
             let all = Filament::sum_parts(&filaments, r, z)
                 .map(|p| [p.q, p.q_r, p.s, p.bz].map(f64::to_bits));
             let all_serial = all_parts_one_at_a_time(&filaments, r, z);
