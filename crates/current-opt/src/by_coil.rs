@@ -266,8 +266,8 @@ impl ByCoil {
     /// Adds `sum_(i, w) w a_i a_i^T` over `terms`, in their order, to the lower triangle of the
     /// row-major `m x m` matrix `gram`.
     ///
-    /// From [`PARALLEL_GRAM_ROWS`] rows the matrix's rows are split in two at `m / sqrt 2`
-    /// (about half of a lower triangle's entries on either side) and each part is written on
+    /// From [`PARALLEL_GRAM_ROWS`] rows the matrix's rows are split in two at `m / sqrt 2`,
+    /// rounded down to a whole triple (about half of a lower triangle's entries on either side) and each part is written on
     /// its own rayon worker. Every entry still gets its terms in the order of `terms`, so the
     /// sum is the serial one bit for bit.
     pub(crate) fn add_outers(&self, terms: &[(usize, f64)], gram: &mut [f64], m: usize) {
@@ -277,7 +277,8 @@ impl ByCoil {
             }
             return;
         }
-        let split = (m as f64 * std::f64::consts::FRAC_1_SQRT_2) as usize;
+        // Cut between triples, so that both parts can go tile by tile.
+        let split = (m as f64 * std::f64::consts::FRAC_1_SQRT_2) as usize / 3 * 3;
         let (upper, lower) = gram.split_at_mut(split * m);
         rayon::join(
             || {
@@ -295,6 +296,11 @@ impl ByCoil {
 
     /// The rows `a` in `span` of `w a_i a_i^T`'s lower triangle, added to `part`, the rows
     /// `span` of a row-major `m x m` matrix.
+    ///
+    /// A column whose rows are whole robots' force triples (`3t, 3t + 1, 3t + 2`, as every
+    /// column of a swarm's pruned force rows is) goes 3 x 3 tile by tile
+    /// ([`add_outer_triples`]); any other column, or a span that cuts a triple, entry by
+    /// entry. Each entry gets the same product either way.
     #[inline]
     fn add_outer_rows(
         &self,
@@ -305,16 +311,91 @@ impl ByCoil {
         span: std::ops::Range<usize>,
     ) {
         let (rows, vals) = self.column(i);
-        // Each coil's rows ascend: those in the span are one run of them.
-        let first = rows.partition_point(|a| *a < span.start);
-        let last = rows.partition_point(|a| *a < span.end);
-        for k in first..last {
-            let (a, ca) = (rows[k], vals[k] * w);
-            let out = &mut part[(a - span.start) * m..(a - span.start) * m + a + 1];
-            for (&b, &vb) in rows[..=k].iter().zip(&vals[..=k]) {
-                out[b] += ca * vb;
+        let cut_between_triples =
+            span.start.is_multiple_of(3) && (span.end.is_multiple_of(3) || span.end == m);
+        if cut_between_triples && in_triples(rows) {
+            add_outer_triples(rows, vals, w, part, m, span);
+        } else {
+            add_outer_entries(rows, vals, w, part, m, span);
+        }
+    }
+}
+
+/// [`ByCoil::add_outer_rows`] entry by entry, for any column and span.
+#[inline]
+fn add_outer_entries(
+    rows: &[usize],
+    vals: &[f64],
+    w: f64,
+    part: &mut [f64],
+    m: usize,
+    span: std::ops::Range<usize>,
+) {
+    // Each coil's rows ascend: those in the span are one run of them.
+    let first = rows.partition_point(|a| *a < span.start);
+    let last = rows.partition_point(|a| *a < span.end);
+    for k in first..last {
+        let (a, ca) = (rows[k], vals[k] * w);
+        let out = &mut part[(a - span.start) * m..(a - span.start) * m + a + 1];
+        for (&b, &vb) in rows[..=k].iter().zip(&vals[..=k]) {
+            out[b] += ca * vb;
+        }
+    }
+}
+
+/// Whether `rows` (ascending) are whole aligned triples `3t, 3t + 1, 3t + 2`.
+#[inline]
+fn in_triples(rows: &[usize]) -> bool {
+    let (triples, rest) = rows.as_chunks::<3>();
+    rest.is_empty()
+        && triples
+            .iter()
+            .all(|t| t[0].is_multiple_of(3) && t[1] == t[0] + 1 && t[2] == t[0] + 2)
+}
+
+/// [`ByCoil::add_outer_rows`] for a column of whole triples ([`in_triples`]) and a span that
+/// starts and ends between triples (or at the last row): the tile of triples `p >= q` gets `(w u_p) u_q^T` (its lower triangle on the
+/// diagonal), nine entries of three rows from two loads of three values, where the entry by
+/// entry loop loads a row index and a value per product. The products are the same, `(a_ri w)
+/// a_si`, and each entry is added its one product of this column, so the matrix is the same
+/// bit for bit. A swarm's full Newton matrix (56 rows per coil, 2.1 million products) took
+/// 1.5 ms entry by entry on two threads.
+#[inline]
+fn add_outer_triples(
+    rows: &[usize],
+    vals: &[f64],
+    w: f64,
+    part: &mut [f64],
+    m: usize,
+    span: std::ops::Range<usize>,
+) {
+    let (firsts, _) = rows.as_chunks::<3>();
+    let (values, _) = vals.as_chunks::<3>();
+    // A triple lies in the span exactly when its first row does (the span is cut between them).
+    let first = firsts.partition_point(|t| t[0] < span.start);
+    let last = firsts.partition_point(|t| t[0] < span.end);
+    for p in first..last {
+        let a = firsts[p][0];
+        let u = values[p];
+        let ca = [u[0] * w, u[1] * w, u[2] * w];
+        let base = (a - span.start) * m;
+        let (r0, rest) = part[base..].split_at_mut(m);
+        let (r1, r2) = rest.split_at_mut(m);
+        for (t, v) in firsts[..p].iter().zip(&values[..p]) {
+            let b = t[0];
+            for (row, c) in [&mut *r0, &mut *r1, &mut *r2].into_iter().zip(ca) {
+                let out = &mut row[b..b + 3];
+                out[0] += c * v[0];
+                out[1] += c * v[1];
+                out[2] += c * v[2];
             }
         }
+        r0[a] += ca[0] * u[0];
+        r1[a] += ca[1] * u[0];
+        r1[a + 1] += ca[1] * u[1];
+        r2[a] += ca[2] * u[0];
+        r2[a + 1] += ca[2] * u[1];
+        r2[a + 2] += ca[2] * u[2];
     }
 }
 
@@ -441,6 +522,73 @@ mod tests {
                 split.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
                 "{m} rows"
             );
+        }
+    }
+
+    /// A seeded `m x n` matrix whose columns hold whole force triples (rows `3t..3t + 3`, every
+    /// third triple kept), but for the columns `i % 5 == 0`: one entry of a kept triple zeroed.
+    fn triples_matrix(m: usize, n: usize, seed: u64) -> Vec<f64> {
+        let mut a = sparse_matrix(m, n, seed);
+        for r in 0..m {
+            for i in 0..n {
+                let t = r / 3;
+                let kept = (t + i) % 3 == 0 && 3 * t + 3 <= m;
+                let broken = i % 5 == 0 && r == 3 * t + 1;
+                a[r * n + i] = if kept && !broken {
+                    0.25 + (r * n + i) as f64 * 1e-3 * if (r + i) % 2 == 0 { 1.0 } else { -1.0 }
+                } else {
+                    0.0
+                };
+            }
+        }
+        a
+    }
+
+    /// Tile by tile, a column of whole triples adds to every entry the product the entry by entry
+    /// loop adds, bit for bit; a column with a partial triple, or a span that starts inside a
+    /// triple, goes entry by entry; and split on two threads, the sum is the serial one.
+    #[test]
+    fn a_column_of_whole_triples_adds_the_products_of_the_entry_by_entry_loop() {
+        for (m, n) in [(30, 40), (31, 40), (300, 120)] {
+            let a = triples_matrix(m, n, 7);
+            let mut by = ByCoil::default();
+            by.build(&a, m, n, &vec![0.0; m]);
+            let whole = (0..n).filter(|i| in_triples(by.column(*i).0)).count();
+            assert!(
+                whole > n / 2 && whole < n,
+                "{whole} of {n} columns in whole triples"
+            );
+            let terms: Vec<(usize, f64)> = (0..n)
+                .map(|i| (i, if i % 4 == 0 { -0.75 } else { 0.5 + i as f64 }))
+                .collect();
+            let middle = m / 6 * 3;
+            // Spans cut between triples, and cut inside one at either end.
+            for span in [0..m, 1..m, 3..m, 0..middle + 1, 3..middle] {
+                let mut entries = vec![0.0; m * m];
+                let mut tiles = vec![0.0; m * m];
+                for &(i, w) in &terms {
+                    let (rows, vals) = by.column(i);
+                    let part = &mut entries[span.start * m..span.end * m];
+                    add_outer_entries(rows, vals, w, part, m, span.clone());
+                    let part = &mut tiles[span.start * m..span.end * m];
+                    by.add_outer_rows(i, w, part, m, span.clone());
+                }
+                assert!(entries.iter().any(|v| *v != 0.0));
+                assert_eq!(
+                    entries.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    tiles.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    "{m} rows, span {span:?}"
+                );
+                if span == (0..m) {
+                    let mut split = vec![0.0; m * m];
+                    by.add_outers(&terms, &mut split, m);
+                    assert_eq!(
+                        entries.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                        split.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                        "{m} rows on two threads"
+                    );
+                }
+            }
         }
     }
 
