@@ -6,6 +6,8 @@
 //! (`A^T lambda`, `A x`, the Newton matrix `sum_i w_i a_i a_i^T`) cost the nonzeros instead of
 //! `m n`: the same sums over the same terms, only without the zeros.
 
+use crate::row_nonzeros::RowNonzeros;
+
 /// The entries of a row-major `m x n` matrix above per-row floors, by column: column i's rows
 /// are `row[ptr[i]..ptr[i + 1]]` (ascending) with values `val[..]` alike.
 #[derive(Debug, Clone, Default)]
@@ -59,74 +61,44 @@ impl ByCoil {
         true
     }
 
-    /// Rebuilds from every nonzero of the row-major `a` (`m x n`) and of the columns past it,
-    /// each entry divided by its row's `scale`: `width - n` more columns whose entries
+    /// Rebuilds from the nonzeros of a matrix read by row (`rows`, `m x n`) and of the columns
+    /// past it, each entry divided by its row's `scale`: `width - n` more columns whose entries
     /// `extra` lists as `(column, row, value)`, sorted by column, then row. The matrix
     /// [`Self::build`] would get from the `m x width` matrix of those entries, row-normalised,
-    /// without that matrix being written. False after the counting pass when more than
-    /// `max_entries` entries would be kept (the structure must not be used then).
-    ///
-    /// From [`PARALLEL_BUILD_ENTRIES`] dense entries the coils are split in two halves, each
-    /// counted and written on its own rayon worker: a coil's entries still come row by row, so
-    /// the columns are those of one thread, entry for entry.
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn build_scaled(
+    /// without that matrix being written or the dense one read again. False after the
+    /// counting pass when more than `max_entries` entries would be kept (the structure must not
+    /// be used then).
+    pub(crate) fn build_scaled_from_rows(
         &mut self,
-        a: &[f64],
-        m: usize,
-        n: usize,
+        rows: &RowNonzeros,
         width: usize,
         extra: &[(usize, usize, f64)],
         scale: &[f64],
         max_entries: usize,
     ) -> bool {
-        let split = if m * n >= PARALLEL_BUILD_ENTRIES {
-            n / 2
-        } else {
-            0
-        };
-        let dense = Dense { a, m, n, scale };
         self.ptr.clear();
         self.ptr.resize(width + 1, 0);
-        let (head, tail) = self.ptr[1..=n].split_at_mut(split);
-        both(
-            split > 0,
-            || dense.count(0, head),
-            || dense.count(split, tail),
-        );
+        for r in 0..rows.rows() {
+            for c in rows.row(r).0 {
+                self.ptr[c + 1] += 1;
+            }
+        }
         for &(c, _, v) in extra {
             self.ptr[c + 1] += usize::from(v.abs() > 0.0);
         }
         if !self.reserve_counted(width, max_entries) {
             return false;
         }
-        // The first half's entries come first: its coils' places are below `first`.
-        let first = self.ptr[split];
-        let (next_head, next_tail) = self.next.split_at_mut(split);
-        let (row_head, row_tail) = self.row.split_at_mut(first);
-        let (val_head, val_tail) = self.val.split_at_mut(first);
-        let mut head = Placing {
-            next: next_head,
-            row: row_head,
-            val: val_head,
-            from: 0,
-            base: 0,
-        };
-        let mut tail = Placing {
-            next: next_tail,
-            row: row_tail,
-            val: val_tail,
-            from: split,
-            base: first,
-        };
-        both(
-            split > 0,
-            || dense.place(0..split, &mut head),
-            || dense.place(split..n, &mut tail),
-        );
+        let mut out = self.placing();
+        for (r, s) in scale.iter().enumerate().take(rows.rows()) {
+            let (cols, vals) = rows.row(r);
+            for (c, v) in cols.iter().zip(vals) {
+                out.place(*c, r, v / s);
+            }
+        }
         for &(c, r, v) in extra {
             if v.abs() > 0.0 {
-                tail.place(c, r, v / scale[r]);
+                out.place(c, r, v / scale[r]);
             }
         }
         true
@@ -158,8 +130,6 @@ impl ByCoil {
             next: &mut self.next,
             row: &mut self.row,
             val: &mut self.val,
-            from: 0,
-            base: 0,
         }
     }
 
@@ -399,58 +369,22 @@ fn add_outer_triples(
     }
 }
 
-/// Where [`ByCoil::reserve_counted`]'s entries go ([`ByCoil::placing`]): the columns from
-/// `from` on, whose places start at `base` (a part of the whole, for one thread).
+/// Where [`ByCoil::reserve_counted`]'s entries go ([`ByCoil::placing`]).
 struct Placing<'a> {
     next: &'a mut [usize],
     row: &'a mut [usize],
     val: &'a mut [f64],
-    from: usize,
-    base: usize,
 }
 
 impl Placing<'_> {
     /// Writes the entry `v` of row `r` at column `i`'s next place (rows come in ascending order).
     #[inline]
     fn place(&mut self, i: usize, r: usize, v: f64) {
-        let next = &mut self.next[i - self.from];
-        let at = *next - self.base;
+        let next = &mut self.next[i];
+        let at = *next;
         self.row[at] = r;
         self.val[at] = v;
         *next += 1;
-    }
-}
-
-/// A row-major `m x n` matrix whose rows are divided by `scale` ([`ByCoil::build_scaled`]).
-#[derive(Clone, Copy)]
-struct Dense<'a> {
-    a: &'a [f64],
-    m: usize,
-    n: usize,
-    scale: &'a [f64],
-}
-
-impl Dense<'_> {
-    /// Adds the nonzeros of the columns `from..from + counts.len()` to `counts`.
-    fn count(&self, from: usize, counts: &mut [usize]) {
-        for r in 0..self.m {
-            let row = &self.a[r * self.n + from..r * self.n + from + counts.len()];
-            for (count, v) in counts.iter_mut().zip(row) {
-                *count += usize::from(v.abs() > 0.0);
-            }
-        }
-    }
-
-    /// Writes the scaled nonzeros of the columns `cols`, row by row.
-    fn place(&self, cols: std::ops::Range<usize>, out: &mut Placing<'_>) {
-        for r in 0..self.m {
-            let row = &self.a[r * self.n + cols.start..r * self.n + cols.end];
-            for (i, v) in (cols.start..).zip(row) {
-                if v.abs() > 0.0 {
-                    out.place(i, r, v / self.scale[r]);
-                }
-            }
-        }
     }
 }
 
@@ -464,8 +398,8 @@ fn both(parallel: bool, a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
     }
 }
 
-/// Dense entries (rows times coils) from which [`ByCoil::build_scaled`] counts and writes on
-/// two threads (a 100-robot swarm's 300 x 1024; a 16-robot swarm's 48 x 256 stay on one).
+/// Dense entries (rows times coils) from which [`RowNonzeros::build`] reads on two threads (a
+/// 100-robot swarm's 300 x 1024; a 16-robot swarm's 48 x 256 stay on one).
 pub(crate) const PARALLEL_BUILD_ENTRIES: usize = 65_536;
 
 /// Entries from which [`ByCoil::column_dots`] sums on two threads (a 100-robot swarm's
@@ -596,7 +530,7 @@ mod tests {
     /// matrix with each row divided by its scale, entry for entry.
     #[test]
     fn scaled_columns_are_those_of_the_assembled_matrix() {
-        // One thread, and two (from `PARALLEL_BUILD_ENTRIES`).
+        // Rows read on one thread, and on two (from `PARALLEL_BUILD_ENTRIES`).
         for (m, n, width) in [(30, 50, 55), (64, 1100, 1110)] {
             scaled_columns_match(m, n, width);
         }
@@ -623,13 +557,15 @@ mod tests {
         }
         let mut want = ByCoil::default();
         want.build(&assembled, m, width, &vec![0.0; m]);
+        let mut rows = RowNonzeros::default();
+        rows.build(&a, m, n);
         let mut got = ByCoil::default();
-        assert!(got.build_scaled(&a, m, n, width, &extra, &scale, usize::MAX));
+        assert!(got.build_scaled_from_rows(&rows, width, &extra, &scale, usize::MAX));
         assert_eq!(
             (&got.ptr, &got.row, &got.val),
             (&want.ptr, &want.row, &want.val)
         );
-        assert!(!got.build_scaled(&a, m, n, width, &extra, &scale, want.nnz() - 1));
+        assert!(!got.build_scaled_from_rows(&rows, width, &extra, &scale, want.nnz() - 1));
     }
 
     /// Split in two (from `PARALLEL_DOT_NONZEROS` entries) or not, every column's dot is

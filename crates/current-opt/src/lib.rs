@@ -67,6 +67,7 @@ mod problem;
 mod regularised;
 mod report;
 mod robot_scales;
+mod row_nonzeros;
 mod sparse_l1;
 
 pub use config::{ConfigError, RowWeights};

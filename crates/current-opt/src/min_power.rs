@@ -7,6 +7,7 @@ use crate::dense::{axpy, box_support, dot};
 use crate::dual_newton::{DualNewton, KernelProblem, KernelStatus};
 use crate::problem::{StackedProblem, push_normalised_row};
 use crate::report::{AllocationReport, allocation_of, report_of};
+use crate::row_nonzeros::RowNonzeros;
 
 /// What an exact allocator returns when no admissible currents meet the demand.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -41,6 +42,8 @@ pub(crate) struct MinPowerCore {
     /// The linear term `c` of the objective `1/2 sum R x^2 - c.x` of [`Self::solve_scaled`]
     /// (empty: zero, plain min power).
     pub(crate) linear: Vec<f64>,
+    /// The nonzeros of the last problem read ([`Self::read_nonzeros`]).
+    pub(crate) rows: RowNonzeros,
     pub(crate) kernel: DualNewton,
 }
 
@@ -58,16 +61,29 @@ impl MinPowerCore {
     /// into the kernel where products by coil pay ([`Self::prepare_by_coil`]), else dense.
     pub(crate) fn prepare(&mut self, problem: &StackedProblem) {
         let (m, n) = (problem.n_rows(), problem.n_coils);
-        if !self.prepare_by_coil(&problem.a, m, n, n, &[], &problem.d) {
+        if !(self.read_nonzeros(problem) && self.prepare_by_coil(m, n, &[], &problem.d)) {
             problem.normalised_into(&mut self.scale, &mut self.a_n, &mut self.d_n);
             self.zeros.clear();
             self.zeros.resize(n, 0.0);
         }
     }
 
-    /// Prepares the `m x width` problem whose first `n` columns are the row-major `a` (`m x n`)
-    /// and whose further columns have the entries `extra` (`(column, row, value)`, sorted by
-    /// column, then row), with the targets `d`, where products by coil pay: each nonzero is
+    /// Reads the nonzeros of `problem`'s matrix by row, in one pass ([`RowNonzeros`]), where
+    /// products by coil may pay; false (nothing read) for fig8's nine rows and every other
+    /// small problem.
+    pub(crate) fn read_nonzeros(&mut self, problem: &StackedProblem) -> bool {
+        let (m, n) = (problem.n_rows(), problem.n_coils);
+        if !self.kernel.takes_nonzeros(m) {
+            return false;
+        }
+        self.rows.build(&problem.a, m, n);
+        true
+    }
+
+    /// Prepares the `m x width` problem whose first columns are those of the problem last read
+    /// by [`Self::read_nonzeros`] (which must have returned true) and whose further columns
+    /// have the entries `extra` (`(column, row, value)`, sorted by column, then row), with the
+    /// targets `d`, where products by coil pay: each nonzero is
     /// normalised into the kernel's columns ([`DualNewton::give_nonzeros`]), and `a_n` is left
     /// empty, so that no dense normalised copy is written and the kernel reads none (on a
     /// swarm's 300 x 1124 scale form the copy and the kernel's two passes over it took 1.6 ms
@@ -76,29 +92,22 @@ impl MinPowerCore {
     /// products by coil do not pay.
     pub(crate) fn prepare_by_coil(
         &mut self,
-        a: &[f64],
         m: usize,
-        n: usize,
         width: usize,
         extra: &[(usize, usize, f64)],
         d: &[f64],
     ) -> bool {
-        // fig8's nine rows and every other small problem: no row norms computed for nothing.
-        if !self.kernel.takes_nonzeros(m) {
-            return false;
-        }
         self.scale.clear();
-        self.scale
-            .extend((0..m).map(|r| dot(&a[r * n..(r + 1) * n], &a[r * n..(r + 1) * n])));
+        self.scale.extend_from_slice(self.rows.sq_norm());
         for &(_, r, v) in extra {
             self.scale[r] += v * v;
         }
         for s in &mut self.scale {
             *s = if *s > 0.0 { s.sqrt() } else { 1.0 };
         }
-        let scale = &self.scale;
+        let (rows, scale) = (&self.rows, &self.scale);
         if !self.kernel.give_nonzeros(m, width, |nz, capacity| {
-            nz.build_scaled(a, m, n, width, extra, scale, capacity)
+            nz.build_scaled_from_rows(rows, width, extra, scale, capacity)
         }) {
             return false;
         }

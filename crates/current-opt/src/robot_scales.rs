@@ -336,7 +336,7 @@ impl RobotScales {
 /// one size, so a demand a million times beyond the coils does not swamp the coils' entries of
 /// the row-normalised rows the kernel works on.
 fn augment_into(problem: &StackedProblem, w: &[f64], out: &mut StackedProblem) {
-    let amperes = augment_all_but_a(problem, w, out);
+    let amperes = augment_all_but_a(problem, w, &row_max_abs(problem), out);
     let width = out.n_coils;
     out.a.clear();
     out.a.resize(problem.n_rows() * width, 0.0);
@@ -355,11 +355,16 @@ fn augmented_row(problem: &StackedProblem, amperes: &[f64], r: usize, row: &mut 
     row[n + k] = problem.d[r] / amperes[k];
 }
 
-/// Every field of [`augment_into`]'s problem but its matrix (left empty); returns the
-/// shortfall units `c_k`.
-fn augment_all_but_a(problem: &StackedProblem, w: &[f64], out: &mut StackedProblem) -> Vec<f64> {
+/// Every field of [`augment_into`]'s problem but its matrix (left empty), given each row's
+/// largest entry; returns the shortfall units `c_k`.
+fn augment_all_but_a(
+    problem: &StackedProblem,
+    w: &[f64],
+    row_max_abs: &[f64],
+    out: &mut StackedProblem,
+) -> Vec<f64> {
     let (n, robots) = (problem.n_coils, problem.n_robots);
-    let amperes = shortfall_units(problem);
+    let amperes = shortfall_units(problem, row_max_abs);
     // Every field but `a` (cloning it copied a swarm's 300 x 1024 entries once more a tick).
     let StackedProblem {
         n_coils: _,
@@ -406,11 +411,18 @@ fn prepare_scale_form(
     out: &mut StackedProblem,
     core: &mut MinPowerCore,
 ) {
-    let amperes = augment_all_but_a(problem, w, out);
+    // A swarm's matrix is read once, for the units' largest entries and for its columns.
+    let read = core.read_nonzeros(problem);
+    let largest = if read {
+        core.rows.max_abs().to_vec()
+    } else {
+        row_max_abs(problem)
+    };
+    let amperes = augment_all_but_a(problem, w, &largest, out);
     out.d.iter_mut().for_each(|v| *v = 0.0);
     let n = problem.n_coils;
     // Robot k's shortfall column, negated: its demand over c_k on its rows, sorted by column,
-    // then row, as `build_scaled` reads them (a stacked problem's rows already go robot by
+    // then row, as `build_scaled_from_rows` reads them (a stacked problem's rows already go robot by
     // robot; the sort keeps a hand-made one right).
     let mut shortfalls: Vec<(usize, usize, f64)> = (0..problem.n_rows())
         .map(|r| {
@@ -420,7 +432,7 @@ fn prepare_scale_form(
         .collect();
     shortfalls.sort_by_key(|&(c, r, _)| (c, r));
     let m = problem.n_rows();
-    if core.prepare_by_coil(&problem.a, m, n, out.n_coils, &shortfalls, &out.d) {
+    if read && core.prepare_by_coil(m, out.n_coils, &shortfalls, &out.d) {
         return;
     }
     // Row r of the scale form: the augmented row with its shortfall column negated; target 0.
@@ -451,15 +463,22 @@ fn shortfall_solve(
     core.solve_scaled(augmented, 1.0, false)
 }
 
+/// Each row's largest entry, from the dense matrix.
+fn row_max_abs(problem: &StackedProblem) -> Vec<f64> {
+    (0..problem.n_rows())
+        .map(|r| crate::dense::max_abs(problem.row(r)))
+        .collect()
+}
+
 /// Per robot, `c_k` of [`augment_into`]: its largest demand over its largest actuation entry
-/// (1 for a robot asked nothing or with no actuation).
-fn shortfall_units(problem: &StackedProblem) -> Vec<f64> {
+/// (`row_max_abs`, per row; 1 for a robot asked nothing or with no actuation).
+fn shortfall_units(problem: &StackedProblem, row_max_abs: &[f64]) -> Vec<f64> {
     let mut demand = vec![0.0f64; problem.n_robots];
     let mut reach = vec![0.0f64; problem.n_robots];
-    for r in 0..problem.n_rows() {
+    for (r, largest) in row_max_abs.iter().enumerate().take(problem.n_rows()) {
         let k = problem.robot_of_row[r];
         demand[k] = demand[k].max(problem.d[r].abs());
-        reach[k] = reach[k].max(crate::dense::max_abs(problem.row(r)));
+        reach[k] = reach[k].max(*largest);
     }
     demand
         .iter()
