@@ -61,8 +61,10 @@ const ITERATIVE_MIN_ROWS: usize = 128;
 /// the factored one did.
 const CG_REL_TOL: f64 = 1e-12;
 /// Relative residual of a conjugate-gradient step on the truncated Newton matrix, whose dropped
-/// entries make the step three digits short anyway.
-const CG_TRUNCATED_REL_TOL: f64 = 1e-6;
+/// entries ([`SPARSE_NEWTON_DROP`]) make the step three digits short anyway: solved further,
+/// the step gains digits the matrix does not have. (At 1e-6, the 100-robot run's slowest
+/// allocations took 9 % longer to the same optimum, to 6e-13 of the largest current.)
+const CG_TRUNCATED_REL_TOL: f64 = 1e-3;
 /// Relative residual of a conjugate-gradient step of the final polish: each of its rounds of
 /// iterative refinement gains what its step gets right, and three rounds of four digits take
 /// the residual to rounding (with the Cholesky factor a round cost two triangular solves; to
