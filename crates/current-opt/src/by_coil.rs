@@ -324,11 +324,11 @@ fn in_triples(rows: &[usize]) -> bool {
 }
 
 /// [`ByCoil::add_outer_rows`] for a column of whole triples ([`in_triples`]) and a span that
-/// starts and ends between triples (or at the last row): the tile of triples `p >= q` gets `(w u_p) u_q^T` (its lower triangle on the
-/// diagonal), nine entries of three rows from two loads of three values, where the entry by
-/// entry loop loads a row index and a value per product. The products are the same, `(a_ri w)
-/// a_si`, and each entry is added its one product of this column, so the matrix is the same
-/// bit for bit. A swarm's full Newton matrix (56 rows per coil, 2.1 million products) took
+/// starts and ends between triples (or at the last row): the tile of triples `p >= q` gets
+/// `(w u_p) u_q^T` (its lower triangle on the diagonal), nine entries of three rows from two
+/// loads of three values, where the entry by entry loop loads a row index and a value per
+/// product. The products are the same, `(a_ri w) a_si`, and each entry is added its one product
+/// of this column, so the matrix is the same bit for bit. A swarm's full Newton matrix (56 rows per coil, 2.1 million products) took
 /// 1.5 ms entry by entry on two threads.
 #[inline]
 fn add_outer_triples(
@@ -339,19 +339,19 @@ fn add_outer_triples(
     m: usize,
     span: std::ops::Range<usize>,
 ) {
-    let (firsts, _) = rows.as_chunks::<3>();
+    let (triples, _) = rows.as_chunks::<3>();
     let (values, _) = vals.as_chunks::<3>();
     // A triple lies in the span exactly when its first row does (the span is cut between them).
-    let first = firsts.partition_point(|t| t[0] < span.start);
-    let last = firsts.partition_point(|t| t[0] < span.end);
+    let first = triples.partition_point(|t| t[0] < span.start);
+    let last = triples.partition_point(|t| t[0] < span.end);
     for p in first..last {
-        let a = firsts[p][0];
+        let a = triples[p][0];
         let u = values[p];
         let ca = [u[0] * w, u[1] * w, u[2] * w];
         let base = (a - span.start) * m;
         let (r0, rest) = part[base..].split_at_mut(m);
         let (r1, r2) = rest.split_at_mut(m);
-        for (t, v) in firsts[..p].iter().zip(&values[..p]) {
+        for (t, v) in triples[..p].iter().zip(&values[..p]) {
             let b = t[0];
             for (row, c) in [&mut *r0, &mut *r1, &mut *r2].into_iter().zip(ca) {
                 let out = &mut row[b..b + 3];
