@@ -97,6 +97,11 @@ impl MinPowerCore {
         extra: &[(usize, usize, f64)],
         d: &[f64],
     ) -> bool {
+        debug_assert_eq!(
+            self.rows.rows(),
+            m,
+            "the nonzeros read are another problem's"
+        );
         self.scale.clear();
         self.scale.extend_from_slice(self.rows.sq_norm());
         for &(_, r, v) in extra {

@@ -422,8 +422,8 @@ fn prepare_scale_form(
     out.d.iter_mut().for_each(|v| *v = 0.0);
     let n = problem.n_coils;
     // Robot k's shortfall column, negated: its demand over c_k on its rows, sorted by column,
-    // then row, as `build_scaled_from_rows` reads them (a stacked problem's rows already go robot by
-    // robot; the sort keeps a hand-made one right).
+    // then row, as `build_scaled_from_rows` reads them (a stacked problem's rows already go
+    // robot by robot; the sort keeps a hand-made one right).
     let mut shortfalls: Vec<(usize, usize, f64)> = (0..problem.n_rows())
         .map(|r| {
             let k = problem.robot_of_row[r];
