@@ -237,9 +237,9 @@ impl ByCoil {
     /// row-major `m x m` matrix `gram`.
     ///
     /// From [`PARALLEL_GRAM_ROWS`] rows the matrix's rows are split in two at `m / sqrt 2`,
-    /// rounded down to a whole triple (about half of a lower triangle's entries on either side) and each part is written on
-    /// its own rayon worker. Every entry still gets its terms in the order of `terms`, so the
-    /// sum is the serial one bit for bit.
+    /// rounded down to a whole triple (about half of a lower triangle's entries on either
+    /// side), and each part is written on its own rayon worker. Every entry still gets its terms
+    /// in the order of `terms`, so the sum is the serial one bit for bit.
     pub(crate) fn add_outers(&self, terms: &[(usize, f64)], gram: &mut [f64], m: usize) {
         if m < PARALLEL_GRAM_ROWS {
             for &(i, w) in terms {
@@ -328,8 +328,8 @@ fn in_triples(rows: &[usize]) -> bool {
 /// `(w u_p) u_q^T` (its lower triangle on the diagonal), nine entries of three rows from two
 /// loads of three values, where the entry by entry loop loads a row index and a value per
 /// product. The products are the same, `(a_ri w) a_si`, and each entry is added its one product
-/// of this column, so the matrix is the same bit for bit. A swarm's full Newton matrix (56 rows per coil, 2.1 million products) took
-/// 1.5 ms entry by entry on two threads.
+/// of this column, so the matrix is the same bit for bit. A swarm's full Newton matrix (56 rows
+/// per coil, 2.1 million products) took 1.5 ms entry by entry on two threads.
 #[inline]
 fn add_outer_triples(
     rows: &[usize],
@@ -398,10 +398,6 @@ fn both(parallel: bool, a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
     }
 }
 
-/// Dense entries (rows times coils) from which [`RowNonzeros::build`] reads on two threads (a
-/// 100-robot swarm's 300 x 1024; a 16-robot swarm's 48 x 256 stay on one).
-pub(crate) const PARALLEL_BUILD_ENTRIES: usize = 65_536;
-
 /// Entries from which [`ByCoil::column_dots`] sums on two threads (a 100-robot swarm's
 /// 50 000 or so on 32 x 32 coils; a 16-robot swarm's few thousand stay on one).
 pub(crate) const PARALLEL_DOT_NONZEROS: usize = 16_384;
@@ -459,23 +455,22 @@ mod tests {
         }
     }
 
-    /// A seeded `m x n` matrix whose columns hold whole force triples (rows `3t..3t + 3`, every
+    /// An `m x n` matrix whose columns hold whole force triples (rows `3t..3t + 3`, every
     /// third triple kept), but for the columns `i % 5 == 0`: one entry of a kept triple zeroed.
-    fn triples_matrix(m: usize, n: usize, seed: u64) -> Vec<f64> {
-        let mut a = sparse_matrix(m, n, seed);
-        for r in 0..m {
-            for i in 0..n {
+    fn triples_matrix(m: usize, n: usize) -> Vec<f64> {
+        (0..m * n)
+            .map(|k| {
+                let (r, i) = (k / n, k % n);
                 let t = r / 3;
                 let kept = (t + i) % 3 == 0 && 3 * t + 3 <= m;
                 let broken = i % 5 == 0 && r == 3 * t + 1;
-                a[r * n + i] = if kept && !broken {
-                    0.25 + (r * n + i) as f64 * 1e-3 * if (r + i) % 2 == 0 { 1.0 } else { -1.0 }
+                if kept && !broken {
+                    0.25 + k as f64 * 1e-3 * if (r + i) % 2 == 0 { 1.0 } else { -1.0 }
                 } else {
                     0.0
-                };
-            }
-        }
-        a
+                }
+            })
+            .collect()
     }
 
     /// Tile by tile, a column of whole triples adds to every entry the product the entry by entry
@@ -484,7 +479,7 @@ mod tests {
     #[test]
     fn a_column_of_whole_triples_adds_the_products_of_the_entry_by_entry_loop() {
         for (m, n) in [(30, 40), (31, 40), (300, 120)] {
-            let a = triples_matrix(m, n, 7);
+            let a = triples_matrix(m, n);
             let mut by = ByCoil::default();
             by.build(&a, m, n, &vec![0.0; m]);
             let whole = (0..n).filter(|i| in_triples(by.column(*i).0)).count();
@@ -530,7 +525,7 @@ mod tests {
     /// matrix with each row divided by its scale, entry for entry.
     #[test]
     fn scaled_columns_are_those_of_the_assembled_matrix() {
-        // Rows read on one thread, and on two (from `PARALLEL_BUILD_ENTRIES`).
+        // Rows read on one thread, and on two (from `row_nonzeros::PARALLEL_BUILD_ENTRIES`).
         for (m, n, width) in [(30, 50, 55), (64, 1100, 1110)] {
             scaled_columns_match(m, n, width);
         }

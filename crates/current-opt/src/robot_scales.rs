@@ -413,12 +413,14 @@ fn prepare_scale_form(
 ) {
     // A swarm's matrix is read once, for the units' largest entries and for its columns.
     let read = core.read_nonzeros(problem);
+    let dense;
     let largest = if read {
-        core.rows.max_abs().to_vec()
+        core.rows.max_abs()
     } else {
-        row_max_abs(problem)
+        dense = row_max_abs(problem);
+        &dense
     };
-    let amperes = augment_all_but_a(problem, w, &largest, out);
+    let amperes = augment_all_but_a(problem, w, largest, out);
     out.d.iter_mut().for_each(|v| *v = 0.0);
     let n = problem.n_coils;
     // Robot k's shortfall column, negated: its demand over c_k on its rows, sorted by column,

@@ -4,9 +4,13 @@
 //! Preparing it by coil read it four times: each row's largest entry (the shortfall units),
 //! each row's norm, and the two passes of the columns' build (count, then place). Each pass is
 //! 2.4 MB; on the 100-robot run's crowded ticks they took 0.7 ms of a 6 ms allocation. One
-//! pass now keeps the nonzeros with both row figures, and the columns are built from them.
+//! pass now keeps the nonzeros with both row figures, and the columns are built from them. The
+//! one read is bound by memory and the placing from it by its scattered writes, so most of
+//! that time remains: on the run's own problems a crowded allocation gained about 2 %.
 
-use crate::by_coil::PARALLEL_BUILD_ENTRIES;
+/// Dense entries (rows times coils) from which [`RowNonzeros::build`] reads on two threads (a
+/// 100-robot swarm's 300 x 1024; a 16-robot swarm's 48 x 256 stay on one).
+pub(crate) const PARALLEL_BUILD_ENTRIES: usize = 65_536;
 
 /// The entries `|a_ri| > 0` of a row-major `m x n` matrix, by row (ascending columns), with
 /// each row's largest magnitude and squared norm.
