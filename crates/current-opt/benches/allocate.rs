@@ -319,6 +319,14 @@ fn pruned_swarm(c: &mut Criterion) {
     c.bench_function("robot_scales/swarm_100robots_32x32_pruned", |b| {
         b.iter(|| black_box(per_robot.allocate(black_box(&request)).unwrap()));
     });
+    // Stopped at the runner's relative residual instead of the kernel's 1e-12 and its polish.
+    let mut loose = RobotScales::new().with_residual_tolerance(1e-9).unwrap();
+    c.bench_function(
+        "robot_scales/swarm_100robots_32x32_pruned/residual_1e-9",
+        |b| {
+            b.iter(|| black_box(loose.allocate(black_box(&request)).unwrap()));
+        },
+    );
     // The Cholesky factor at every Newton step: the baseline of the conjugate gradients.
     let mut direct = RobotScales::new().with_iterative_steps(false);
     c.bench_function(
@@ -391,6 +399,10 @@ fn crowded_swarm(c: &mut Criterion) {
             b.iter(|| black_box(allocator.allocate(black_box(&pruned_request)).unwrap()));
         });
     }
+    let mut loose = RobotScales::new().with_residual_tolerance(1e-9).unwrap();
+    group.bench_function("robot_scales_pruned_residual_1e-9", |b| {
+        b.iter(|| black_box(loose.allocate(black_box(&pruned_request)).unwrap()));
+    });
     group.bench_function("clarabel_max_scale", |b| {
         b.iter(|| {
             black_box(max_scale_clarabel(black_box(&problem), OracleAccuracy::Tight).unwrap())

@@ -15,6 +15,18 @@ pub enum ConfigError {
         /// Its value.
         value: f64,
     },
+    /// A parameter outside the range in which it means what it says.
+    #[error("parameter {name} must lie in [{min:e}, {max:e}], got {value}")]
+    OutOfRange {
+        /// Which parameter.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// The smallest allowed.
+        min: f64,
+        /// The largest allowed.
+        max: f64,
+    },
     /// Both `lambda` and `mu` are zero: the regularised objective would not be strictly convex.
     #[error("lambda and mu are both zero: the regularised problem has no unique answer")]
     NotStrictlyConvex,

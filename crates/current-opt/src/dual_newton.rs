@@ -184,6 +184,12 @@ pub(crate) struct DualNewton {
     /// Steps after which a truncated iteration hands over to the exact matrix (`None`:
     /// [`SPARSE_NEWTON_MAX_STEPS`]).
     pub truncated_step_cap: Option<usize>,
+    /// The relative residual at which a solve has converged (`None`: [`REL_TOL`], and the
+    /// converged solve is then polished to the rounding of `A x`). A looser one is not
+    /// polished, and its steps on the exact Newton matrix need only a tenth of it from
+    /// conjugate gradients: a closed loop whose matrix is only known to a part in a million
+    /// gets the digits it can use ([`crate::RobotScales::with_residual_tolerance`]).
+    pub tolerance: Option<f64>,
     /// The significant entries by coil.
     sig: ByCoil,
     /// Every nonzero by coil, when `by_coil`.
@@ -340,7 +346,7 @@ impl DualNewton {
         self.g_magnitude = g_mag;
         loop {
             let x_norm = self.x.iter().map(|v| v * v).sum::<f64>().sqrt();
-            let base_tol = REL_TOL * (d_norm + x_norm) + 1e-300;
+            let base_tol = self.tolerance.unwrap_or(REL_TOL) * (d_norm + x_norm) + 1e-300;
             let r_max = max_abs(&self.r);
             // The rounding floor costs an m x n pass: only needed when the plain test fails. It
             // is what Newton steps cannot get under, so it counts only once one was tried: a
@@ -366,7 +372,9 @@ impl DualNewton {
             };
             if r_max <= tol {
                 self.clean = r_max <= base_tol;
-                if r_max > 8.0 * f64::EPSILON * (d_norm + row_norm_max * x_norm) {
+                if self.tolerance.is_none()
+                    && r_max > 8.0 * f64::EPSILON * (d_norm + row_norm_max * x_norm)
+                {
                     self.polish(p, eps);
                 }
                 return KernelStatus::Converged;
@@ -394,7 +402,8 @@ impl DualNewton {
             let tolerance = if self.truncated {
                 CG_TRUNCATED_REL_TOL
             } else {
-                CG_REL_TOL
+                self.tolerance
+                    .map_or(CG_REL_TOL, |t| (0.1 * t).max(CG_REL_TOL))
             };
             self.newton_solve(p, eps, tolerance);
             let slope: f64 = self.r.iter().zip(&self.step).map(|(a, b)| a * b).sum();
@@ -1107,6 +1116,19 @@ mod tests {
             }
         }
 
+        /// [`Self::sized`] with every entry more than 30 coils from its row's centre zeroed, as
+        /// a swarm's faint coils are.
+        fn cut_off(m: usize, n: usize) -> Self {
+            let mut b = Self::sized(m, n);
+            for (k, v) in b.a.iter_mut().enumerate() {
+                let (r, i) = (k / n, k % n);
+                if (i as f64 - (5.0 + 9.7 * (r / 2) as f64)).abs() > 30.0 {
+                    *v = 0.0;
+                }
+            }
+            b
+        }
+
         fn problem(&self) -> KernelProblem<'_> {
             KernelProblem {
                 m: self.m,
@@ -1131,13 +1153,7 @@ mod tests {
     #[test]
     fn iterative_newton_steps_reach_the_direct_optimum() {
         let (m, n) = (160, 800);
-        let mut b = Banded::sized(m, n);
-        for (k, v) in b.a.iter_mut().enumerate() {
-            let (r, i) = (k / n, k % n);
-            if (i as f64 - (5.0 + 9.7 * (r / 2) as f64)).abs() > 30.0 {
-                *v = 0.0;
-            }
-        }
+        let b = Banded::cut_off(m, n);
         let singles = KernelProblem {
             blocks: &[],
             ..b.problem()
@@ -1179,6 +1195,45 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The cut-off 160-row problem solved to a relative residual of 1e-6 instead of 1e-12: it
+    /// stops at its own tolerance, sooner (its exact steps need 1e-7 of conjugate gradients,
+    /// and it is not polished), near the tight optimum.
+    #[test]
+    fn a_looser_tolerance_stops_sooner_at_its_own_residual() {
+        let (m, n) = (160, 800);
+        let b = Banded::cut_off(m, n);
+        let p = b.problem();
+        let mut tight = DualNewton::default();
+        assert_eq!(tight.solve(&p), KernelStatus::Converged);
+        let tol = 1e-6;
+        let mut loose = DualNewton {
+            tolerance: Some(tol),
+            ..DualNewton::default()
+        };
+        assert_eq!(loose.solve(&p), KernelStatus::Converged);
+        let miss = (0..m)
+            .map(|r| (b.d[r] - dot(&b.a[r * n..(r + 1) * n], &loose.x)).abs())
+            .fold(0.0f64, f64::max);
+        let x_norm = loose.x.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert!(
+            miss <= tol * (max_abs(&b.d) + x_norm),
+            "a row misses by {miss}, |x| = {x_norm}"
+        );
+        assert!(loose.x.iter().zip(&b.hi).all(|(x, hi)| x.abs() <= *hi));
+        assert!(
+            loose.cg_iterations < tight.cg_iterations,
+            "{} conjugate-gradient iterations against {}",
+            loose.cg_iterations,
+            tight.cg_iterations
+        );
+        let diff = loose
+            .x
+            .iter()
+            .zip(&tight.x)
+            .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()));
+        assert!(diff < 1e-4, "loose and tight optima differ by {diff}");
     }
 
     #[test]

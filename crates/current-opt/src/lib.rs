@@ -80,8 +80,8 @@ pub use feed_forward::subtract_feed_forward;
 pub use four_adjacent::FourAdjacent;
 pub use regularised::Regularised;
 pub use robot_scales::{
-    CROWDED_STREAK_SCALE, DEFAULT_SHORTFALL_COST_W, FALLBACK_SCALE_TOLERANCE, RobotScales,
-    SPECULATIVE_ENTRIES,
+    CROWDED_STREAK_SCALE, DEFAULT_SHORTFALL_COST_W, FALLBACK_SCALE_TOLERANCE,
+    MAX_RESIDUAL_TOLERANCE, MIN_RESIDUAL_TOLERANCE, RobotScales, SPECULATIVE_ENTRIES,
 };
 pub use sparse_l1::SparseL1;
 

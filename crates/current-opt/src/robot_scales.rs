@@ -87,6 +87,15 @@ pub const CROWDED_STREAK_SCALE: f64 = 0.9;
 /// 300 rows).
 pub const SPECULATIVE_ENTRIES: usize = 65_536;
 
+/// The tightest [`RobotScales::with_residual_tolerance`]: the kernel's own, some thousands of
+/// roundings (`f64::EPSILON`).
+pub const MIN_RESIDUAL_TOLERANCE: f64 = 1e-12;
+
+/// The loosest [`RobotScales::with_residual_tolerance`]: a hundred times the actuation
+/// columns' own error (`magfield::DEFAULT_TOLERANCE`, 1e-6). Looser, an `Exact` or `Scaled`
+/// outcome would misstate the forces by more than the model does.
+pub const MAX_RESIDUAL_TOLERANCE: f64 = 1e-4;
+
 /// Relative tolerance of the common scale of the fallback ([`DirectionPreserving::with_tolerance`]).
 pub const FALLBACK_SCALE_TOLERANCE: f64 = 0.1;
 
@@ -148,6 +157,35 @@ impl RobotScales {
     pub fn with_speculative_shortfall(mut self, on: bool) -> Self {
         self.speculative = on;
         self
+    }
+
+    /// With the relative residual `tol` at which its solves stop, in place of the kernel's
+    /// 1e-12 and the polish to the rounding of `A x` after it. Each row of a solve is
+    /// normalised to unit length, and the solve stops once no row misses its target by more
+    /// than `tol` times the norm of the currents (and robot shortfalls) plus the targets'
+    /// largest: `tol` of the most a row's value could be. The bounds hold exactly either way.
+    ///
+    /// A closed loop does not need more than its model knows: a robot's actuation columns are
+    /// known to a part in a million of the largest (`magfield::DEFAULT_TOLERANCE`), so
+    /// stopping at 1e-9 changes the forces by a thousandth of that, and it saves the dear last
+    /// steps of a crowded swarm's solves (docs/allocation.md, "Residual tolerance").
+    ///
+    /// # Errors
+    /// [`ConfigError::OutOfRange`] unless `tol` is in [[`MIN_RESIDUAL_TOLERANCE`],
+    /// [`MAX_RESIDUAL_TOLERANCE`]].
+    pub fn with_residual_tolerance(mut self, tol: f64) -> Result<Self, ConfigError> {
+        if !(MIN_RESIDUAL_TOLERANCE..=MAX_RESIDUAL_TOLERANCE).contains(&tol) {
+            return Err(ConfigError::OutOfRange {
+                name: "residual_tolerance",
+                value: tol,
+                min: MIN_RESIDUAL_TOLERANCE,
+                max: MAX_RESIDUAL_TOLERANCE,
+            });
+        }
+        for core in [&mut self.core, &mut self.shortfall] {
+            core.kernel.tolerance = Some(tol);
+        }
+        Ok(self)
     }
 
     /// Whether problems with many rows may solve their Newton steps by block-Jacobi conjugate

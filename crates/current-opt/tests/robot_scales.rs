@@ -367,3 +367,61 @@ proptest! {
         prop_assert_eq!(bits(&a.currents_a), bits(&b.currents_a));
     }
 }
+
+#[test]
+fn a_residual_tolerance_must_lie_in_its_range() {
+    use current_opt::{MAX_RESIDUAL_TOLERANCE, MIN_RESIDUAL_TOLERANCE};
+    for tol in [
+        0.0,
+        -1e-9,
+        f64::NAN,
+        f64::INFINITY,
+        0.5 * MIN_RESIDUAL_TOLERANCE,
+        2.0 * MAX_RESIDUAL_TOLERANCE,
+    ] {
+        assert!(
+            RobotScales::new().with_residual_tolerance(tol).is_err(),
+            "{tol}"
+        );
+    }
+    for tol in [MIN_RESIDUAL_TOLERANCE, 1e-9, MAX_RESIDUAL_TOLERANCE] {
+        assert!(
+            RobotScales::new().with_residual_tolerance(tol).is_ok(),
+            "{tol}"
+        );
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 4, ..ProptestConfig::default() })]
+
+    /// 43 to 60 pruned robots on a 32 x 32 array (the runner's swarm path: by coil, conjugate
+    /// gradients), asked up to four times what the coils can make, allocated to a relative
+    /// residual of 1e-9 as the runner does: within the box, with the tight allocator's outcome,
+    /// and every robot's scale and every current within 1e-7 of its answer (the largest current's).
+    #[test]
+    fn a_residual_tolerance_keeps_the_box_and_the_tight_answer(seed in any::<u64>(), robots in 43usize..=60, k in 0.5f64..4.0) {
+        let mut case = swarm_case(seed, 32, robots);
+        case.prune_faint_forces(1e-4);
+        case.scale_demands(k);
+        let problem = StackedProblem::from_request(&case.request()).unwrap();
+        prop_assert!(problem.n_rows() >= 128);
+        let mut loose = RobotScales::new().with_residual_tolerance(1e-9).unwrap();
+        let mut tight = RobotScales::new();
+        let a = loose.allocate(&case.request()).unwrap();
+        let b = tight.allocate(&case.request()).unwrap();
+        prop_assert!(problem.within_bounds(&a.currents_a));
+        prop_assert_eq!(loose.last_fell_back(), tight.last_fell_back());
+        prop_assert_eq!(
+            std::mem::discriminant(&a.outcome),
+            std::mem::discriminant(&b.outcome),
+            "{:?} against {:?}", a.outcome, b.outcome
+        );
+        for (s, t) in loose.scales().iter().zip(tight.scales()) {
+            prop_assert!((s - t).abs() <= 1e-7, "scale {} against {}", s, t);
+        }
+        let largest = b.currents_a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let worst = a.currents_a.iter().zip(&b.currents_a).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        prop_assert!(worst <= 1e-7 * largest, "a current off by {} of {}", worst, largest);
+    }
+}

@@ -455,10 +455,21 @@ pub(crate) fn prune_faint_forces(a: &mut Actuation, tol: f64) {
     }
 }
 
-/// The allocator of [`allocate_swarm`].
+/// The relative residual at which a swarm's allocations stop
+/// ([`current_opt::RobotScales::with_residual_tolerance`]): a thousandth of the error the
+/// actuation columns are known to ([`magfield::DEFAULT_TOLERANCE`]), and of the faint forces
+/// [`prune_faint_forces`] drops. The kernel's own 1e-12 and its polish to rounding cost a
+/// crowded swarm's slowest allocations a fifth of their time for digits the model does not
+/// have (docs/allocation.md, "Residual tolerance").
+pub const SWARM_RESIDUAL_TOLERANCE: f64 = 1e-9;
+
+/// The allocator of [`allocate_swarm`], stopping at [`SWARM_RESIDUAL_TOLERANCE`].
 #[must_use]
 pub fn swarm_allocator() -> current_opt::RobotScales {
+    // In range (test `the_swarm_tolerance_is_in_range`); were it not, the kernel's own.
     current_opt::RobotScales::new()
+        .with_residual_tolerance(SWARM_RESIDUAL_TOLERANCE)
+        .unwrap_or_default()
 }
 
 fn allocate_dropping(
@@ -1881,6 +1892,15 @@ mod tests {
     /// Fed forward one robot per core (a swarm) or on the calling thread (a few robots), each
     /// robot's targets lose exactly the other robots' pull summed for it alone.
     #[test]
+    fn the_swarm_tolerance_is_in_range() {
+        assert!(
+            current_opt::RobotScales::new()
+                .with_residual_tolerance(SWARM_RESIDUAL_TOLERANCE)
+                .is_ok()
+        );
+    }
+
+    #[test]
     fn each_robot_is_fed_forward_the_pull_of_the_others() {
         let model =
             crate::build::robot_model_uncalibrated(crate::scenario::RobotKind::NdFeB).unwrap();
@@ -2102,19 +2122,25 @@ mod tests {
                 "seed {seed}: mean scale {mean} vs {largest}"
             );
             assert!(problem.within_bounds(&a.currents_a));
+            // Each row misses its scaled target by at most the swarm's tolerance of the most
+            // it could be with these currents, `|a_r| |I|` ([`SWARM_RESIDUAL_TOLERANCE`]).
+            let i_norm = a.currents_a.iter().map(|v| v * v).sum::<f64>().sqrt();
             for (d, s) in robots.iter().zip(&scales) {
                 let f = d.actuation.apply(&a.currents_a);
-                for (fr, (_, t)) in f.iter().zip(&d.targets) {
+                for (fr, (kind, t)) in f.iter().zip(&d.targets) {
+                    let row = d.actuation.row_of(*kind).unwrap_or(&[]);
+                    let reach = row.iter().map(|v| v * v).sum::<f64>().sqrt() * i_norm;
                     assert!(
-                        (fr - s * t).abs() <= 1e-9 * t.abs().max(1e-9),
-                        "seed {seed}: {fr} vs {s} x {t}"
+                        (fr - s * t).abs() <= SWARM_RESIDUAL_TOLERANCE * reach,
+                        "seed {seed}: {fr} vs {s} x {t} (reach {reach})"
                     );
                 }
             }
         }
     }
 
-    /// A swarm the coils can serve gets the same min-power currents as `allocate_joint`.
+    /// A swarm the coils can serve gets the min-power currents of `allocate_joint`, to the
+    /// swarm's tolerance.
     #[test]
     fn a_servable_swarm_gets_the_min_power_currents() {
         let (robots, limits) = swarm_request(9, 0.5);
@@ -2133,7 +2159,13 @@ mod tests {
         .unwrap();
         let (joint, _) = allocate_joint(&mut current_opt::MinPower::new(), &request).unwrap();
         assert_eq!(swarm.outcome, AllocationOutcome::Exact);
-        assert_eq!(swarm.currents_a, joint.currents_a);
+        let largest = joint.currents_a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        for (x, y) in swarm.currents_a.iter().zip(&joint.currents_a) {
+            assert!(
+                (x - y).abs() <= SWARM_RESIDUAL_TOLERANCE * largest,
+                "{x} vs {y}"
+            );
+        }
     }
 
     /// Past its budget D* Lite hands the tick to A*: the path is still a shortest one.
