@@ -91,9 +91,9 @@ pub const SPECULATIVE_ENTRIES: usize = 65_536;
 /// roundings (`f64::EPSILON`).
 pub const MIN_RESIDUAL_TOLERANCE: f64 = 1e-12;
 
-/// The loosest [`RobotScales::with_residual_tolerance`]: a hundred times the actuation
-/// columns' own error (`magfield::DEFAULT_TOLERANCE`, 1e-6). Looser, an `Exact` or `Scaled`
-/// outcome would misstate the forces by more than the model does.
+/// The loosest [`RobotScales::with_residual_tolerance`]: the error of the runner's actuation
+/// columns (1e-4 of the largest; a hundred times `magfield`'s default). Looser, an `Exact` or
+/// `Scaled` outcome would misstate the forces by more than such a model does.
 pub const MAX_RESIDUAL_TOLERANCE: f64 = 1e-4;
 
 /// Relative tolerance of the common scale of the fallback ([`DirectionPreserving::with_tolerance`]).
@@ -165,10 +165,10 @@ impl RobotScales {
     /// than `tol` times the norm of the currents (and robot shortfalls) plus the targets'
     /// largest: `tol` of the most a row's value could be. The bounds hold exactly either way.
     ///
-    /// A closed loop does not need more than its model knows: a robot's actuation columns are
-    /// known to a part in a million of the largest (`magfield::DEFAULT_TOLERANCE`), so
-    /// stopping at 1e-9 changes the forces by a thousandth of that, and it saves the dear last
-    /// steps of a crowded swarm's solves (docs/allocation.md, "Residual tolerance").
+    /// A closed loop does not need more than its model knows: actuation columns are computed
+    /// to a tolerance relative to the largest (`magfield`'s default 1e-6, the runner's 1e-4),
+    /// so stopping at 1e-9 changes the forces far below their own error, and it saves the dear
+    /// last steps of a crowded swarm's solves (docs/allocation.md, "Residual tolerance").
     ///
     /// # Errors
     /// [`ConfigError::OutOfRange`] unless `tol` is in [[`MIN_RESIDUAL_TOLERANCE`],

@@ -456,9 +456,9 @@ pub(crate) fn prune_faint_forces(a: &mut Actuation, tol: f64) {
 }
 
 /// The relative residual at which a swarm's allocations stop
-/// ([`current_opt::RobotScales::with_residual_tolerance`]): a thousandth of the error the
-/// actuation columns are known to ([`magfield::DEFAULT_TOLERANCE`]), and of the faint forces
-/// `prune_faint_forces` drops. The kernel's own 1e-12 and its polish to rounding cost the
+/// ([`current_opt::RobotScales::with_residual_tolerance`]): a hundred-thousandth of the error
+/// the actuation columns are computed to ([`crate::build::ACTUATION_TOLERANCE`], 1e-4 of the
+/// largest), below which `prune_faint_forces` drops a coil's force. The kernel's own 1e-12 and its polish to rounding cost the
 /// 100-robot run's allocations a quarter of their time at the median tick (a twentieth at the
 /// crowded ticks' 99th percentile) for digits the model does not have (docs/allocation.md,
 /// "Residual tolerance").
