@@ -281,7 +281,10 @@ fn check_currents(currents_a: &[f64]) -> Result<(), FieldError> {
 /// Unlike [`actuation`], a soft magnet's magnetisation follows the actual field at its centroid
 /// ([`Magnet::magnetization_world`]), so this is the simulator's (nonlinear) truth. Error-controlled
 /// like [`actuation`]: the force is within [`Magnet::tolerance`] times the largest column force
-/// times the sum of |current| (torque likewise). Far coils are cut off as in [`actuation`]; a
+/// times the sum of |current| (torque likewise). A soft magnet below saturation adds the error of
+/// its magnetisation, which follows a centroid field known to the same tolerance: `chi_eff / mu0`
+/// times the tolerance times the largest field column times the sum of |current|, as a share of
+/// the saturation, of the wrench at saturation. Far coils are cut off as in [`actuation`]; a
 /// near coil without current costs nothing unless it is one of the few nearest (whose columns
 /// set the cutoff's allowance). [`wrench_every_coil`] integrates every driven coil;
 /// [`wrench_volume`] is the brute-force reference.

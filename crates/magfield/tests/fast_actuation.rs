@@ -6,10 +6,10 @@
 use std::sync::OnceLock;
 
 use magfield::{
-    CoilSet, Magnet, MagnetPose, MagnetSpec, Material, TableDomain, actuation, actuation_volume,
-    wrench, wrench_volume,
+    CoilSet, Magnet, MagnetPose, MagnetSpec, Material, TableDomain, Wrench, actuation,
+    actuation_volume, wrench, wrench_volume,
 };
-use magnav_core::{Actuation, Vec3};
+use magnav_core::{Actuation, Vec3, units::MU0};
 use proptest::prelude::*;
 
 mod common;
@@ -40,10 +40,14 @@ fn hard(m: Vec3) -> Material {
     }
 }
 
+/// The nickel film's effective susceptibility and saturation, A/m.
+const CHI_EFF: f64 = 100.0;
+const SATURATION_A_PER_M: f64 = 4.85e5;
+
 fn soft() -> Material {
     Material::Soft {
-        chi_eff: 100.0,
-        saturation_a_per_m: 4.85e5,
+        chi_eff: CHI_EFF,
+        saturation_a_per_m: SATURATION_A_PER_M,
     }
 }
 
@@ -123,34 +127,111 @@ proptest! {
         currents in prop::collection::vec(-0.3f64..0.3, 16), is_soft in any::<bool>(),
         weak in any::<bool>()
     ) {
-        let set = array(4);
-        let tol = 1e-6;
-        let magnet = if is_soft { nickel_film() } else { seed_robot(dir * 1e6) }
-            .with_tolerance(tol).unwrap();
+        let magnet = if is_soft { nickel_film() } else { seed_robot(dir * 1e6) };
         // Weak currents leave the film below saturation, where M follows the field.
         let currents: Vec<f64> = currents.iter().map(|i| if weak { i * 1e-4 } else { *i }).collect();
-        let pose = MagnetPose::new(p, heading);
-        let fast = wrench(&set, &currents, &magnet, &pose).unwrap();
-        let tabled = wrench(tabled_array(), &currents, &magnet, &pose).unwrap();
-        let brute = wrench_volume(&set, &currents, &magnet.clone().with_order(REFERENCE_ORDER).unwrap(), &pose).unwrap();
-        // The guarantee: tol times the largest column (at this magnetisation) times sum |I|.
-        let a = reference(&set, &magnet, &pose);
-        let amps: f64 = currents.iter().map(|i| i.abs()).sum();
-        let m_scale = if is_soft {
-            let b = Vec3::new(a.apply(&currents)[3], a.apply(&currents)[4], a.apply(&currents)[5]);
-            magnet.magnetization_world(&pose, b).length() / 4.85e5
-        } else { 1.0 };
-        let f_bound = tol * largest_column(&a, 0) * amps * m_scale;
-        let t_bound = tol * largest_column(&a, 2) * amps * m_scale;
-        prop_assert!((fast.force_world_n - brute.force_world_n).length() <= f_bound + 1e-30,
-            "force {:?} vs {:?}", fast.force_world_n, brute.force_world_n);
-        prop_assert!((fast.torque_world_nm - brute.torque_world_nm).length() <= t_bound + 1e-30,
-            "torque {:?} vs {:?}", fast.torque_world_nm, brute.torque_world_nm);
-        prop_assert!((tabled.force_world_n - brute.force_world_n).length() <= f_bound + 1e-30,
-            "table force {:?} vs {:?}", tabled.force_world_n, brute.force_world_n);
-        prop_assert!((tabled.torque_world_nm - brute.torque_world_nm).length() <= t_bound + 1e-30,
-            "table torque {:?} vs {:?}", tabled.torque_world_nm, brute.torque_world_nm);
+        check_wrench(&magnet, &MagnetPose::new(p, heading), &currents)?;
     }
+}
+
+/// The fast and the tabled wrench of `currents` on `magnet` (at tolerance 1e-6) against the
+/// brute-force one, within the guarantee: the tolerance times the largest column (at this
+/// magnetisation) times sum |I|. A soft magnet's magnetisation follows the centroid field, which
+/// the columns know only to the tolerance times the largest field column times sum |I|: below
+/// saturation it is off by `chi_eff / mu0` times that along the easy axis, and the wrench by that
+/// share of the wrench at saturation as well.
+fn check_wrench(magnet: &Magnet, pose: &MagnetPose, currents: &[f64]) -> Result<(), TestCaseError> {
+    let set = array(4);
+    let tol = 1e-6;
+    let magnet = magnet.clone().with_tolerance(tol).unwrap();
+    let fast = wrench(&set, currents, &magnet, pose).unwrap();
+    let tabled = wrench(tabled_array(), currents, &magnet, pose).unwrap();
+    let brute = wrench_volume(
+        &set,
+        currents,
+        &magnet.clone().with_order(REFERENCE_ORDER).unwrap(),
+        pose,
+    )
+    .unwrap();
+    let a = reference(&set, &magnet, pose);
+    let amps: f64 = currents.iter().map(|i| i.abs()).sum();
+    let (m_scale, m_error) = if matches!(magnet.material(), Material::Soft { .. }) {
+        let field = a.apply(currents);
+        let b = Vec3::new(field[3], field[4], field[5]);
+        let h_easy = CHI_EFF * b.dot(pose.heading_dir_world()) / MU0;
+        let h_error = CHI_EFF * tol * largest_column(&a, 1) * amps / MU0;
+        // Saturated either way: the magnetisation is exact.
+        let m_error = if h_easy.abs() - h_error >= SATURATION_A_PER_M {
+            0.0
+        } else {
+            h_error / SATURATION_A_PER_M
+        };
+        (
+            magnet.magnetization_world(pose, b).length() / SATURATION_A_PER_M,
+            m_error,
+        )
+    } else {
+        (1.0, 0.0)
+    };
+    let f_bound = (tol * m_scale + m_error) * largest_column(&a, 0) * amps;
+    let t_bound = (tol * m_scale + m_error) * largest_column(&a, 2) * amps;
+    for (path, w) in [("fast", &fast), ("table", &tabled)] {
+        let Wrench {
+            force_world_n: f,
+            torque_world_nm: t,
+        } = *w;
+        prop_assert!(
+            (f - brute.force_world_n).length() <= f_bound + 1e-30,
+            "{} force {:?} vs {:?} (bound {:e})",
+            path,
+            f,
+            brute.force_world_n,
+            f_bound
+        );
+        prop_assert!(
+            (t - brute.torque_world_nm).length() <= t_bound + 1e-30,
+            "{} torque {:?} vs {:?} (bound {:e})",
+            path,
+            t,
+            brute.torque_world_nm,
+            t_bound
+        );
+    }
+    Ok(())
+}
+
+/// A random draw of `wrench_matches_the_brute_force_wrench_for_hard_and_soft_magnets`: a soft
+/// film whose applied field nearly cancels along its easy axis, so that its magnetisation is
+/// 1e-7 of saturation. The tabled wrench was off by 1.2e-5 of itself: its field table's error
+/// (within the tolerance) moves so small a magnetisation by that much, which the test's bound,
+/// scaled by the magnetisation alone, did not allow for.
+#[test]
+fn regression_a_soft_film_across_its_field_keeps_the_wrench_bound() {
+    let currents = [
+        0.24181231011957252,
+        -0.2510605477811985,
+        -0.28638963151098423,
+        -0.0009184387063303954,
+        0.2744028187300329,
+        -0.16965242689789758,
+        0.21849165854239672,
+        0.08267310474038157,
+        0.09149571855528846,
+        -0.08147790263840912,
+        0.20087049783602082,
+        -0.010778059389855477,
+        0.06605431116325307,
+        0.2574426198862344,
+        -0.09391568844954788,
+        -0.011384590042645042,
+    ];
+    let p = Vec3::new(
+        -8.25474596920836e-6,
+        -0.0007493381876002037,
+        0.0005083036053906877,
+    );
+    let pose = MagnetPose::new(p, -2.661910150656497);
+    check_wrench(&nickel_film(), &pose, &currents).unwrap();
 }
 
 /// The case: the seed robot 275 um over the 8 x 8 array, at the pose the old code took
