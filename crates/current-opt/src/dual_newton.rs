@@ -188,7 +188,8 @@ pub(crate) struct DualNewton {
     /// converged solve is then polished to the rounding of `A x`). A looser one is not
     /// polished, and its steps on the exact Newton matrix need only a tenth of it from
     /// conjugate gradients: a closed loop whose matrix is only known to a few digits (the
-    /// runner's columns to 1e-4 of the largest) gets the digits it can use ([`crate::RobotScales::with_residual_tolerance`]).
+    /// runner's columns to 1e-4 of the largest) gets the digits it can use
+    /// ([`crate::RobotScales::with_residual_tolerance`]).
     pub tolerance: Option<f64>,
     /// The significant entries by coil.
     sig: ByCoil,

@@ -398,7 +398,8 @@ proptest! {
     /// 43 to 60 pruned robots on a 32 x 32 array (the runner's swarm path: by coil, conjugate
     /// gradients), asked up to four times what the coils can make, allocated to a relative
     /// residual of 1e-9 as the runner does: within the box, with the tight allocator's outcome,
-    /// and every robot's scale and every current within 1e-7 of its answer (the largest current's).
+    /// every robot's scale within 1e-7 of its answer and every current within 1e-7 of the
+    /// largest.
     #[test]
     fn a_residual_tolerance_keeps_the_box_and_the_tight_answer(seed in any::<u64>(), robots in 43usize..=60, k in 0.5f64..4.0) {
         let mut case = swarm_case(seed, 32, robots);

@@ -458,10 +458,10 @@ pub(crate) fn prune_faint_forces(a: &mut Actuation, tol: f64) {
 /// The relative residual at which a swarm's allocations stop
 /// ([`current_opt::RobotScales::with_residual_tolerance`]): a hundred-thousandth of the error
 /// the actuation columns are computed to ([`crate::build::ACTUATION_TOLERANCE`], 1e-4 of the
-/// largest), below which `prune_faint_forces` drops a coil's force. The kernel's own 1e-12 and its polish to rounding cost the
-/// 100-robot run's allocations a quarter of their time at the median tick (a twentieth at the
-/// crowded ticks' 99th percentile) for digits the model does not have (docs/allocation.md,
-/// "Residual tolerance").
+/// largest), below which `prune_faint_forces` drops a coil's force. The kernel's own 1e-12 and
+/// its polish to rounding cost the 100-robot run's allocations a quarter of their time at the
+/// median tick (a twentieth at the crowded ticks' 99th percentile) for digits the model does
+/// not have (docs/allocation.md, "Residual tolerance").
 pub const SWARM_RESIDUAL_TOLERANCE: f64 = 1e-9;
 
 /// The allocator of [`allocate_swarm`], stopping at [`SWARM_RESIDUAL_TOLERANCE`].
@@ -1890,8 +1890,8 @@ mod tests {
         allocate_joint(allocator, &request).unwrap()
     }
 
-    /// Fed forward one robot per core (a swarm) or on the calling thread (a few robots), each
-    /// robot's targets lose exactly the other robots' pull summed for it alone.
+    /// `swarm_allocator` falls back to the kernel's own tolerance only for a constant out of
+    /// range: it is not.
     #[test]
     fn the_swarm_tolerance_is_in_range() {
         assert!(
@@ -1901,6 +1901,8 @@ mod tests {
         );
     }
 
+    /// Fed forward one robot per core (a swarm) or on the calling thread (a few robots), each
+    /// robot's targets lose exactly the other robots' pull summed for it alone.
     #[test]
     fn each_robot_is_fed_forward_the_pull_of_the_others() {
         let model =
