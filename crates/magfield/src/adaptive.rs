@@ -28,8 +28,9 @@ use std::cell::Cell;
 use std::sync::Arc;
 
 use crate::column_table::{ColumnTable, Radial};
-use crate::cutoff::{Extent, Triple, point_model, threshold};
+use crate::cutoff::{Extent, Triple, threshold};
 use crate::dipole::dipole_field;
+use crate::dipole::point_model;
 use crate::field_table::{FieldTable, SliceCache};
 use crate::frame::CoilFrame;
 use crate::magnet::{Body, Magnet, MagnetPose};
@@ -511,7 +512,8 @@ fn cutoff_columns<'a>(
         Extent::of(magnet, m_world).planar_torque(magnet, m_world)
     } else {
         Extent::of(magnet, m_world)
-    };
+    }
+    .above_coil_plane(index.plane_z().map(|z0| p.z - z0));
     // The scale set: coils that may be in the near field (as for `Reach::Every`), or at least
     // the nearest. The largest columns are theirs; a scale from fewer coils is only smaller, so
     // the allowances only tighter.

@@ -31,6 +31,8 @@ pub(crate) struct CoilIndex {
     /// Componentwise largest s2, s4 and R_max over the coils: every coil's far-field bounds are
     /// at most these parameters' (the bounds grow with each).
     worst: FarParams,
+    /// The plane z = z0 every centre lies in, where also every coil's axis is the world's z.
+    plane_z: Option<f64>,
 }
 
 impl CoilIndex {
@@ -51,6 +53,15 @@ impl CoilIndex {
             lo = Vec3::ZERO;
             hi = Vec3::ZERO;
         }
+        // Exact comparisons: a coil a rounding off the plane or the axis is not in it, and the
+        // plane's sharper bounds are not claimed for it.
+        let plane_z = coils.first().map(|c| c.center_world().z).filter(|z0| {
+            z0.is_finite()
+                && coils.iter().all(|c| {
+                    let axis = c.axial().0.axis_world();
+                    c.center_world().z == *z0 && axis.x == 0.0 && axis.y == 0.0
+                })
+        });
         let n = centers.len().max(1);
         let (w, h) = (hi.x - lo.x, hi.y - lo.y);
         // About one coil per cell for a filled rectangle; a line of coils gets cells along it.
@@ -77,6 +88,7 @@ impl CoilIndex {
             centers,
             moments,
             worst,
+            plane_z,
         };
         let cell_of: Vec<usize> = index.centers.iter().map(|c| index.cell_of(*c)).collect();
         for &c in &cell_of {
@@ -123,6 +135,12 @@ impl CoilIndex {
 
     pub(crate) fn worst(&self) -> FarParams {
         self.worst
+    }
+
+    /// The plane z = z0 of a planar array: every centre at z0, every axis along the world's z
+    /// (`None` for any other set).
+    pub(crate) fn plane_z(&self) -> Option<f64> {
+        self.plane_z
     }
 
     /// Appends to `out` every coil whose centre is closer than `radius` to `p` (3D distance),
@@ -242,6 +260,30 @@ mod tests {
             assert_eq!(d, best);
             assert_eq!((set.coils()[i].center_world() - p).length(), best);
         }
+    }
+
+    /// The plane's sharper bounds are claimed for a flat array facing +z or -z only: one coil
+    /// tilted, or one a micrometre off the plane, and the set has no plane.
+    #[test]
+    fn only_a_flat_array_facing_z_has_a_coil_plane() {
+        let radii = [150e-6, 100e-6];
+        let flat = |z: f64| CoilSet::spiral_array(4, 3, 500e-6, Vec3::new(0.0, 0.0, z), &radii);
+        assert_eq!(
+            CoilIndex::build(flat(-1e-4).unwrap().coils()).plane_z(),
+            Some(-1e-4)
+        );
+        let mut facing_down = flat(0.0).unwrap();
+        facing_down
+            .push(PlanarSpiral::from_radii(Vec3::new(5e-3, 0.0, 0.0), -Vec3::Z, &radii).unwrap());
+        assert_eq!(CoilIndex::build(facing_down.coils()).plane_z(), Some(0.0));
+        let mut tilted = flat(0.0).unwrap();
+        let axis = Vec3::new(1e-9, 0.0, 1.0);
+        tilted.push(PlanarSpiral::from_radii(Vec3::new(5e-3, 0.0, 0.0), axis, &radii).unwrap());
+        assert_eq!(CoilIndex::build(tilted.coils()).plane_z(), None);
+        let mut lifted = flat(0.0).unwrap();
+        lifted.push(PlanarSpiral::from_radii(Vec3::new(5e-3, 0.0, 1e-6), Vec3::Z, &radii).unwrap());
+        assert_eq!(CoilIndex::build(lifted.coils()).plane_z(), None);
+        assert_eq!(CoilIndex::build(&[]).plane_z(), None);
     }
 
     #[test]

@@ -18,15 +18,17 @@
 //!   symmetric form's norm is attained on the diagonal).
 //!
 //! A column whose whole size is bounded below the allowance is zero: |B| <= |B1| + tail, and
-//! the force and torque likewise over the bounding ball.
+//! the force and torque likewise over the bounding ball. |B1| and |grad B1| are largest on the
+//! coil's axis; on a planar array (every axis along z, every centre in one plane) the magnet is
+//! seen nearly edge-on from the far coils, where both are about half that
+//! ([`Extent::above_coil_plane`]), and the zero cutoff comes about a fifth closer.
 
 use magnav_core::Vec3;
 
 use crate::magnet::{Body, Magnet};
 use crate::multipole::FarParams;
 
-/// mu0 / (4 pi), exactly as the dipole formulas use it.
-const MU0_4PI: f64 = magnav_core::units::MU0 / (4.0 * std::f64::consts::PI);
+use crate::dipole::MU0_4PI;
 
 /// Absolute bounds (or allowances) for one column's force (N/A), field (T/A), torque (N m/A).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -59,6 +61,10 @@ pub(crate) struct Extent {
     spread: f64,
     /// <|s|^4>, m^4.
     fourth: f64,
+    /// Where every coil's axis is the world's z and every centre lies in one plane z = z0, the
+    /// centroid's height |z - z0| above it ([`Extent::above_coil_plane`]). `None`: coils of any
+    /// axis anywhere.
+    plane_height: Option<f64>,
 }
 
 impl Extent {
@@ -72,6 +78,7 @@ impl Extent {
                 rms: 0.0,
                 spread: 0.0,
                 fourth: 0.0,
+                plane_height: None,
             },
             Body::Cuboid { size_body_m: l } => {
                 // Uniform on [-L/2, L/2]: <x^2> = L^2 / 12, <x^4> = L^4 / 80.
@@ -85,6 +92,7 @@ impl Extent {
                     rms: (i.x + i.y + i.z).sqrt(),
                     spread: i.max_element() - i.min_element(),
                     fourth,
+                    plane_height: None,
                 }
             }
         }
@@ -98,6 +106,38 @@ impl Extent {
         Self {
             mu_turning_z: Some(m_world.truncate().length() * magnet.volume_m3()),
             ..self
+        }
+    }
+
+    /// The column bounds of coils whose axes are all the world's z and whose centres all lie in
+    /// one plane, `height_m` below the centroid (`None` or a non-finite height: no such plane).
+    ///
+    /// Seen from such a coil the magnet is nearly edge-on, and a dipole's field and gradient
+    /// there are about half what they are on its axis. For a dipole m at offset r, with
+    /// c = |m.r| / (|m| |r|), |B1| = k |m| sqrt(1 + 3 c^2) / |r|^3, and the gradient's
+    /// eigenvalues are (3 k |m| / |r|^4) (c, -c/2 +- sqrt(1 + 5 c^2 / 4)): its norm is
+    /// (3 k |m| / |r|^4) (c/2 + sqrt(1 + 5 c^2 / 4)). Both grow with c, from 1 and 1 in the
+    /// coils' plane to 2 and 2 on the axis (the bounds without a plane). Over the magnet's
+    /// bounding ball c <= (height + rho) / (d - rho).
+    pub(crate) fn above_coil_plane(self, height_m: Option<f64>) -> Self {
+        Self {
+            plane_height: height_m.filter(|h| h.is_finite()).map(f64::abs),
+            ..self
+        }
+    }
+
+    /// The dipole's field and gradient factors at distance `r` from a coil, for points at most
+    /// `lift` off the coils' plane: 2 and 2 without a plane ([`Extent::above_coil_plane`]).
+    fn dipole_factors(&self, r: f64, lift: f64) -> (f64, f64) {
+        match self.plane_height {
+            None => (2.0, 2.0),
+            Some(h) => {
+                let c = ((h + lift) / r).min(1.0);
+                (
+                    (1.0 + 3.0 * c * c).sqrt(),
+                    0.5 * c + (1.0 + 1.25 * c * c).sqrt(),
+                )
+            }
         }
     }
 
@@ -140,7 +180,10 @@ impl Extent {
         })
     }
 
-    /// Bounds on the column itself (how far it is from zero), as [`Extent::model_error`].
+    /// Bounds on the column itself (how far it is from zero), as [`Extent::model_error`]: the
+    /// smaller of two. One bounds the coil's field over the magnet's bounding ball (at d - rho).
+    /// The other is the point model's own size at the centroid (at d) plus its error: past the
+    /// point model's reach that is the sharper, by about (d / (d - rho))^4 for the force.
     pub(crate) fn column_size(&self, far: &FarParams, d: f64) -> Option<Triple> {
         let r = d - self.rho;
         if r.is_nan() || r <= 0.0 {
@@ -149,23 +192,41 @@ impl Extent {
         let (eb_r, eg_r) = far.dipole_remainder(r)?;
         let (eb_d, _) = far.dipole_remainder(d)?;
         let km = MU0_4PI * far.moment_bound();
+        let (b_factor, g_factor) = self.dipole_factors(r, self.rho);
         let (b_ball, g_ball) = (
-            2.0 * km / (r * r * r) + eb_r,
-            6.0 * km / (r * r * r * r) + eg_r,
+            b_factor * km / (r * r * r) + eb_r,
+            (3.0 * g_factor) * km / (r * r * r * r) + eg_r,
         );
+        let mu_turning = self.mu_turning_z.unwrap_or(self.mu);
         let torque = match self.mu_turning_z {
             None => self.mu * (b_ball + self.rms * g_ball),
             Some(mu_z) => mu_z * b_ball + self.mu * self.rms * g_ball,
         };
-        Some(Triple {
+        let (b_factor_d, g_factor_d) = self.dipole_factors(d, 0.0);
+        let b_d = b_factor_d * km / (d * d * d);
+        let ball = Triple {
             force: self.mu * g_ball,
-            field: 2.0 * km / (d * d * d) + eb_d,
+            field: b_d + eb_d,
             torque,
+        };
+        let Some(err) = self.model_error(far, d) else {
+            return Some(ball);
+        };
+        // The point model: (mu . grad) B1, B1 and mu x B1 at the centroid.
+        let point = Triple {
+            force: self.mu * (3.0 * g_factor_d) * km / (d * d * d * d) + err.force,
+            field: b_d + err.field,
+            torque: mu_turning * b_d + err.torque,
+        };
+        Some(Triple {
+            force: ball.force.min(point.force),
+            field: ball.field.min(point.field),
+            torque: ball.torque.min(point.torque),
         })
     }
 }
 
-/// The smallest distance (to a relative 1e-6, rounded up) from which `bound` fits `allow` for
+/// The smallest distance (to a relative 1e-3, rounded up) from which `bound` fits `allow` for
 /// good, given that `bound` only falls with distance; infinity if it never does.
 pub(crate) fn threshold(
     allow: &Triple,
@@ -191,7 +252,7 @@ pub(crate) fn threshold(
             return f64::INFINITY;
         }
     }
-    while hi - lo > 1e-6 * hi {
+    while hi - lo > 1e-3 * hi {
         let mid = 0.5 * (lo + hi);
         if fits(mid) {
             hi = mid;
@@ -202,29 +263,11 @@ pub(crate) fn threshold(
     hi
 }
 
-/// The point model's (force, field, torque) per ampere for a coil of moment `coil_moment` (per
-/// ampere) at offset `r` from it, on a magnet of moment `mu_world`.
-///
-/// One square root and one division for all three (this runs for every far coil):
-/// B = k (3 (m.r) r / r^2 - m) / r^3 and
-/// F = 3 k / r^5 [(m.r) mu + (mu.r) m + (m.mu) r - 5 (m.r)(mu.r) r / r^2], k = mu0 / (4 pi).
-#[inline]
-pub(crate) fn point_model(coil_moment: Vec3, mu_world: Vec3, r: Vec3) -> (Vec3, Vec3, Vec3) {
-    let (m, mu) = (coil_moment, mu_world);
-    let r2 = r.length_squared();
-    let inv_r2 = 1.0 / r2;
-    let k_r3 = MU0_4PI * inv_r2 * inv_r2.sqrt();
-    let (a, b) = (m.dot(r), mu.dot(r));
-    let field = k_r3 * ((3.0 * a * inv_r2) * r - m);
-    let force =
-        (3.0 * k_r3 * inv_r2) * (a * mu + b * m + m.dot(mu) * r - (5.0 * a * b * inv_r2) * r);
-    (force, field, mu.cross(field))
-}
-
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
+    use crate::dipole::point_model;
     use crate::magnet::Material;
 
     fn seed() -> (Magnet, Vec3) {
@@ -282,6 +325,7 @@ mod tests {
             (seed >> 11) as f64 / (1u64 << 53) as f64
         };
         let mut loosest = [f64::INFINITY; 3];
+        let mut tightest = [f64::INFINITY; 3];
         for case in 0..300 {
             let dir = Vec3::new(unit() - 0.5, unit() - 0.5, unit() - 0.5).normalize();
             let magnet = match case % 3 {
@@ -318,9 +362,13 @@ mod tests {
             );
             let m_world = magnet.actuation_magnetization_world(&pose);
             let extent = Extent::of(&magnet, m_world);
-            let (Some(err), Some(size)) =
-                (extent.model_error(&far, d), extent.column_size(&far, d))
-            else {
+            // The coil faces +z from the origin: its plane is z = 0.
+            let above = extent.above_coil_plane(Some(z));
+            let (Some(err), Some(size), Some(planar)) = (
+                extent.model_error(&far, d),
+                extent.column_size(&far, d),
+                above.column_size(&far, d),
+            ) else {
                 continue;
             };
             let a = actuation_volume(&set, &magnet, &pose).unwrap();
@@ -333,7 +381,16 @@ mod tests {
             let model = [f, b, t];
             let bounds = [err.force, err.field, err.torque];
             let sizes = [size.force, size.field, size.torque];
+            let planar = [planar.force, planar.field, planar.torque];
             for g in 0..3 {
+                assert!(
+                    truth[g].length() <= planar[g] && planar[g] <= sizes[g],
+                    "case {case} d {d} z {z} group {g}: planar size {:e} against {:e} and {:e}",
+                    planar[g],
+                    truth[g].length(),
+                    sizes[g]
+                );
+                tightest[g] = tightest[g].min(planar[g] / truth[g].length());
                 let e = (model[g] - truth[g]).length();
                 assert!(
                     e <= bounds[g],
@@ -347,6 +404,37 @@ mod tests {
             }
         }
         println!("smallest bound / error (force, field, torque): {loosest:?}");
+        println!("smallest planar size / column (force, field, torque): {tightest:?}");
+    }
+
+    /// Edge-on from a far coil of a flat array the column bound is about half the bound for a
+    /// coil of any axis at that distance, and it falls off with the height above the plane.
+    #[test]
+    fn the_coil_plane_halves_an_edge_on_column_bound() {
+        let (magnet, m) = seed();
+        let e = Extent::of(&magnet, m);
+        let far = FarParams::of(
+            crate::PlanarSpiral::seed_microcoil(Vec3::ZERO)
+                .unwrap()
+                .multipole(),
+        );
+        for d in [3e-3, 5e-3, 8e-3] {
+            let any = e.column_size(&far, d).unwrap();
+            let low = e
+                .above_coil_plane(Some(275e-6))
+                .column_size(&far, d)
+                .unwrap();
+            let high = e.above_coil_plane(Some(d)).column_size(&far, d).unwrap();
+            assert!(low.force < 0.55 * any.force, "{d}: {low:?} {any:?}");
+            assert!(low.field < 0.55 * any.field, "{d}: {low:?} {any:?}");
+            // Straight above the coil (c = 1) the plane gives nothing, but the centroid's point
+            // model still beats the bounding ball.
+            assert!(
+                high.force <= any.force && high.force > 0.7 * any.force,
+                "{d}"
+            );
+            assert_eq!(e.above_coil_plane(Some(f64::NAN)), e);
+        }
     }
 
     #[test]

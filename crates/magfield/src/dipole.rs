@@ -2,6 +2,11 @@
 
 use magnav_core::{FieldError, FieldSample, Mat3, Vec3, units::MU0};
 
+use crate::Wrench;
+
+/// mu0 / (4 pi), exactly as the dipole formulas use it.
+pub(crate) const MU0_4PI: f64 = MU0 / (4.0 * std::f64::consts::PI);
+
 /// B (T) and its gradient (T/m) at offset `r_from_dipole` (m) from a point dipole of moment
 /// `moment_world` (A m^2): B = mu0/(4 pi) (3 r (m.r)/r^5 - m/r^3).
 ///
@@ -49,6 +54,42 @@ pub fn dipole_dipole_force(m_source: Vec3, m_target: Vec3, r_source_to_target: V
     let k = 3.0 * MU0 / (4.0 * std::f64::consts::PI * r2 * r2 * r2.sqrt());
     let (a, b) = (m_source.dot(r), m_target.dot(r));
     k * (a * m_target + b * m_source + m_source.dot(m_target) * r - (5.0 * a * b / r2) * r)
+}
+
+/// Force (N) and torque (N m, about its centre) on dipole `m_target` at offset
+/// `r_source_to_target` from dipole `m_source` (A m^2): [`dipole_dipole_force`] and
+/// [`dipole_dipole_torque`] in one pass, with one square root and one division. Zero for
+/// coincident dipoles or a non-finite input.
+#[must_use]
+pub fn dipole_dipole_wrench(m_source: Vec3, m_target: Vec3, r_source_to_target: Vec3) -> Wrench {
+    let finite = m_source.is_finite() && m_target.is_finite() && r_source_to_target.is_finite();
+    if !finite || r_source_to_target.length_squared() == 0.0 {
+        return Wrench::default();
+    }
+    let (force_world_n, _, torque_world_nm) = point_model(m_source, m_target, r_source_to_target);
+    Wrench {
+        force_world_n,
+        torque_world_nm,
+    }
+}
+
+/// The point model's (force, field, torque) per ampere for a coil of moment `coil_moment` (per
+/// ampere) at offset `r` from it, on a magnet of moment `mu_world`.
+///
+/// One square root and one division for all three (this runs for every far coil):
+/// B = k (3 (m.r) r / r^2 - m) / r^3 and
+/// F = 3 k / r^5 [(m.r) mu + (mu.r) m + (m.mu) r - 5 (m.r)(mu.r) r / r^2], k = mu0 / (4 pi).
+#[inline]
+pub(crate) fn point_model(coil_moment: Vec3, mu_world: Vec3, r: Vec3) -> (Vec3, Vec3, Vec3) {
+    let (m, mu) = (coil_moment, mu_world);
+    let r2 = r.length_squared();
+    let inv_r2 = 1.0 / r2;
+    let k_r3 = MU0_4PI * inv_r2 * inv_r2.sqrt();
+    let (a, b) = (m.dot(r), mu.dot(r));
+    let field = k_r3 * ((3.0 * a * inv_r2) * r - m);
+    let force =
+        (3.0 * k_r3 * inv_r2) * (a * mu + b * m + m.dot(mu) * r - (5.0 * a * b * inv_r2) * r);
+    (force, field, mu.cross(field))
 }
 
 /// Torque (N m) on dipole `m_target` from dipole `m_source`: m_target x B_source.

@@ -62,7 +62,7 @@ pub use actuation::{
     actuation_volume, wrench, wrench_every_coil, wrench_volume,
 };
 pub use adaptive::SCALE_SAFETY;
-pub use dipole::{dipole_dipole_force, dipole_dipole_torque, dipole_field};
+pub use dipole::{dipole_dipole_force, dipole_dipole_torque, dipole_dipole_wrench, dipole_field};
 pub use field_table::{
     TABLE_ERROR_SAFETY, TABLE_LOOSE_RELATIVE_ERROR, TABLE_RELATIVE_ERROR, TableDomain, TableReport,
 };

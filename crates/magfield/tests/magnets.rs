@@ -3,8 +3,8 @@
 
 use magfield::{
     CircularLoop, Coil, CoilSet, Magnet, MagnetPose, MagnetState, Material, PlanarSpiral,
-    actuation, actuation_volume, dipole_dipole_force, dipole_dipole_torque, dipole_field,
-    magnet_interaction, wrench, wrench_volume,
+    actuation, actuation_volume, dipole_dipole_force, dipole_dipole_torque, dipole_dipole_wrench,
+    dipole_field, magnet_interaction, wrench, wrench_volume,
 };
 use magnav_core::{FieldModel, Vec3, units::MU0};
 use proptest::prelude::*;
@@ -128,6 +128,21 @@ proptest! {
         ).unwrap();
         prop_assert!((w.force_world_n - f12).length() <= 1e-12 * f12.length().max(1e-300));
         prop_assert!((w.torque_world_nm - t2).length() <= 1e-12 * t2.length().max(1e-300));
+    }
+
+    /// The one-pass pair (the runner's robot-robot pull) is the force and the torque above.
+    #[test]
+    fn dipole_pair_wrench_is_the_force_and_the_torque(
+        m1 in v3(1e-6), m2 in v3(1e-6), r in v3(1e-3)
+    ) {
+        prop_assume!(r.length() > 1e-4);
+        let w = dipole_dipole_wrench(m1, m2, r);
+        let (f, t) = (dipole_dipole_force(m1, m2, r), dipole_dipole_torque(m1, m2, r));
+        prop_assert!((w.force_world_n - f).length() <= 1e-13 * f.length().max(1e-300));
+        prop_assert!((w.torque_world_nm - t).length() <= 1e-13 * t.length().max(1e-300));
+        let zero = magfield::Wrench::default();
+        prop_assert_eq!(dipole_dipole_wrench(m1, m2, Vec3::ZERO), zero);
+        prop_assert_eq!(dipole_dipole_wrench(m1, m2 * f64::NAN, r), zero);
     }
 }
 

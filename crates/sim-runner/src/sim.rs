@@ -625,15 +625,8 @@ impl RobotDipole {
             self.p_world
         };
         let r_world = dst.p_world.extend(dst.z_m) - p_src.extend(self.z_m);
-        // Only a non-finite pose fails here (the separation is at least `touch`).
-        let Ok(s) = magfield::dipole_field(self.moment_world, r_world) else {
-            return magfield::Wrench::default();
-        };
-        let f = s.grad * dst.moment_world;
-        magfield::Wrench {
-            force_world_n: f,
-            torque_world_nm: dst.moment_world.cross(s.b),
-        }
+        // Only a non-finite pose gives zero here (the separation is at least `touch`).
+        magfield::dipole_dipole_wrench(self.moment_world, dst.moment_world, r_world)
     }
 }
 
@@ -2284,8 +2277,9 @@ mod tests {
         }
     }
 
-    /// The robot-robot pull from dipoles computed once is, bit for bit, the interaction of the
-    /// two point-dipole magnets posed afresh, for hard and soft robots at headings and
+    /// The robot-robot pull from dipoles computed once is the interaction of the two
+    /// point-dipole magnets posed afresh (to rounding: the pull takes the one-pass pair
+    /// formula, [`magfield::dipole_dipole_wrench`]), for hard and soft robots at headings and
     /// separations all round; where the bodies overlap, the source sits at touching distance.
     #[test]
     fn dipole_pull_is_the_point_dipoles_interaction() {
@@ -2313,8 +2307,10 @@ mod tests {
                 );
                 let got = RobotDipole::of(&model, src).pull_on(&RobotDipole::of(&model, dst));
                 let want = interaction(src, dst);
-                assert_eq!(got.force_world_n, want.force_world_n, "{kind:?} {k}");
-                assert_eq!(got.torque_world_nm, want.torque_world_nm, "{kind:?} {k}");
+                let close = |a: Vec3, b: Vec3| (a - b).length() <= 1e-13 * b.length();
+                assert!(want.force_world_n.length() > 0.0, "{kind:?} {k}");
+                assert!(close(got.force_world_n, want.force_world_n), "{kind:?} {k}");
+                assert!(close(got.torque_world_nm, want.torque_world_nm), "{kind:?} {k}");
             }
             // Overlapping: the pull is that of the source moved out to touching distance.
             let touch = model.size_m.x.min(model.size_m.y);
