@@ -228,39 +228,105 @@ impl Extent {
 
 /// The smallest distance (to a relative 1e-3, rounded up) from which `bound` fits `allow` for
 /// good, given that `bound` only falls with distance; infinity if it never does.
+///
+/// Every answer is a distance at which `bound` was evaluated and fits, so any search order is
+/// as rigorous as bisection; the order only sets the cost. The bounds are sums of inverse powers
+/// of the distance, nearly straight in log-log, so the search steps by the log-log secant of
+/// the bound's largest excess over `allow` (four to eight evaluations, at most a dozen, where
+/// bisection took fourteen or more), and by halving in log d past a dozen steps.
 pub(crate) fn threshold(
     allow: &Triple,
     rho: f64,
     far: &FarParams,
     bound: impl Fn(f64) -> Option<Triple>,
 ) -> f64 {
-    let fits = |d: f64| bound(d).is_some_and(|b| b.fits(allow));
+    // Whether the bound fits at d, and its largest log-excess over the allowance there (a
+    // guide only: the decisions are `fits`').
+    let probe = |d: f64| match bound(d) {
+        Some(b) => (b.fits(allow), log_excess(&b, allow)),
+        None => (false, f64::INFINITY),
+    };
     // Below this the tail series is not known to converge anywhere on the magnet.
     let mut lo = (rho + 1.25 * far.r_max) * (1.0 + 1e-12);
     if lo.is_nan() || lo <= 0.0 {
         lo = f64::MIN_POSITIVE;
     }
-    if fits(lo) {
+    let (fits_lo, mut e_lo) = probe(lo);
+    if fits_lo {
         return lo;
     }
-    let mut hi = 2.0 * lo;
-    let mut doublings = 0;
-    while !fits(hi) {
-        hi *= 2.0;
-        doublings += 1;
-        if doublings > 64 || !hi.is_finite() {
+    // The first guess falls like d^-3 from lo (the slowest leading term: the field's), so it is
+    // usually past the threshold; past an unfit guess the log-log secant through the last two
+    // reaches a fifth beyond its root (the bracket doubles where there is no secant).
+    let mut hi = if e_lo.is_finite() && e_lo > 0.0 {
+        lo * (e_lo / 3.0).exp().max(2.0)
+    } else {
+        2.0 * lo
+    };
+    let mut steps = 0;
+    let mut e_hi = loop {
+        if !hi.is_finite() || steps > 128 {
             return f64::INFINITY;
         }
-    }
-    while hi - lo > 1e-3 * hi {
-        let mid = 0.5 * (lo + hi);
-        if fits(mid) {
-            hi = mid;
+        let (fits_hi, e) = probe(hi);
+        if fits_hi {
+            break e;
+        }
+        let grow = if e.is_finite() && e_lo.is_finite() && e_lo > e {
+            let slope = (e_lo - e) / (hi / lo).ln();
+            (1.2 * e / slope).exp().max(1.1)
         } else {
-            lo = mid;
+            2.0
+        };
+        // Nothing below an unfit distance fits either.
+        (lo, e_lo) = (hi, e);
+        hi *= grow;
+        steps += 1;
+    };
+    // The secant's retained end has its excess halved each time the same end is kept
+    // (Illinois), so that both ends close in; past a dozen steps, plain halving in log d.
+    let (mut steps, mut below, mut last_fit) = (0, true, None);
+    while hi - lo > 1e-3 * hi {
+        let mut trial = (lo * hi).sqrt();
+        if steps < 12 && e_lo.is_finite() && e_hi.is_finite() && e_lo > 0.0 && e_lo > e_hi {
+            let guess = lo * (hi / lo).powf(e_lo / (e_lo - e_hi));
+            // Just short of the guess and just past it in turn.
+            let aimed = guess * if below { 1.0 - 4e-4 } else { 1.0 + 4e-4 };
+            below = !below;
+            if aimed > lo && aimed < hi {
+                trial = aimed;
+            }
+        }
+        steps += 1;
+        let (fits_trial, e) = probe(trial);
+        if fits_trial {
+            (hi, e_hi) = (trial, e);
+            if last_fit == Some(true) {
+                e_lo *= 0.5;
+            }
+            last_fit = Some(true);
+        } else {
+            (lo, e_lo) = (trial, e);
+            if last_fit == Some(false) {
+                e_hi *= 0.5;
+            }
+            last_fit = Some(false);
         }
     }
     hi
+}
+
+/// The largest ln(bound / allowance) over the three parts (minus infinity where every part is
+/// unconstrained; NaN parts, such as 0 / 0, are passed over).
+fn log_excess(b: &Triple, allow: &Triple) -> f64 {
+    [
+        (b.force, allow.force),
+        (b.field, allow.field),
+        (b.torque, allow.torque),
+    ]
+    .into_iter()
+    .map(|(v, a)| (v / a).ln())
+    .fold(f64::NEG_INFINITY, f64::max)
 }
 
 #[cfg(test)]
@@ -451,6 +517,87 @@ mod tests {
         assert!(close(f, s.grad * mu));
         assert!(close(f, crate::dipole::dipole_dipole_force(m, mu, r)));
         assert!(close(t, mu.cross(s.b)));
+    }
+
+    /// The secant search ends where bisection would (the first fitting distance, to 1e-3) in a
+    /// handful of evaluations: sums of two inverse powers of any degree and weight, for any
+    /// allowance, and the cutoff's own bounds.
+    #[test]
+    fn thresholds_take_a_handful_of_evaluations() {
+        let far = FarParams {
+            s2: 9.186e-8,
+            s4: 1.3537e-15,
+            r_max: 150e-6,
+        };
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut unit = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut most = 0;
+        let mut hist = [0usize; 30];
+        for _ in 0..2000 {
+            let (k1, k2) = (2.0 + 6.0 * unit(), 2.0 + 6.0 * unit());
+            let (c1, c2) = (
+                10f64.powf(-20.0 + 8.0 * unit()),
+                10f64.powf(-24.0 + 8.0 * unit()),
+            );
+            let allow = Triple {
+                force: 10f64.powf(-12.0 + 4.0 * unit()),
+                field: f64::INFINITY,
+                torque: f64::INFINITY,
+            };
+            let calls = std::cell::Cell::new(0);
+            let bound = |d: f64| {
+                calls.set(calls.get() + 1);
+                Some(Triple {
+                    force: c1 / d.powf(k1) + c2 / d.powf(k2),
+                    field: 0.0,
+                    torque: 0.0,
+                })
+            };
+            let d = threshold(&allow, 250e-6, &far, bound);
+            let fits = |d: f64| bound(d).unwrap().fits(&allow);
+            let lo = (250e-6 + 1.25 * far.r_max) * (1.0 + 1e-12);
+            if d == lo {
+                continue;
+            }
+            let n = calls.get();
+            assert!(
+                fits(d) && !fits(d * (1.0 - 1e-3)),
+                "{k1} {k2} {c1:e} {c2:e}: {d}"
+            );
+            most = most.max(n);
+            hist[n.min(29)] += 1;
+        }
+        let (runs, total) = hist
+            .iter()
+            .enumerate()
+            .fold((0, 0), |(r, t), (n, k)| (r + k, t + n * k));
+        // Bisection: fourteen or more each.
+        assert!(most <= 12 && total <= 7 * runs, "{hist:?}");
+        // The cutoff's bounds for the seed robot, as `cutoff_columns` asks for them.
+        let (magnet, m) = seed();
+        let e = Extent::of(&magnet, m).above_coil_plane(Some(275e-6));
+        let cut = Triple {
+            force: 2.7e-10,
+            field: 4.8e-8,
+            torque: 5.7e-14,
+        };
+        for bound in [
+            &(|d| e.model_error(&far, d)) as &dyn Fn(f64) -> Option<Triple>,
+            &|d| e.column_size(&far, d),
+        ] {
+            let calls = std::cell::Cell::new(0);
+            let d = threshold(&cut, e.rho, &far, |d| {
+                calls.set(calls.get() + 1);
+                bound(d)
+            });
+            assert!(bound(d).unwrap().fits(&cut) && !bound(0.999 * d).unwrap().fits(&cut));
+            assert!(calls.get() <= 8, "{} evaluations", calls.get());
+        }
     }
 
     #[test]

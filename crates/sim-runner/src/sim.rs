@@ -2310,7 +2310,10 @@ mod tests {
                 let close = |a: Vec3, b: Vec3| (a - b).length() <= 1e-13 * b.length();
                 assert!(want.force_world_n.length() > 0.0, "{kind:?} {k}");
                 assert!(close(got.force_world_n, want.force_world_n), "{kind:?} {k}");
-                assert!(close(got.torque_world_nm, want.torque_world_nm), "{kind:?} {k}");
+                assert!(
+                    close(got.torque_world_nm, want.torque_world_nm),
+                    "{kind:?} {k}"
+                );
             }
             // Overlapping: the pull is that of the source moved out to touching distance.
             let touch = model.size_m.x.min(model.size_m.y);
