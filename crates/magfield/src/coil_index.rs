@@ -234,13 +234,7 @@ mod tests {
         );
         set.push(PlanarSpiral::from_radii(Vec3::new(40e-3, 0.0, 0.0), Vec3::Z, &radii).unwrap());
         let index = CoilIndex::build(set.coils());
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut unit = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut unit = crate::test_rng::uniform(0x2545_f491_4f6c_dd1du64);
         for _ in 0..500 {
             let p = Vec3::new(
                 -4e-3 + 50e-3 * unit() * unit(),

@@ -383,13 +383,7 @@ mod tests {
         let far = FarParams::of(coil.multipole());
         let coil_moment = coil.moment_per_ampere();
         let set: CoilSet = std::iter::once(coil.into()).collect();
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut unit = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut unit = crate::test_rng::uniform(0x9e37_79b9_7f4a_7c15u64);
         let mut loosest = [f64::INFINITY; 3];
         let mut tightest = [f64::INFINITY; 3];
         for case in 0..300 {
@@ -529,13 +523,7 @@ mod tests {
             s4: 1.3537e-15,
             r_max: 150e-6,
         };
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut unit = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut unit = crate::test_rng::uniform(0x2545_f491_4f6c_dd1du64);
         let mut most = 0;
         let mut hist = [0usize; 30];
         for _ in 0..2000 {

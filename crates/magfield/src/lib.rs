@@ -40,6 +40,8 @@ pub mod elliptic;
 mod frame;
 mod series;
 mod spiral;
+#[cfg(test)]
+mod test_rng;
 
 pub use axisymmetric::ON_WIRE_RELATIVE_DISTANCE;
 pub use circular_loop::{CircularLoop, LoopSpec};
