@@ -46,24 +46,22 @@ pub fn dipole_field(moment_world: Vec3, r_from_dipole: Vec3) -> Result<FieldSamp
 /// Returns zero for coincident dipoles (the force is undefined there; see [`dipole_field`]).
 #[must_use]
 pub fn dipole_dipole_force(m_source: Vec3, m_target: Vec3, r_source_to_target: Vec3) -> Vec3 {
-    let r = r_source_to_target;
-    let r2 = r.length_squared();
-    if r2 == 0.0 {
-        return Vec3::ZERO;
-    }
-    let k = 3.0 * MU0 / (4.0 * std::f64::consts::PI * r2 * r2 * r2.sqrt());
-    let (a, b) = (m_source.dot(r), m_target.dot(r));
-    k * (a * m_target + b * m_source + m_source.dot(m_target) * r - (5.0 * a * b / r2) * r)
+    dipole_dipole_wrench(m_source, m_target, r_source_to_target).force_world_n
+}
+
+/// Torque (N m) on dipole `m_target` from dipole `m_source`: m_target x B_source.
+#[must_use]
+pub fn dipole_dipole_torque(m_source: Vec3, m_target: Vec3, r_source_to_target: Vec3) -> Vec3 {
+    dipole_dipole_wrench(m_source, m_target, r_source_to_target).torque_world_nm
 }
 
 /// Force (N) and torque (N m, about its centre) on dipole `m_target` at offset
 /// `r_source_to_target` from dipole `m_source` (A m^2): [`dipole_dipole_force`] and
 /// [`dipole_dipole_torque`] in one pass, with one square root and one division. Zero for
-/// coincident dipoles or a non-finite input.
+/// coincident dipoles; a non-finite input gives a non-finite wrench.
 #[must_use]
 pub fn dipole_dipole_wrench(m_source: Vec3, m_target: Vec3, r_source_to_target: Vec3) -> Wrench {
-    let finite = m_source.is_finite() && m_target.is_finite() && r_source_to_target.is_finite();
-    if !finite || r_source_to_target.length_squared() == 0.0 {
+    if r_source_to_target.length_squared() == 0.0 {
         return Wrench::default();
     }
     let (force_world_n, _, torque_world_nm) = point_model(m_source, m_target, r_source_to_target);
@@ -90,10 +88,4 @@ pub(crate) fn point_model(coil_moment: Vec3, mu_world: Vec3, r: Vec3) -> (Vec3, 
     let force =
         (3.0 * k_r3 * inv_r2) * (a * mu + b * m + m.dot(mu) * r - (5.0 * a * b * inv_r2) * r);
     (force, field, mu.cross(field))
-}
-
-/// Torque (N m) on dipole `m_target` from dipole `m_source`: m_target x B_source.
-#[must_use]
-pub fn dipole_dipole_torque(m_source: Vec3, m_target: Vec3, r_source_to_target: Vec3) -> Vec3 {
-    dipole_field(m_source, r_source_to_target).map_or(Vec3::ZERO, |s| m_target.cross(s.b))
 }

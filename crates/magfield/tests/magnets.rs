@@ -130,19 +130,21 @@ proptest! {
         prop_assert!((w.torque_world_nm - t2).length() <= 1e-12 * t2.length().max(1e-300));
     }
 
-    /// The one-pass pair (the runner's robot-robot pull) is the force and the torque above.
+    /// The one-pass pair (the runner's robot-robot pull) is the target's moment in the
+    /// source's field from the gradient tensor: (m2 . grad) B1 and m2 x B1; zero for coincident
+    /// dipoles, never zero for a NaN.
     #[test]
-    fn dipole_pair_wrench_is_the_force_and_the_torque(
+    fn dipole_pair_wrench_is_the_moment_in_the_field(
         m1 in v3(1e-6), m2 in v3(1e-6), r in v3(1e-3)
     ) {
         prop_assume!(r.length() > 1e-4);
         let w = dipole_dipole_wrench(m1, m2, r);
-        let (f, t) = (dipole_dipole_force(m1, m2, r), dipole_dipole_torque(m1, m2, r));
+        let s = dipole_field(m1, r).unwrap();
+        let (f, t) = (s.grad * m2, m2.cross(s.b));
         prop_assert!((w.force_world_n - f).length() <= 1e-13 * f.length().max(1e-300));
         prop_assert!((w.torque_world_nm - t).length() <= 1e-13 * t.length().max(1e-300));
-        let zero = magfield::Wrench::default();
-        prop_assert_eq!(dipole_dipole_wrench(m1, m2, Vec3::ZERO), zero);
-        prop_assert_eq!(dipole_dipole_wrench(m1, m2 * f64::NAN, r), zero);
+        prop_assert_eq!(dipole_dipole_wrench(m1, m2, Vec3::ZERO), magfield::Wrench::default());
+        prop_assert!(!dipole_dipole_wrench(m1, m2 * f64::NAN, r).force_world_n.is_finite());
     }
 }
 

@@ -625,7 +625,8 @@ impl RobotDipole {
             self.p_world
         };
         let r_world = dst.p_world.extend(dst.z_m) - p_src.extend(self.z_m);
-        // Only a non-finite pose gives zero here (the separation is at least `touch`).
+        // The separation is at least `touch`; a non-finite pose gives a non-finite pull, which
+        // the dynamics step rejects.
         magfield::dipole_dipole_wrench(self.moment_world, dst.moment_world, r_world)
     }
 }
