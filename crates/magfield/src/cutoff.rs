@@ -263,9 +263,9 @@ pub(crate) fn threshold(
     } else {
         2.0 * lo
     };
-    let mut steps = 0;
+    let mut extensions = 0;
     let mut e_hi = loop {
-        if !hi.is_finite() || steps > 128 {
+        if !hi.is_finite() || extensions > 128 {
             return f64::INFINITY;
         }
         let (fits_hi, e) = probe(hi);
@@ -281,7 +281,7 @@ pub(crate) fn threshold(
         // Nothing below an unfit distance fits either.
         (lo, e_lo) = (hi, e);
         hi *= grow;
-        steps += 1;
+        extensions += 1;
     };
     // The secant's retained end has its excess halved each time the same end is kept
     // (Illinois), so that both ends close in; past a dozen steps, plain halving in log d.
