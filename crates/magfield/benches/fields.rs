@@ -206,6 +206,17 @@ fn cutoff(c: &mut Criterion) {
         c.bench_function(&format!("cutoff_{n}x{n}_wrench_columns_planar"), |b| {
             b.iter(|| WrenchColumns::planar(&columns, &currents, &robot, black_box(&pose)).unwrap())
         });
+        // A robot held in place by friction turns: its kept planar columns turned to another
+        // heading and back (every column from its table on 8 x 8; the cutoff's split beyond).
+        let mut kept = WrenchColumns::planar(&columns, &currents, &robot, &pose).unwrap();
+        let headings = [MagnetPose::new(pose.p_world, 0.1), pose];
+        let mut k = 0;
+        c.bench_function(&format!("cutoff_{n}x{n}_wrench_columns_turn"), |b| {
+            b.iter(|| {
+                k ^= 1;
+                assert!(kept.turn(&robot, black_box(&headings[k])).unwrap());
+            })
+        });
     }
 }
 

@@ -4,7 +4,10 @@
 use magnav_core::{Actuation, FieldError, FieldModel, FieldSample, Mat3, RowKind, Vec3};
 use serde::{Deserialize, Serialize};
 
-use crate::adaptive::{Column, Parts, Reach, TabledSplit, columns, tabled_columns, turned_columns};
+use crate::adaptive::{
+    Column, CutoffSplit, Parts, Reach, TabledSplit, columns, heading_free_columns, tabled_columns,
+    turned_columns,
+};
 use crate::coil_set::CoilSet;
 use crate::magnet::{Body, Magnet, MagnetPose, Material};
 use crate::quadrature::MAX_ORDER;
@@ -348,11 +351,16 @@ pub struct WrenchColumns {
     /// When every column came from its column table: their split at the heading, for
     /// [`WrenchColumns::turn`].
     split: Option<TabledSplit>,
+    /// Else, on a set with column tables: the cutoff's heading-free part, for
+    /// [`WrenchColumns::turn`].
+    cutoff_split: Option<CutoffSplit>,
 }
 
 impl WrenchColumns {
     /// The columns of every coil `currents_a` drives (and those that come free), with the
-    /// cutoff of [`wrench`].
+    /// cutoff of [`wrench`]. On a set with column tables beyond the all-tabled ones, the
+    /// cutoff's allowances are set from floors that hold at every heading (at most
+    /// [`wrench`]'s, so the same guarantee), so that [`WrenchColumns::turn`] can turn them.
     ///
     /// # Errors
     /// As [`wrench`].
@@ -428,6 +436,7 @@ impl WrenchColumns {
                 held: vec![true; coils.len()],
                 columns: cols.into_iter().enumerate().collect(),
                 split: Some(split),
+                cutoff_split: None,
             });
         }
         // A driven coil the evaluation does not hand on is cut off: its column is zero, known.
@@ -435,40 +444,71 @@ impl WrenchColumns {
         // Only driven coils are emitted: sized once, a swarm's few hundred columns are not
         // copied as the vector grows (a fifth of the evaluation on 1024 coils).
         let mut kept = Vec::with_capacity(held.iter().filter(|h| **h).count());
-        columns(
-            coils,
-            magnet,
-            pose,
-            m_act_world,
-            driven,
-            reach,
-            parts,
-            &mut |i, c| {
-                held[i] = true;
-                kept.push((i, *c));
-            },
-        )?;
+        let mut emit = |i: usize, c: &Column| {
+            held[i] = true;
+            kept.push((i, *c));
+        };
+        // On a larger set with column tables, a robot held in place still turns: the cutoff's
+        // allowances are then set from floors over every heading, so that its decisions do
+        // not depend on the heading and the columns turn.
+        let cutoff_split = if turnable && reach == Reach::Cutoff && coils.has_column_tables() {
+            Some(heading_free_columns(
+                coils,
+                magnet,
+                pose,
+                m_act_world,
+                driven,
+                parts,
+                &mut emit,
+            )?)
+        } else {
+            columns(
+                coils,
+                magnet,
+                pose,
+                m_act_world,
+                driven,
+                reach,
+                parts,
+                &mut emit,
+            )?;
+            None
+        };
         Ok(Self {
             pose: *pose,
             m_act_world,
             held,
             columns: kept,
             split: None,
+            cutoff_split,
         })
     }
 
     /// Moves these columns to `pose` when it differs from [`WrenchColumns::pose`] in the
-    /// heading only and every column came from its column table (a small all-tabled set), and
-    /// says whether it did (else they are left as they were). The columns are then
-    /// [`WrenchColumns::new`]'s at `pose`, bit for bit, for a few multiply-adds per coil.
+    /// heading only, and says whether it did (else they are left as they were). The columns
+    /// are then those the same constructor ([`WrenchColumns::new`] or
+    /// [`WrenchColumns::planar`]) gives at `pose`, bit for bit, for a few multiply-adds per
+    /// tabled coil. That needs column tables: on a small all-tabled set every column comes
+    /// from its table; on a larger set the cutoff's allowances are set from floors that hold
+    /// at every heading, and the turn refuses when a column was integrated in full or the
+    /// heading moves the magnetisation (a magnet not magnetised along z).
     ///
     /// # Errors
     /// As [`wrench`].
     pub fn turn(&mut self, magnet: &Magnet, pose: &MagnetPose) -> Result<bool, FieldError> {
+        let m_act_world = magnet.actuation_magnetization_world(pose);
+        if let Some(split) = &self.cutoff_split {
+            pose.check()?;
+            if !split.turn(pose, m_act_world, &mut self.columns) {
+                return Ok(false);
+            }
+            self.pose = *pose;
+            self.m_act_world = m_act_world;
+            return Ok(true);
+        }
         let Some(split) = &self.split else {
             return Ok(false);
         };
-        let m_act_world = magnet.actuation_magnetization_world(pose);
         let Some(cols) = turned_columns(split, magnet, pose, m_act_world)? else {
             return Ok(false);
         };

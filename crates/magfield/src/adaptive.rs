@@ -420,6 +420,68 @@ pub(crate) fn columns(
     parts: Parts,
     emit: &mut impl FnMut(usize, &Column),
 ) -> Result<(), FieldError> {
+    columns_recording(
+        coils, magnet, pose, m_world, wanted, reach, parts, emit, None,
+    )
+}
+
+/// [`columns`] with [`Reach::Cutoff`] on a set with column tables, its allowances set from
+/// bounds that hold at every heading ([`ColumnTable::heading_floor`]), and the emitted
+/// columns' heading-free parts recorded in the returned split: every decision of the cutoff
+/// then depends on the centroid and the magnetisation alone, so the columns at another
+/// heading are those of the split turned ([`CutoffSplit::columns_at`]), bit for bit what this
+/// evaluation gives there. The allowances are at most [`columns`]'s (each scale is a floor of
+/// the column it stands for), so the columns meet the same guarantee.
+///
+/// # Errors
+/// As [`columns`].
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn heading_free_columns(
+    coils: &CoilSet,
+    magnet: &Magnet,
+    pose: &MagnetPose,
+    m_world: Vec3,
+    wanted: impl Fn(usize) -> bool,
+    parts: Parts,
+    emit: &mut impl FnMut(usize, &Column),
+) -> Result<CutoffSplit, FieldError> {
+    let mut split = CutoffSplit {
+        p_world: pose.p_world,
+        m_world,
+        tables: Vec::new(),
+        emitted: 0,
+        // A swarm robot's near coils: some hundred, a dozen series each.
+        tabled: Vec::with_capacity(128),
+        values: Vec::with_capacity(2048),
+        turnable: coils.has_column_tables(),
+    };
+    columns_recording(
+        coils,
+        magnet,
+        pose,
+        m_world,
+        wanted,
+        Reach::Cutoff,
+        parts,
+        emit,
+        Some(&mut split),
+    )?;
+    Ok(split)
+}
+
+/// [`columns`], recording the cutoff's columns into `split` ([`heading_free_columns`]).
+#[allow(clippy::too_many_arguments)]
+fn columns_recording(
+    coils: &CoilSet,
+    magnet: &Magnet,
+    pose: &MagnetPose,
+    m_world: Vec3,
+    wanted: impl Fn(usize) -> bool,
+    reach: Reach,
+    parts: Parts,
+    emit: &mut impl FnMut(usize, &Column),
+    mut split: Option<&mut CutoffSplit>,
+) -> Result<(), FieldError> {
     check_input(pose, m_world)?;
     let p = pose.p_world;
     let moment = m_world * magnet.volume_m3();
@@ -481,6 +543,10 @@ pub(crate) fn columns(
                 for (i, col) in cols.iter().enumerate() {
                     emit(i, col);
                 }
+                if let Some(split) = split.as_deref_mut() {
+                    // Not recorded: `TabledSplit` turns these.
+                    split.turnable = false;
+                }
                 return Ok(());
             }
             cutoff_columns(
@@ -490,6 +556,7 @@ pub(crate) fn columns(
                 wanted,
                 &mut slices,
                 emit,
+                split,
             )
         }
     }
@@ -504,6 +571,7 @@ fn cutoff_columns<'a>(
     wanted: impl Fn(usize) -> bool,
     slices: &mut SliceCache<'a>,
     emit: &mut impl FnMut(usize, &Column),
+    mut split: Option<&mut CutoffSplit>,
 ) -> Result<(), FieldError> {
     let (coils, p, rho_mag, moment) = (setup.coils, setup.p, setup.rho_mag, setup.moment);
     let index = coils.index();
@@ -525,12 +593,25 @@ fn cutoff_columns<'a>(
     let mut known = Vec::with_capacity(scale_set.len());
     // Tabled scale-set columns, with their bounds: used again below where the bound fits.
     let mut known_tabled: Vec<(usize, Column, Allowance)> = Vec::new();
+    // With a split: each of those columns' split entry, in the same order.
+    let mut known_split: Vec<TabledEntry> = Vec::new();
     let mut scales = Scales::default();
     for &(i, _) in &scale_set {
         // A tabled column is the column itself (to its bound), a better scale than the
         // centroid estimate and a fraction of its cost.
-        if let Some(q) = setup.tabled
-            && let Some((t, factor)) = serving_table(coils, i, p, &q, &setup.served)
+        if let (Some(q), Some(sp)) = (setup.tabled, split.as_deref_mut())
+            && let Some((col, bound, entry)) =
+                split_lookup(coils, i, p, &q, None, &setup.served, sp)
+        {
+            // Heading-free: the scale is the largest floor over every heading.
+            sp.raise_to_floor(&mut scales, &col, &entry);
+            known_tabled.push((i, col, bound));
+            known_split.push(entry);
+            continue;
+        }
+        if split.is_none()
+            && let Some(q) = setup.tabled
+            && let Some((_, t, factor)) = serving_table(coils, i, p, &q, &setup.served)
             && let Some(col) = scaled_lookup(coils, i, t, factor, p, &q)
         {
             scales.force = scales.force.max(col.force.length());
@@ -585,27 +666,35 @@ fn cutoff_columns<'a>(
             near.push((i, d));
         }
     }
-    let mut largest = Triple {
-        force: 0.0,
-        field: 0.0,
-        torque: 0.0,
-    };
+    let mut largest = Scales::default();
     for &(i, _) in &near {
         let s = known.iter().find(|(k, _)| *k == i).map(|(_, s)| *s);
-        let tabled = known_tabled.iter().find(|(k, ..)| *k == i);
+        let tabled = known_tabled.iter().position(|(k, ..)| *k == i);
         // The scale set's columns bound the largest column from below, wanted or not.
         if !(wanted(i) || s.is_some() || tabled.is_some()) {
             continue;
         }
-        let col = match tabled {
-            Some((_, col, bound)) if setup.allow.covers(bound) => *col,
-            _ => setup.full_column(i, s, slices)?,
+        // The column, and with a split its entry when it came from a table.
+        let (col, entry) = match tabled.map(|k| &known_tabled[k]) {
+            Some((_, col, bound)) if setup.allow.covers(bound) => {
+                (*col, tabled.and_then(|k| known_split.get(k).copied()))
+            }
+            _ => setup.split_or_full_column(i, s, slices, split.as_deref_mut())?,
         };
-        largest.force = largest.force.max(col.force.length());
-        largest.field = largest.field.max(col.field.length());
-        largest.torque = largest.torque.max(col.torque.length());
+        match (split.as_deref(), entry) {
+            // Heading-free: the largest floor over every heading.
+            (Some(sp), Some(e)) => sp.raise_to_floor(&mut largest, &col, &e),
+            _ => {
+                largest.force = largest.force.max(col.force.length());
+                largest.field = largest.field.max(col.field.length());
+                largest.torque = largest.torque.max(col.torque.length());
+            }
+        }
         if wanted(i) {
             emit(i, &col);
+            if let Some(sp) = split.as_deref_mut() {
+                sp.record(entry);
+            }
         }
     }
     // Each computed column is within its allowance of the truth, so the true largest column is
@@ -631,22 +720,197 @@ fn cutoff_columns<'a>(
             || extent
                 .model_error(&FarParams::of(coils.coils()[i].axial().2), d)
                 .is_some_and(|e| e.fits(&cut));
-        let col = if certified {
+        let (col, entry) = if certified {
             let (force, field, torque) = point_model(index.moment(i), moment, p - index.center(i));
-            Column {
+            let col = Column {
                 force,
                 torque,
                 field,
-            }
+            };
+            (col, None)
         } else {
-            setup.full_column(i, None, slices)?
+            setup.split_or_full_column(i, None, slices, split.as_deref_mut())?
         };
         emit(i, &col);
+        if let Some(sp) = split.as_deref_mut() {
+            sp.record(entry);
+        }
     }
     Ok(())
 }
 
+/// Coil `i`'s column from a column table that serves the magnet (its bound within `allow`,
+/// when given) and reaches `p`, by its split at the heading (the heading-free part appended to
+/// `split`'s values): the column (bit for bit [`scaled_lookup`]'s), the table's bound and its
+/// entry.
+fn split_lookup(
+    coils: &CoilSet,
+    i: usize,
+    p: Vec3,
+    q: &TableQuery,
+    allow: Option<Allowance>,
+    served: &ServedCache,
+    split: &mut CutoffSplit,
+) -> Option<(Column, Allowance, TabledEntry)> {
+    let (id, t, factor) = serving_table(coils, i, p, q, served)?;
+    let bound = table_bound(t, factor);
+    if allow.is_some_and(|a| !a.covers(&bound)) {
+        return None;
+    }
+    let center = coils.coils()[i].center_world();
+    let (dx, dy) = (p.x - center.x, p.y - center.y);
+    // As `ColumnTable::lookup`'s reach check.
+    if (dx * dx + dy * dy).sqrt() > t.rho_max_m() {
+        return None;
+    }
+    let start = split.values.len();
+    let radial = t.radial_into(dx, dy, &mut split.values);
+    let end = split.values.len();
+    let table = match split.tables.iter().position(|(known, _)| *known == id) {
+        Some(k) => k,
+        None => {
+            split.tables.push((id, Arc::clone(t)));
+            split.tables.len() - 1
+        }
+    };
+    let entry = TabledEntry {
+        table,
+        factor,
+        radial,
+        start,
+        end,
+    };
+    let col = t.at_heading(&radial, &split.values[start..end], q.heading);
+    let col = Column {
+        force: factor * col.force,
+        torque: factor * col.torque,
+        field: col.field,
+    };
+    Some((col, bound, entry))
+}
+
+/// A tabled column of a [`CutoffSplit`]: from table `table` of the split (times `factor`), its
+/// series values at `values[start..end]`.
+#[derive(Debug, Clone, Copy)]
+struct TabledEntry {
+    table: usize,
+    factor: f64,
+    radial: Radial,
+    start: usize,
+    end: usize,
+}
+
+/// The heading-free part of a cutoff evaluation ([`heading_free_columns`]): of the emitted
+/// columns, in order, those from a table as their radial sums. The others are the same at
+/// every heading (point models of a magnetisation the heading does not move), unless one was
+/// integrated in full; then the split does not turn.
+#[derive(Debug, Clone)]
+pub(crate) struct CutoffSplit {
+    p_world: Vec3,
+    m_world: Vec3,
+    tables: Vec<(usize, Arc<ColumnTable>)>,
+    /// Columns emitted so far.
+    emitted: usize,
+    /// The tabled ones: their place among the emitted columns, and their entry.
+    tabled: Vec<(usize, TabledEntry)>,
+    values: Vec<f64>,
+    /// False when some column was integrated in full (it depends on the heading through the
+    /// magnet's faces) or the set took every column from its tables.
+    turnable: bool,
+}
+
+impl CutoffSplit {
+    /// Raises `scales` to the floors over every heading ([`ColumnTable::heading_floor`]) of
+    /// the tabled column `col` (`entry`'s at this heading). A floor is at most its column, so
+    /// where `col` is no larger than `scales` it cannot raise them and is not computed; the
+    /// result is the largest floor whatever the order, and so as heading-free as the floors.
+    fn raise_to_floor(&self, scales: &mut Scales, col: &Column, e: &TabledEntry) {
+        let above = |v: Vec3, s: f64| v.length_squared() > s * s;
+        if !(above(col.force, scales.force)
+            || above(col.torque, scales.torque)
+            || above(col.field, scales.field))
+        {
+            return;
+        }
+        let [force, torque, field] = self.tables[e.table]
+            .1
+            .heading_floor(&e.radial, &self.values[e.start..e.end]);
+        scales.force = scales.force.max(e.factor.abs() * force);
+        scales.torque = scales.torque.max(e.factor.abs() * torque);
+        scales.field = scales.field.max(field);
+    }
+
+    /// Notes the next emitted column, with its entry if it came from a table.
+    fn record(&mut self, entry: Option<TabledEntry>) {
+        if let Some(entry) = entry {
+            self.tabled.push((self.emitted, entry));
+        }
+        self.emitted += 1;
+    }
+
+    /// Turns `columns` (this evaluation's emitted columns, in order) to `pose` for
+    /// magnetisation `m_world`; false (and `columns` left alone) unless the split turns and
+    /// `pose` differs from its own in the heading only (same centroid and magnetisation).
+    pub(crate) fn turn<T>(
+        &self,
+        pose: &MagnetPose,
+        m_world: Vec3,
+        columns: &mut [(T, Column)],
+    ) -> bool {
+        if !(self.turnable
+            && pose.p_world == self.p_world
+            && m_world == self.m_world
+            && columns.len() == self.emitted)
+        {
+            return false;
+        }
+        let heading = (pose.heading_rad.cos(), pose.heading_rad.sin());
+        for &(k, e) in &self.tabled {
+            let col =
+                self.tables[e.table]
+                    .1
+                    .at_heading(&e.radial, &self.values[e.start..e.end], heading);
+            columns[k].1 = Column {
+                force: e.factor * col.force,
+                torque: e.factor * col.torque,
+                field: col.field,
+            };
+        }
+        true
+    }
+}
+
 impl<'a> Setup<'a> {
+    /// [`Setup::full_column`], by its split at the heading where a split is recorded and the
+    /// column comes from its table (with its entry); a column integrated in full stops the
+    /// split from turning.
+    fn split_or_full_column(
+        &self,
+        i: usize,
+        known: Option<FieldSample>,
+        slices: &mut SliceCache<'a>,
+        split: Option<&mut CutoffSplit>,
+    ) -> Result<(Column, Option<TabledEntry>), FieldError> {
+        let Some(split) = split else {
+            return Ok((self.full_column(i, known, slices)?, None));
+        };
+        if let Some(q) = self.tabled
+            && let Some((col, _, entry)) = split_lookup(
+                self.coils,
+                i,
+                self.p,
+                &q,
+                Some(self.allow),
+                &self.served,
+                split,
+            )
+        {
+            return Ok((col, Some(entry)));
+        }
+        split.turnable = false;
+        Ok((self.full_column(i, known, slices)?, None))
+    }
+
     /// Coil `i`'s column by the cheapest source model and face rules that meet the allowance;
     /// `known` is its exact sample at the centroid, if already computed.
     fn full_column(
@@ -973,7 +1237,7 @@ fn serving_table<'a>(
     p: Vec3,
     q: &TableQuery,
     served: &ServedCache,
-) -> Option<(&'a ColumnTable, f64)> {
+) -> Option<(usize, &'a Arc<ColumnTable>, f64)> {
     let z = p.z - coils.coils()[i].center_world().z;
     coils.column_table_ids(i).find_map(|(id, t)| {
         let factor = match served.get() {
@@ -984,7 +1248,7 @@ fn serving_table<'a>(
                 factor
             }
         };
-        Some((&**t, factor?))
+        Some((id, t, factor?))
     })
 }
 
@@ -1028,7 +1292,7 @@ fn tabled_column(
     allow: Allowance,
     served: &ServedCache,
 ) -> Option<Column> {
-    let (t, factor) = serving_table(coils, i, p, q, served)?;
+    let (_, t, factor) = serving_table(coils, i, p, q, served)?;
     allow.covers(&table_bound(t, factor)).then_some(())?;
     scaled_lookup(coils, i, t, factor, p, q)
 }

@@ -624,6 +624,37 @@ impl ColumnTable {
         rotate_out(&comp, r.direction)
     }
 
+    /// Lower bounds on the lengths of the force, torque and field of
+    /// [`ColumnTable::radial_into`]'s offset (from its `values`) that hold at every heading.
+    /// Each rotated-frame component is its mean over the heading (the zeroth harmonic's
+    /// series) plus its harmonics, each of which is at most the magnitude of its series'
+    /// value; so a part is at least as long as its means' vector less the length of those
+    /// magnitudes' sums. Turning the offset's frame to the world keeps lengths.
+    pub(crate) fn heading_floor(&self, r: &Radial, values: &[f64]) -> [f64; 3] {
+        let cell = &self.cell_list[r.cell];
+        let trig = &self.trig[cell.series_start..][..values.len()];
+        let (mut mean, mut spread) = ([0.0; N_COMP], [0.0; N_COMP]);
+        let mut start = 0;
+        for (c, &end) in cell.comp_end.iter().enumerate() {
+            let end = usize::from(end);
+            for (v, t) in values[start..end].iter().zip(&trig[start..end]) {
+                // Index 0 of `harmonics` is the zeroth harmonic's 1.
+                if *t == 0 {
+                    mean[c] += v;
+                } else {
+                    spread[c] += v.abs();
+                }
+            }
+            start = end;
+        }
+        let length = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        // Less a part in 10^12: the lookup's own rounding (a few ulps of its sums).
+        let floor = |range: std::ops::Range<usize>| {
+            ((length(&mean[range.clone()]) - length(&spread[range])) * (1.0 - 1e-12)).max(0.0)
+        };
+        [floor(0..3), floor(3..6), floor(6..N_COMP)]
+    }
+
     /// Every series of cell `cell` summed at the Chebyshev `basis`, into `out`; returns their
     /// number. The coefficients are stored row by row (coefficient j of every series, then
     /// j + 1), so the sums run across the series in SIMD lanes; each series is summed pairwise
@@ -711,6 +742,61 @@ fn rotate_out(comp: &[f64; N_COMP], (cp, sp): (f64, f64)) -> Column {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    /// The seed NdFeB robot's table over one seed microcoil at 275 um, out to 3 mm (built once).
+    fn seed_table() -> &'static ColumnTable {
+        static TABLE: std::sync::OnceLock<ColumnTable> = std::sync::OnceLock::new();
+        TABLE.get_or_init(|| {
+            let radii: Vec<f64> = (0..10)
+                .map(|i| (150.0 - 14.0 * f64::from(i)) * 1e-6)
+                .collect();
+            let coil = CoilSet::spiral_array(1, 1, 500e-6, Vec3::ZERO, &radii).expect("coil");
+            let robot = Magnet::cuboid(
+                Vec3::new(300e-6, 300e-6, 250e-6),
+                crate::magnet::Material::Hard {
+                    magnetization_body_a_per_m: Vec3::new(0.0, 0.0, -5.1e4),
+                },
+            )
+            .and_then(|m| m.with_tolerance(1e-4))
+            .expect("robot");
+            ColumnTable::build(&coil, 0, &robot, 275e-6, 3e-3).expect("table")
+        })
+    }
+
+    /// The heading floors hold at every heading, and are close to the column itself (the
+    /// square magnet's column varies with its heading by the fourth harmonic alone): for the
+    /// force and the field within a few per cent over the turns and beyond them.
+    #[test]
+    fn heading_floors_hold_at_every_heading() {
+        let t = seed_table();
+        let mut unit = crate::test_rng::uniform(0x9e37_79b9_7f4a_7c15u64);
+        let mut loosest = [1.0f64; 3];
+        for _ in 0..400 {
+            let (rho, phi) = (3e-3 * unit() * unit(), TAU * unit());
+            let (dx, dy) = (rho * phi.cos(), rho * phi.sin());
+            let mut values = Vec::new();
+            let radial = t.radial_into(dx, dy, &mut values);
+            let floor = t.heading_floor(&radial, &values);
+            for k in 0..64 {
+                let theta = TAU * f64::from(k) / 64.0 + 0.01 * unit();
+                let col = t.at_heading(&radial, &values, (theta.cos(), theta.sin()));
+                let lengths = [col.force.length(), col.torque.length(), col.field.length()];
+                for g in 0..3 {
+                    assert!(
+                        floor[g] <= lengths[g],
+                        "part {g} at rho {rho:e}, heading {theta}: floor {:e} above {:e}",
+                        floor[g],
+                        lengths[g]
+                    );
+                    if lengths[g] > 0.0 {
+                        loosest[g] = loosest[g].min(floor[g] / lengths[g]);
+                    }
+                }
+            }
+        }
+        println!("floor over length, least: {loosest:?}");
+        assert!(loosest[0] > 0.9 && loosest[2] > 0.9, "{loosest:?}");
+    }
 
     proptest! {
         /// The product formulas give the Chebyshev polynomials: T_k(cos a) = cos(k a).

@@ -52,6 +52,18 @@ fn tabled32() -> &'static CoilSet {
     })
 }
 
+/// [`tabled32`] with the column tables of the runner's robot (M along -z, tolerance 1e-4,
+/// centroid 275 um) out to 24 mm, built once.
+fn columns32() -> &'static CoilSet {
+    static SET: OnceLock<CoilSet> = OnceLock::new();
+    SET.get_or_init(|| {
+        let mut set = tabled32().clone();
+        set.build_column_tables(&robot(Vec3::new(0.0, 0.0, -5.1e4), 1e-4), 275e-6, 24e-3)
+            .unwrap();
+        set
+    })
+}
+
 fn zero_columns(a: &Actuation) -> usize {
     (0..a.n_coils())
         .filter(|&c| (0..9).all(|r| a.row(r)[c] == 0.0))
@@ -480,6 +492,54 @@ proptest! {
             prop_assert!(f_err <= tol * f_max, "coil {i}: force {:e}", f_err / f_max);
             prop_assert!(t_err <= tol * t_max, "coil {i}: torque z {:e}", t_err / t_max);
         }
+    }
+
+    /// A robot held in place turns under its torque. On the 32 x 32 array with column tables
+    /// (beyond the all-tabled sets) its kept columns turn too, for either magnetisation along
+    /// z: turned, they are those `WrenchColumns::new` or `planar` gives at the new heading, bit
+    /// for bit, and meet the tolerance there against the every-coil wrench (the force, and the
+    /// torque about z or whole); moved by a nanometre, they refuse.
+    #[test]
+    fn turned_columns_on_32x32_are_the_columns_at_the_new_heading(
+        x in -7.5e-3f64..7.5e-3, y in -7.5e-3f64..7.5e-3, heading in -3.2f64..3.2, turn in -0.5f64..0.5,
+        currents in prop::collection::vec(-0.3f64..0.3, 1024), keep in 1usize..4,
+        up in any::<bool>(), planar in any::<bool>()
+    ) {
+        let set = columns32();
+        let m = robot(Vec3::new(0.0, 0.0, if up { 5.1e4 } else { -5.1e4 }), 1e-4);
+        let currents: Vec<f64> = currents
+            .iter()
+            .enumerate()
+            .map(|(i, c)| if i % keep == 0 { *c } else { 0.0 })
+            .collect();
+        let make = |pose: &MagnetPose| {
+            if planar {
+                WrenchColumns::planar(set, &currents, &m, pose).unwrap()
+            } else {
+                WrenchColumns::new(set, &currents, &m, pose).unwrap()
+            }
+        };
+        let pose = MagnetPose::new(Vec3::new(x, y, 275e-6), heading);
+        let to = MagnetPose::new(pose.p_world, heading + turn);
+        let mut kept = make(&pose);
+        prop_assert!(kept.turn(&m, &to).unwrap());
+        prop_assert_eq!(kept.pose(), &to);
+        let turned = kept.wrench(&currents, &m).unwrap();
+        prop_assert_eq!(turned, make(&to).wrench(&currents, &m).unwrap());
+        let plain = array(32);
+        let every = wrench_every_coil(&plain, &currents, &m, &to).unwrap();
+        let (f_bound, t_bound) = wrench_bounds(&plain, &m, &to, &currents, false);
+        prop_assert!((turned.force_world_n - every.force_world_n).length() <= f_bound,
+            "force {:?} vs {:?}", turned.force_world_n, every.force_world_n);
+        let t_err = if planar {
+            (turned.torque_world_nm.z - every.torque_world_nm.z).abs()
+        } else {
+            (turned.torque_world_nm - every.torque_world_nm).length()
+        };
+        prop_assert!(t_err <= t_bound, "torque {t_err:e} over {t_bound:e}");
+        let moved = MagnetPose::new(to.p_world + Vec3::new(1e-9, 0.0, 0.0), heading);
+        prop_assert!(!kept.turn(&m, &moved).unwrap());
+        prop_assert_eq!(kept.pose(), &to);
     }
 
     /// Random poses on the 8 x 8 array against the converged brute force, hard and soft.

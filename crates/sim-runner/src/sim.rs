@@ -1064,8 +1064,9 @@ pub(crate) fn outcome_label(outcome: AllocationOutcome) -> String {
 /// Each robot's wrench columns at the pose its load was last evaluated at. A substep ends where
 /// the world last evaluated every moving robot's load, and the next substep only changes the
 /// currents: its first loads are then contractions of these columns, not new integrals. A
-/// robot held by friction turns, and on a small all-tabled set its columns are turned with it
-/// ([`WrenchColumns::turn`]): in fig8 most robot-ticks are of robots waiting their turn. The
+/// robot held by friction turns, and on a rig with column tables its columns are turned with it
+/// ([`WrenchColumns::turn`]): in fig8 most robot-ticks are of robots waiting their turn, and
+/// in the 100-robot swarm seven loads in ten are of a robot that turned in place. The
 /// other robots' pull is kept too, with the poses it was summed at: at a substep's start no
 /// robot has moved since, and a swarm's 99 dipole interactions per robot are not summed again.
 pub(crate) struct LoadColumns(Vec<Mutex<KeptLoad>>);
@@ -2213,17 +2214,10 @@ mod tests {
         assert!(dropped.is_empty());
     }
 
-    /// The world's kept columns and pull (`LoadColumns`) are invisible: on fig8's tabled rig,
-    /// a load at the same pose with new currents (reused), at a new heading (turned), at a new
-    /// centroid (fresh) and beside a robot that moved (the pull summed again) is, bit for bit,
-    /// the wrench evaluated afresh plus the other robot's.
-    #[test]
-    fn kept_load_columns_give_the_fresh_loads() {
-        let scenario = Scenario::parse(
-            include_str!("../../../scenarios/fig8_three_robots_64coil.ron"),
-            "fig8",
-        )
-        .unwrap();
+    /// The rig of scenario `text` with the run's tables, the NdFeB robot, and two sets of
+    /// currents on every coil.
+    fn tabled_rig(text: &str, name: &str) -> (CoilRig, RobotModel, [Vec<f64>; 2]) {
+        let scenario = Scenario::parse(text, name).unwrap();
         let mut rig = coil_rig(&scenario.coil_system).unwrap();
         attach_field_tables(&scenario, &mut rig).unwrap();
         let model =
@@ -2231,6 +2225,19 @@ mod tests {
         let n = rig.coils.len();
         let a: Vec<f64> = (0..n).map(|i| 0.3 * (i as f64 * 0.7).sin()).collect();
         let b: Vec<f64> = (0..n).map(|i| 0.2 * (i as f64 * 1.3).cos()).collect();
+        (rig, model, [a, b])
+    }
+
+    /// The world's kept columns and pull (`LoadColumns`) are invisible: on fig8's tabled rig,
+    /// a load at the same pose with new currents (reused), at a new heading (turned), at a new
+    /// centroid (fresh) and beside a robot that moved (the pull summed again) is, bit for bit,
+    /// the wrench evaluated afresh plus the other robot's.
+    #[test]
+    fn kept_load_columns_give_the_fresh_loads() {
+        let (rig, model, [a, b]) = tabled_rig(
+            include_str!("../../../scenarios/fig8_three_robots_64coil.ron"),
+            "fig8",
+        );
         let here = Pose2::new(Vec2::new(0.4e-3, -0.9e-3), 0.2);
         let other = Pose2::new(Vec2::new(-1.2e-3, 0.5e-3), 1.0);
         let turned = Pose2::new(here.p_world, 0.25);
@@ -2250,6 +2257,44 @@ mod tests {
             let magnet_pose = model.magnet_pose(pose.p_world, pose.heading_rad);
             let mut want =
                 magfield::wrench(&rig.coils, currents, &model.magnet, &magnet_pose).unwrap();
+            let iw = RobotDipole::of(&model, other).pull_on(&RobotDipole::of(&model, pose));
+            want.force_world_n += iw.force_world_n;
+            want.torque_world_nm += iw.torque_world_nm;
+            assert_eq!(got, want, "{pose:?}");
+        }
+    }
+
+    /// On the 100-robot swarm's 32 x 32 array (beyond the all-tabled sets) a robot held in
+    /// place turns, and its kept columns turn with it: a load at the same pose with new
+    /// currents, at a new heading and at a new centroid is, bit for bit, the planar columns'
+    /// wrench evaluated afresh plus the other robot's.
+    #[test]
+    fn kept_load_columns_turn_on_the_swarms_array() {
+        let (rig, model, [a, b]) = tabled_rig(
+            include_str!("../../../scenarios/swarm_100_robots_32x32.ron"),
+            "swarm",
+        );
+        let here = Pose2::new(Vec2::new(1.4e-3, -2.9e-3), 0.2);
+        let other = Pose2::new(Vec2::new(-1.2e-3, 0.5e-3), 1.0);
+        let turned = Pose2::new(here.p_world, 0.25);
+        let turned_back = Pose2::new(here.p_world, -2.0);
+        let moved = Pose2::new(here.p_world + Vec2::new(3e-6, 0.0), 0.25);
+        let kept = LoadColumns::new(2);
+        for (currents, pose) in [
+            (&a, here),
+            (&b, here),
+            (&b, turned),
+            (&a, turned_back),
+            (&a, moved),
+        ] {
+            let bodies = [(&model, pose), (&model, other)];
+            let got =
+                magnetic_wrench(&rig, currents, &bodies, 0, (&kept, &OnceLock::new())).unwrap();
+            let magnet_pose = model.magnet_pose(pose.p_world, pose.heading_rad);
+            let mut want = WrenchColumns::planar(&rig.coils, currents, &model.magnet, &magnet_pose)
+                .unwrap()
+                .wrench(currents, &model.magnet)
+                .unwrap();
             let iw = RobotDipole::of(&model, other).pull_on(&RobotDipole::of(&model, pose));
             want.force_world_n += iw.force_world_n;
             want.torque_world_nm += iw.torque_world_nm;
