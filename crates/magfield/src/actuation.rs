@@ -562,14 +562,22 @@ impl WrenchColumns {
         currents_a: &[f64],
         magnet: &Magnet,
     ) -> Result<Option<Wrench>, FieldError> {
-        let mut covered = true;
-        for (i, a) in currents_a.iter().enumerate() {
-            if !a.is_finite() {
-                return Err(FieldError::NonFinite {
-                    what: "coil current".into(),
-                });
-            }
-            covered &= *a == 0.0 || self.held.get(i).copied().unwrap_or(false);
+        // One pass without branches over a swarm's thousand currents: every current finite,
+        // and every driven coil held (a coil past `held` is not).
+        let n = currents_a.len().min(self.held.len());
+        let (mut finite, mut covered) = (true, true);
+        for (a, held) in currents_a[..n].iter().zip(&self.held[..n]) {
+            finite &= a.is_finite();
+            covered &= *a == 0.0 || *held;
+        }
+        for a in &currents_a[n..] {
+            finite &= a.is_finite();
+            covered &= *a == 0.0;
+        }
+        if !finite {
+            return Err(FieldError::NonFinite {
+                what: "coil current".into(),
+            });
         }
         if !covered {
             return Ok(None);

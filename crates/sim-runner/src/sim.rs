@@ -577,7 +577,7 @@ fn scaled_to_capacity(
 
 /// A robot's magnet as the point dipole the robot-robot forces use: the moment of its
 /// actuation magnetisation (it does not depend on where the body is), at its centroid.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct RobotDipole {
     p_world: Vec2,
     z_m: f64,
@@ -1067,17 +1067,18 @@ pub(crate) fn outcome_label(outcome: AllocationOutcome) -> String {
 /// robot held by friction turns, and on a rig with column tables its columns are turned with it
 /// ([`WrenchColumns::turn`]): in fig8 most robot-ticks are of robots waiting their turn, and
 /// in the 100-robot swarm seven loads in ten are of a robot that turned in place. The
-/// other robots' pull is kept too, with the poses it was summed at: at a substep's start no
-/// robot has moved since, and a swarm's 99 dipole interactions per robot are not summed again.
+/// other robots' pull is kept too, with the dipoles it was summed from: at a substep's start no
+/// robot has moved since, and a swarm's 99 dipole interactions per robot are not summed again;
+/// nor are they where the robots only turned (a moment along z does not turn with the body).
 pub(crate) struct LoadColumns(Vec<Mutex<KeptLoad>>);
 
 /// One robot's kept columns and robot-robot wrench ([`LoadColumns`]).
 #[derive(Default)]
 pub(crate) struct KeptLoad {
     columns: Option<WrenchColumns>,
-    /// Every robot's pose when `pull` was summed.
-    poses: Vec<Pose2>,
-    /// The other robots' wrench on this one at `poses`.
+    /// Every robot's dipole when `pull` was summed.
+    sources: Vec<RobotDipole>,
+    /// The other robots' wrench on this one from `sources`.
     pull: Wrench,
 }
 
@@ -1116,11 +1117,12 @@ pub(crate) fn magnetic_wrench(
     let mut slot = kept.0[k]
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
-    // The columns are reused at the same pose where they cover the currents, and turned where
-    // only the heading moved (a robot that friction holds still turns under its torque).
+    // The columns are reused at the same pose, and turned where only the heading moved (a
+    // robot that friction holds still turns under its torque); `try_wrench` then says whether
+    // they cover the currents (asking `covers` first read the swarm's thousand currents twice).
     let reusable = match slot.columns.as_mut() {
         Some(c) if *c.pose() == magnet_pose => true,
-        Some(c) => c.covers(currents) && c.turn(&model.magnet, &magnet_pose)?,
+        Some(c) => c.turn(&model.magnet, &magnet_pose)?,
         None => false,
     };
     let kept_wrench = match slot.columns.as_ref().filter(|_| reusable) {
@@ -1136,18 +1138,16 @@ pub(crate) fn magnetic_wrench(
             w
         }
     };
-    let same_poses =
-        slot.poses.len() == bodies.len() && slot.poses.iter().zip(bodies).all(|(p, (_, q))| p == q);
-    if !same_poses {
+    // The pull is a function of the dipoles alone: the same dipoles, the same sum.
+    let dipoles = dipoles.get_or_init(|| RobotDipole::all(bodies));
+    if slot.sources != *dipoles {
         let mut pull = Wrench::default();
-        let dipoles = dipoles.get_or_init(|| RobotDipole::all(bodies));
         for (_, src) in dipoles.iter().enumerate().filter(|(j, _)| *j != k) {
             let iw = src.pull_on(&dipoles[k]);
             pull.force_world_n += iw.force_world_n;
             pull.torque_world_nm += iw.torque_world_nm;
         }
-        slot.poses.clear();
-        slot.poses.extend(bodies.iter().map(|(_, q)| *q));
+        slot.sources.clone_from(dipoles);
         slot.pull = pull;
     }
     w.force_world_n += slot.pull.force_world_n;
@@ -2266,8 +2266,9 @@ mod tests {
 
     /// On the 100-robot swarm's 32 x 32 array (beyond the all-tabled sets) a robot held in
     /// place turns, and its kept columns turn with it: a load at the same pose with new
-    /// currents, at a new heading and at a new centroid is, bit for bit, the planar columns'
-    /// wrench evaluated afresh plus the other robot's.
+    /// currents, at a new heading, beside a neighbour that turned (the pull kept) and at a new
+    /// centroid is, bit for bit, the planar columns' wrench evaluated afresh plus the other
+    /// robot's.
     #[test]
     fn kept_load_columns_turn_on_the_swarms_array() {
         let (rig, model, [a, b]) = tabled_rig(
@@ -2279,13 +2280,15 @@ mod tests {
         let turned = Pose2::new(here.p_world, 0.25);
         let turned_back = Pose2::new(here.p_world, -2.0);
         let moved = Pose2::new(here.p_world + Vec2::new(3e-6, 0.0), 0.25);
+        // The neighbour turned in place: its dipole (along z) and so the pull are as before.
+        let other_turned = Pose2::new(other.p_world, -0.7);
         let kept = LoadColumns::new(2);
-        for (currents, pose) in [
-            (&a, here),
-            (&b, here),
-            (&b, turned),
-            (&a, turned_back),
-            (&a, moved),
+        for (currents, pose, other) in [
+            (&a, here, other),
+            (&b, here, other),
+            (&b, turned, other),
+            (&a, turned_back, other_turned),
+            (&a, moved, other_turned),
         ] {
             let bodies = [(&model, pose), (&model, other)];
             let got =
