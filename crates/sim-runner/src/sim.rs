@@ -442,13 +442,15 @@ pub(crate) fn prune_faint_forces(a: &mut Actuation, tol: f64) {
         component(RowKind::ForceY),
         component(RowKind::ForceZ),
     );
-    let norms: Vec<f64> = (0..n)
-        .map(|c| Vec3::new(fx[c], fy[c], fz[c]).length())
+    // Squared lengths, compared with the squared floor: one square root a map, not one a coil.
+    let norms2: Vec<f64> = (0..n)
+        .map(|c| fx[c] * fx[c] + fy[c] * fy[c] + fz[c] * fz[c])
         .collect();
-    let floor = tol * norms.iter().copied().fold(0.0, f64::max);
+    let floor = tol * norms2.iter().copied().fold(0.0, f64::max).sqrt();
+    let floor2 = floor * floor;
     for r in rows {
-        for (v, norm) in a.row_mut(r).iter_mut().zip(&norms) {
-            if *norm <= floor {
+        for (v, norm2) in a.row_mut(r).iter_mut().zip(&norms2) {
+            if *norm2 <= floor2 {
                 *v = 0.0;
             }
         }
