@@ -429,7 +429,7 @@ pub(crate) fn columns(
 /// bounds that hold at every heading ([`ColumnTable::heading_floor`]), and the emitted
 /// columns' heading-free parts recorded in the returned split: every decision of the cutoff
 /// then depends on the centroid and the magnetisation alone, so the columns at another
-/// heading are those of the split turned ([`CutoffSplit::columns_at`]), bit for bit what this
+/// heading are those of the split turned ([`CutoffSplit::turn`]), bit for bit what this
 /// evaluation gives there. The allowances are at most [`columns`]'s (each scale is a floor of
 /// the column it stands for), so the columns meet the same guarantee.
 ///
