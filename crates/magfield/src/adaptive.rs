@@ -591,10 +591,9 @@ fn cutoff_columns<'a>(
         scale_set.extend(index.nearest(p));
     }
     let mut known = Vec::with_capacity(scale_set.len());
-    // Tabled scale-set columns, with their bounds: used again below where the bound fits.
-    let mut known_tabled: Vec<(usize, Column, Allowance)> = Vec::new();
-    // With a split: each of those columns' split entry, in the same order.
-    let mut known_split: Vec<TabledEntry> = Vec::new();
+    // Tabled scale-set columns, with their bounds (and with a split their entries): used
+    // again below where the bound fits.
+    let mut known_tabled: Vec<(usize, Column, Allowance, Option<TabledEntry>)> = Vec::new();
     let mut scales = Scales::default();
     for &(i, _) in &scale_set {
         // A tabled column is the column itself (to its bound), a better scale than the
@@ -605,8 +604,7 @@ fn cutoff_columns<'a>(
         {
             // Heading-free: the scale is the largest floor over every heading.
             sp.raise_to_floor(&mut scales, &col, &entry);
-            known_tabled.push((i, col, bound));
-            known_split.push(entry);
+            known_tabled.push((i, col, bound, Some(entry)));
             continue;
         }
         if split.is_none()
@@ -617,7 +615,7 @@ fn cutoff_columns<'a>(
             scales.force = scales.force.max(col.force.length());
             scales.torque = scales.torque.max(col.torque.length());
             scales.field = scales.field.max(col.field.length());
-            known_tabled.push((i, col, table_bound(t, factor)));
+            known_tabled.push((i, col, table_bound(t, factor), None));
             continue;
         }
         let s = coils.coils()[i].field_indexed(p, i)?;
@@ -669,16 +667,14 @@ fn cutoff_columns<'a>(
     let mut largest = Scales::default();
     for &(i, _) in &near {
         let s = known.iter().find(|(k, _)| *k == i).map(|(_, s)| *s);
-        let tabled = known_tabled.iter().position(|(k, ..)| *k == i);
+        let tabled = known_tabled.iter().find(|(k, ..)| *k == i);
         // The scale set's columns bound the largest column from below, wanted or not.
         if !(wanted(i) || s.is_some() || tabled.is_some()) {
             continue;
         }
         // The column, and with a split its entry when it came from a table.
-        let (col, entry) = match tabled.map(|k| &known_tabled[k]) {
-            Some((_, col, bound)) if setup.allow.covers(bound) => {
-                (*col, tabled.and_then(|k| known_split.get(k).copied()))
-            }
+        let (col, entry) = match tabled {
+            Some((_, col, bound, entry)) if setup.allow.covers(bound) => (*col, *entry),
             _ => setup.split_or_full_column(i, s, slices, split.as_deref_mut())?,
         };
         match (split.as_deref(), entry) {

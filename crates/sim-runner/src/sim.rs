@@ -2230,6 +2230,28 @@ mod tests {
         (rig, model, [a, b])
     }
 
+    /// Robot 0's loads through one `LoadColumns`, step after step (its currents, its pose and
+    /// the other robot's), are bit for bit `fresh` (the coils' wrench evaluated afresh at the
+    /// magnet's pose) plus the other robot's pull.
+    fn assert_kept_loads_are_fresh(
+        rig: &CoilRig,
+        model: &RobotModel,
+        steps: &[(&Vec<f64>, Pose2, Pose2)],
+        fresh: impl Fn(&[f64], &magfield::MagnetPose) -> Wrench,
+    ) {
+        let kept = LoadColumns::new(2);
+        for &(currents, pose, other) in steps {
+            let bodies = [(model, pose), (model, other)];
+            let got =
+                magnetic_wrench(rig, currents, &bodies, 0, (&kept, &OnceLock::new())).unwrap();
+            let mut want = fresh(currents, &model.magnet_pose(pose.p_world, pose.heading_rad));
+            let iw = RobotDipole::of(model, other).pull_on(&RobotDipole::of(model, pose));
+            want.force_world_n += iw.force_world_n;
+            want.torque_world_nm += iw.torque_world_nm;
+            assert_eq!(got, want, "{pose:?}");
+        }
+    }
+
     /// The world's kept columns and pull (`LoadColumns`) are invisible: on fig8's tabled rig,
     /// a load at the same pose with new currents (reused), at a new heading (turned), at a new
     /// centroid (fresh) and beside a robot that moved (the pull summed again) is, bit for bit,
@@ -2244,26 +2266,17 @@ mod tests {
         let other = Pose2::new(Vec2::new(-1.2e-3, 0.5e-3), 1.0);
         let turned = Pose2::new(here.p_world, 0.25);
         let moved = Pose2::new(here.p_world + Vec2::new(3e-6, 0.0), 0.25);
-        let kept = LoadColumns::new(2);
         let away = Pose2::new(other.p_world + Vec2::new(0.0, 50e-6), 1.0);
-        for (currents, pose, other) in [
+        let steps = [
             (&a, here, other),
             (&b, here, other),
             (&b, turned, other),
             (&a, moved, other),
             (&a, moved, away),
-        ] {
-            let bodies = [(&model, pose), (&model, other)];
-            let got =
-                magnetic_wrench(&rig, currents, &bodies, 0, (&kept, &OnceLock::new())).unwrap();
-            let magnet_pose = model.magnet_pose(pose.p_world, pose.heading_rad);
-            let mut want =
-                magfield::wrench(&rig.coils, currents, &model.magnet, &magnet_pose).unwrap();
-            let iw = RobotDipole::of(&model, other).pull_on(&RobotDipole::of(&model, pose));
-            want.force_world_n += iw.force_world_n;
-            want.torque_world_nm += iw.torque_world_nm;
-            assert_eq!(got, want, "{pose:?}");
-        }
+        ];
+        assert_kept_loads_are_fresh(&rig, &model, &steps, |currents, pose| {
+            magfield::wrench(&rig.coils, currents, &model.magnet, pose).unwrap()
+        });
     }
 
     /// On the 100-robot swarm's 32 x 32 array (beyond the all-tabled sets) a robot held in
@@ -2284,27 +2297,19 @@ mod tests {
         let moved = Pose2::new(here.p_world + Vec2::new(3e-6, 0.0), 0.25);
         // The neighbour turned in place: its dipole (along z) and so the pull are as before.
         let other_turned = Pose2::new(other.p_world, -0.7);
-        let kept = LoadColumns::new(2);
-        for (currents, pose, other) in [
+        let steps = [
             (&a, here, other),
             (&b, here, other),
             (&b, turned, other),
             (&a, turned_back, other_turned),
             (&a, moved, other_turned),
-        ] {
-            let bodies = [(&model, pose), (&model, other)];
-            let got =
-                magnetic_wrench(&rig, currents, &bodies, 0, (&kept, &OnceLock::new())).unwrap();
-            let magnet_pose = model.magnet_pose(pose.p_world, pose.heading_rad);
-            let mut want = WrenchColumns::planar(&rig.coils, currents, &model.magnet, &magnet_pose)
+        ];
+        assert_kept_loads_are_fresh(&rig, &model, &steps, |currents, pose| {
+            WrenchColumns::planar(&rig.coils, currents, &model.magnet, pose)
                 .unwrap()
                 .wrench(currents, &model.magnet)
-                .unwrap();
-            let iw = RobotDipole::of(&model, other).pull_on(&RobotDipole::of(&model, pose));
-            want.force_world_n += iw.force_world_n;
-            want.torque_world_nm += iw.torque_world_nm;
-            assert_eq!(got, want, "{pose:?}");
-        }
+                .unwrap()
+        });
     }
 
     proptest::proptest! {
