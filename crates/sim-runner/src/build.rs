@@ -157,17 +157,32 @@ pub const BONDED_NDFEB_MZ_A_PER_M: f64 = -5.1e4;
 /// its force linear in the currents, T.
 pub const SOFT_ALIGN_FIELD_T: f64 = 1e-3;
 
-/// Accuracy of every force and torque column the simulator computes, relative to the largest
-/// column: far below the 20 um tracking noise's effect, and 2x cheaper than 1e-6.
+/// Accuracy of every force and torque column the simulated world computes, relative to the
+/// largest column: far below the 20 um tracking noise's effect, and 2x cheaper than 1e-6.
 pub const ACTUATION_TOLERANCE: f64 = 1e-4;
+
+/// Accuracy of the actuation maps the loop computes every tick for its allocation (the
+/// controller's model of the coils, at the measured pose), relative to the largest column.
+///
+/// The map is made at the tracker's estimate, not at the robot's true pose: with the shipped
+/// 20 um of noise, 275 um above a 500 um array, its columns are off by some percent of the
+/// nearest coil's in any case, a hundred times this. Three times looser than the world's
+/// [`ACTUATION_TOLERANCE`], a 32 x 32 array's force rows are cut off nearer and keep fewer
+/// coils after pruning: the 100-robot run's control side took about two thirds of its time
+/// at the median (docs/runner.md, "Session 23"). The world's wrenches stay at
+/// [`ACTUATION_TOLERANCE`]: the physics is not made coarser.
+pub const CONTROL_TOLERANCE: f64 = 3e-4;
 
 /// The physical model of one robot.
 #[derive(Debug, Clone)]
 pub struct RobotModel {
     /// The robot kind.
     pub kind: RobotKind,
-    /// The magnet (for fields and forces).
+    /// The magnet (for fields and forces), at [`ACTUATION_TOLERANCE`]: the world's.
     pub magnet: Magnet,
+    /// The same magnet at [`CONTROL_TOLERANCE`], for the actuation maps the loop allocates
+    /// with at every tick.
+    pub control_magnet: Magnet,
     /// The same magnet as a point dipole, for robot-robot forces: the robots are kept at least a
     /// cell apart, where the dipole-dipole closed form errs by O((size / distance)^2) and costs
     /// nanoseconds instead of a double volume integral.
@@ -274,6 +289,10 @@ pub fn robot_model_uncalibrated(kind: RobotKind) -> Result<RobotModel, String> {
     Ok(RobotModel {
         kind,
         interaction_magnet,
+        control_magnet: magnet
+            .clone()
+            .with_tolerance(CONTROL_TOLERANCE)
+            .map_err(|e| e.to_string())?,
         magnet: magnet
             .with_tolerance(ACTUATION_TOLERANCE)
             .map_err(|e| e.to_string())?,

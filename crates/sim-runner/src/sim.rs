@@ -1630,7 +1630,7 @@ fn run_here(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOut
         // A swarm's allocation reads its robots' target rows alone, and a map of those groups
         // (the force's, for NdFeB) has its own, nearer cutoff: half the cost of all nine rows.
         let actuations: Vec<Actuation> = per_robot_with(std::mem::take(&mut maps), |k, mut a| {
-            let magnet = &agents[k].model.magnet;
+            let magnet = &agents[k].model.control_magnet;
             if swarm {
                 let kinds: Vec<RowKind> = targets[k].iter().map(|(kind, _)| *kind).collect();
                 actuation_rows_into(&rig.coils, magnet, &poses[k], &kinds, &mut a)?;
