@@ -91,7 +91,7 @@ pub const SPECULATIVE_ENTRIES: usize = 65_536;
 /// roundings (`f64::EPSILON`).
 pub const MIN_RESIDUAL_TOLERANCE: f64 = 1e-12;
 
-/// The loosest [`RobotScales::with_residual_tolerance`]: the error of the runner's actuation
+/// The loosest [`RobotScales::with_residual_tolerance`]: the error of the runner's world
 /// columns (1e-4 of the largest; a hundred times `magfield`'s default). Looser, an `Exact` or
 /// `Scaled` outcome would misstate the forces by more than such a model does.
 pub const MAX_RESIDUAL_TOLERANCE: f64 = 1e-4;
@@ -166,7 +166,7 @@ impl RobotScales {
     /// largest: `tol` of the most a row's value could be. The bounds hold exactly either way.
     ///
     /// A closed loop does not need more than its model knows: actuation columns are computed
-    /// to a tolerance relative to the largest (`magfield`'s default 1e-6, the runner's 1e-4),
+    /// to a tolerance relative to the largest (`magfield`'s default 1e-6, the runner's 1e-4 and 3e-4),
     /// so stopping at 1e-9 changes the forces far below their own error, and it saves the dear
     /// last steps of a crowded swarm's solves (docs/allocation.md, "Residual tolerance").
     ///

@@ -188,6 +188,17 @@ fn cutoff(c: &mut Criterion) {
                 actuation_rows_into(&columns, &robot, black_box(&pose), &force, &mut map).unwrap()
             })
         });
+        // At the runner's control tolerance (its loop's maps; its world stays at 1e-4).
+        let control = robot.clone().with_tolerance(3e-4).unwrap();
+        c.bench_function(
+            &format!("cutoff_{n}x{n}_columns_cutoff_force_rows_tol3e-4"),
+            |b| {
+                b.iter(|| {
+                    actuation_rows_into(&columns, &control, black_box(&pose), &force, &mut map)
+                        .unwrap()
+                })
+            },
+        );
         let currents: Vec<f64> = (0..n * n).map(|i| 0.1 * ((i as f64) * 0.7).sin()).collect();
         c.bench_function(&format!("cutoff_{n}x{n}_table_wrench_every_coil"), |b| {
             b.iter(|| wrench_every_coil(&tabled, &currents, &robot, black_box(&pose)).unwrap())

@@ -458,9 +458,9 @@ pub(crate) fn prune_faint_forces(a: &mut Actuation, tol: f64) {
 }
 
 /// The relative residual at which a swarm's allocations stop
-/// ([`current_opt::RobotScales::with_residual_tolerance`]): a hundred-thousandth of the error
-/// the actuation columns are computed to ([`crate::build::ACTUATION_TOLERANCE`], 1e-4 of the
-/// largest), below which `prune_faint_forces` drops a coil's force. The kernel's own 1e-12 and
+/// ([`current_opt::RobotScales::with_residual_tolerance`]): below a hundred-thousandth of the
+/// error the loop's actuation columns are computed to ([`crate::build::CONTROL_TOLERANCE`],
+/// 3e-4 of the largest), below which `prune_faint_forces` drops a coil's force. The kernel's own 1e-12 and
 /// its polish to rounding cost the 100-robot run's allocations a quarter of their time at the
 /// median tick (a twentieth at the crowded ticks' 99th percentile) for digits the model does
 /// not have (docs/allocation.md, "Residual tolerance").
@@ -2424,5 +2424,76 @@ mod tests {
             assert_eq!(full.row(r), pruned.row(r));
         }
         assert!(dropped > n / 2, "only {dropped} of {n} pruned");
+    }
+
+    /// The loop's maps are the control magnet's ([`crate::build::CONTROL_TOLERANCE`]): over the
+    /// 32 x 32 array, pruned as a swarm's, every coil's force per ampere is within that
+    /// tolerance (plus the reference's own) of the largest column from the every-coil
+    /// reference, and they keep fewer coils than maps at the world's tolerance would.
+    #[test]
+    fn the_loops_maps_meet_the_control_tolerance_with_fewer_coils() {
+        use crate::build::{ACTUATION_TOLERANCE, CONTROL_TOLERANCE};
+        let rig = crate::build::coil_rig(&crate::scenario::CoilSystemSpec::MicrocoilArray {
+            rows: 32,
+            cols: 32,
+            pitch_um: None,
+            max_current_a: None,
+        })
+        .unwrap();
+        let model =
+            crate::build::robot_model_uncalibrated(crate::scenario::RobotKind::NdFeB).unwrap();
+        assert_eq!(model.control_magnet.tolerance(), CONTROL_TOLERANCE);
+        assert_eq!(model.magnet.tolerance(), ACTUATION_TOLERANCE);
+        let force = [RowKind::ForceX, RowKind::ForceY, RowKind::ForceZ];
+        let kept = |a: &Actuation| {
+            (0..a.n_coils())
+                .filter(|c| a.force_per_ampere(*c) != Vec3::ZERO)
+                .count()
+        };
+        let (mut control_kept, mut world_kept) = (0, 0);
+        for (x_um, y_um, heading) in [
+            (1000.0, -2000.0, 0.4),
+            (-3250.0, 250.0, 2.0),
+            (7000.0, 6500.0, -1.0),
+        ] {
+            let p = Vec2::new(x_um * 1e-6, y_um * 1e-6);
+            let pose = model.magnet_pose(p, heading);
+            let reference =
+                magfield::actuation_every_coil(&rig.coils, &model.magnet, &pose).unwrap();
+            let largest = (0..reference.n_coils())
+                .map(|c| reference.force_per_ampere(c).length())
+                .fold(0.0, f64::max);
+            let mut maps = Vec::new();
+            for magnet in [&model.control_magnet, &model.magnet] {
+                let mut a = Actuation::zeros(Vec::new(), 0);
+                actuation_rows_into(&rig.coils, magnet, &pose, &force, &mut a).unwrap();
+                prune_faint_forces(&mut a, magnet.tolerance());
+                maps.push(a);
+            }
+            for c in 0..reference.n_coils() {
+                let error = (maps[0].force_per_ampere(c) - reference.force_per_ampere(c)).length();
+                assert!(
+                    error <= (CONTROL_TOLERANCE + ACTUATION_TOLERANCE) * largest,
+                    "({x_um}, {y_um}) um, coil {c}: {error:e} of {largest:e}"
+                );
+            }
+            control_kept += kept(&maps[0]);
+            world_kept += kept(&maps[1]);
+            // The tolerance is far below what the tracker's 20 um do to the same map anyway.
+            let noisy_pose = model.magnet_pose(p + Vec2::new(20e-6, 0.0), heading);
+            let noisy =
+                magfield::actuation_every_coil(&rig.coils, &model.magnet, &noisy_pose).unwrap();
+            let moved = (0..reference.n_coils())
+                .map(|c| (noisy.force_per_ampere(c) - reference.force_per_ampere(c)).length())
+                .fold(0.0, f64::max);
+            assert!(
+                moved > 30.0 * CONTROL_TOLERANCE * largest,
+                "20 um move the map by {moved:e} of {largest:e}"
+            );
+        }
+        assert!(
+            control_kept < world_kept,
+            "{control_kept} coils kept at the control tolerance, {world_kept} at the world's"
+        );
     }
 }
