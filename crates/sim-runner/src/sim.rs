@@ -2383,18 +2383,23 @@ mod tests {
         }
     }
 
-    /// A robot over the 32 x 32 array: the coils pruned from its force rows are most of the
-    /// array, each within the tolerance of the largest column, and the rest (and every field
-    /// and torque row) are untouched.
-    #[test]
-    fn pruning_drops_only_forces_within_the_maps_error() {
-        let rig = crate::build::coil_rig(&crate::scenario::CoilSystemSpec::MicrocoilArray {
+    /// The 100-robot scenario's 32 x 32 microcoil array at its defaults.
+    fn array_32x32() -> CoilRig {
+        crate::build::coil_rig(&crate::scenario::CoilSystemSpec::MicrocoilArray {
             rows: 32,
             cols: 32,
             pitch_um: None,
             max_current_a: None,
         })
-        .unwrap();
+        .unwrap()
+    }
+
+    /// A robot over the 32 x 32 array: the coils pruned from its force rows are most of the
+    /// array, each within the tolerance of the largest column, and the rest (and every field
+    /// and torque row) are untouched.
+    #[test]
+    fn pruning_drops_only_forces_within_the_maps_error() {
+        let rig = array_32x32();
         let model = crate::build::robot_model(
             crate::scenario::RobotKind::NdFeB,
             &rig.coils,
@@ -2433,13 +2438,7 @@ mod tests {
     #[test]
     fn the_loops_maps_meet_the_control_tolerance_with_fewer_coils() {
         use crate::build::{ACTUATION_TOLERANCE, CONTROL_TOLERANCE};
-        let rig = crate::build::coil_rig(&crate::scenario::CoilSystemSpec::MicrocoilArray {
-            rows: 32,
-            cols: 32,
-            pitch_um: None,
-            max_current_a: None,
-        })
-        .unwrap();
+        let rig = array_32x32();
         let model =
             crate::build::robot_model_uncalibrated(crate::scenario::RobotKind::NdFeB).unwrap();
         assert_eq!(model.control_magnet.tolerance(), CONTROL_TOLERANCE);
