@@ -283,14 +283,15 @@ fn swarm(c: &mut Criterion) {
     }
 }
 
-/// Zeroes each robot's force columns below 1e-4 of its largest, as the runner prunes them.
-fn prune(setup: &mut Setup) {
+/// Zeroes each robot's force columns below `tolerance` of its largest, as the runner prunes
+/// them (at its loop maps' tolerance: 1e-4 until session 23, 3e-4 since).
+fn prune(setup: &mut Setup, tolerance: f64) {
     for d in &mut setup.robots {
         let n = d.actuation.n_coils();
         let norms: Vec<f64> = (0..n)
             .map(|l| d.actuation.force_per_ampere(l).length())
             .collect();
-        let floor = 1e-4 * norms.iter().copied().fold(0.0, f64::max);
+        let floor = tolerance * norms.iter().copied().fold(0.0, f64::max);
         for (l, norm) in norms.iter().enumerate() {
             if *norm <= floor {
                 for r in 0..d.actuation.rows() {
@@ -306,7 +307,7 @@ fn prune(setup: &mut Setup) {
 /// against the dense ones (`git stash` for the baseline), cold and as RobotScales.
 fn pruned_swarm(c: &mut Criterion) {
     let mut setup = swarm_setup(0.3e-6);
-    prune(&mut setup);
+    prune(&mut setup, 1e-4);
     let request = setup.request();
     let mut cold = MinPower::new();
     cold.set_warm_start(false);
@@ -388,7 +389,7 @@ fn crowded_swarm(c: &mut Criterion) {
     // Pruned as the runner's (its rows go by coil): the shortfall solve's Newton steps by
     // conjugate gradients against the Cholesky factor at every step.
     let mut pruned = setup.clone();
-    prune(&mut pruned);
+    prune(&mut pruned, 1e-4);
     let pruned_request = pruned.request();
     for (label, iterative) in [
         ("robot_scales_pruned", true),
@@ -402,6 +403,13 @@ fn crowded_swarm(c: &mut Criterion) {
     let mut loose = RobotScales::new().with_residual_tolerance(1e-9).unwrap();
     group.bench_function("robot_scales_pruned_residual_1e-9", |b| {
         b.iter(|| black_box(loose.allocate(black_box(&pruned_request)).unwrap()));
+    });
+    // Pruned at the runner's loop-map tolerance since session 23: 40 % fewer coils a robot.
+    let mut sparser = setup.clone();
+    prune(&mut sparser, 3e-4);
+    let sparser_request = sparser.request();
+    group.bench_function("robot_scales_pruned_3e-4_residual_1e-9", |b| {
+        b.iter(|| black_box(loose.allocate(black_box(&sparser_request)).unwrap()));
     });
     group.bench_function("clarabel_max_scale", |b| {
         b.iter(|| {
