@@ -166,9 +166,10 @@ impl RobotScales {
     /// largest: `tol` of the most a row's value could be. The bounds hold exactly either way.
     ///
     /// A closed loop does not need more than its model knows: actuation columns are computed
-    /// to a tolerance relative to the largest (`magfield`'s default 1e-6, the runner's 1e-4 and 3e-4),
-    /// so stopping at 1e-9 changes the forces far below their own error, and it saves the dear
-    /// last steps of a crowded swarm's solves (docs/allocation.md, "Residual tolerance").
+    /// to a tolerance relative to the largest (`magfield`'s default 1e-6; the runner's world
+    /// 1e-4, its loop's maps 3e-4), so stopping at 1e-9 changes the forces far below their own
+    /// error, and it saves the dear last steps of a crowded swarm's solves (docs/allocation.md,
+    /// "Residual tolerance").
     ///
     /// # Errors
     /// [`ConfigError::OutOfRange`] unless `tol` is in [[`MIN_RESIDUAL_TOLERANCE`],

@@ -166,10 +166,10 @@ pub const ACTUATION_TOLERANCE: f64 = 1e-4;
 ///
 /// The map is made at the tracker's estimate, not at the robot's true pose: with the shipped
 /// 20 um of noise, 275 um above a 500 um array, its columns are off by some percent of the
-/// nearest coil's in any case, a hundred times this. Three times looser than the world's
-/// [`ACTUATION_TOLERANCE`], a 32 x 32 array's force rows are cut off nearer and keep fewer
-/// coils after pruning: the 100-robot run's control side took about two thirds of its time
-/// at the median (docs/runner.md, "Session 23"). The world's wrenches stay at
+/// nearest coil's in any case, more than a hundred times this. Three times looser than the
+/// world's [`ACTUATION_TOLERANCE`], a 32 x 32 array's force rows are cut off nearer and keep
+/// 40 % fewer coils after pruning: the 100-robot run's control side takes about three quarters
+/// of its time at the median (docs/runner.md, "Session 23"). The world's wrenches stay at
 /// [`ACTUATION_TOLERANCE`]: the physics is not made coarser.
 pub const CONTROL_TOLERANCE: f64 = 3e-4;
 

@@ -460,8 +460,8 @@ pub(crate) fn prune_faint_forces(a: &mut Actuation, tol: f64) {
 /// The relative residual at which a swarm's allocations stop
 /// ([`current_opt::RobotScales::with_residual_tolerance`]): below a hundred-thousandth of the
 /// error the loop's actuation columns are computed to ([`crate::build::CONTROL_TOLERANCE`],
-/// 3e-4 of the largest), below which `prune_faint_forces` drops a coil's force. The kernel's own 1e-12 and
-/// its polish to rounding cost the 100-robot run's allocations a quarter of their time at the
+/// 3e-4 of the largest), below which `prune_faint_forces` drops a coil's force. The kernel's
+/// own 1e-12 and its polish to rounding cost the 100-robot run's allocations a quarter of their time at the
 /// median tick (a twentieth at the crowded ticks' 99th percentile) for digits the model does
 /// not have (docs/allocation.md, "Residual tolerance").
 pub const SWARM_RESIDUAL_TOLERANCE: f64 = 1e-9;
@@ -2478,7 +2478,8 @@ mod tests {
             }
             control_kept += kept(&maps[0]);
             world_kept += kept(&maps[1]);
-            // The tolerance is far below what the tracker's 20 um do to the same map anyway.
+            // The tolerance is far below what the tracker's 20 um do to the same map anyway
+            // (300 to 540 times it at these poses).
             let noisy_pose = model.magnet_pose(p + Vec2::new(20e-6, 0.0), heading);
             let noisy =
                 magfield::actuation_every_coil(&rig.coils, &model.magnet, &noisy_pose).unwrap();
@@ -2486,7 +2487,7 @@ mod tests {
                 .map(|c| (noisy.force_per_ampere(c) - reference.force_per_ampere(c)).length())
                 .fold(0.0, f64::max);
             assert!(
-                moved > 30.0 * CONTROL_TOLERANCE * largest,
+                moved > 100.0 * CONTROL_TOLERANCE * largest,
                 "20 um move the map by {moved:e} of {largest:e}"
             );
         }
