@@ -191,6 +191,10 @@ pub(crate) struct DualNewton {
     /// runner's columns to 1e-4 of the largest) gets the digits it can use
     /// ([`crate::RobotScales::with_residual_tolerance`]).
     pub tolerance: Option<f64>,
+    /// Newton steps after which a solve stops as [`KernelStatus::Stalled`] (`None`:
+    /// [`MAX_ITERATIONS`]): a budget for a solve whose caller has an answer without it
+    /// ([`crate::RobotScales::with_attempt_steps`]).
+    pub max_iterations: Option<usize>,
     /// The significant entries by coil.
     sig: ByCoil,
     /// Every nonzero by coil, when `by_coil`.
@@ -392,7 +396,7 @@ impl DualNewton {
                 self.polish(p, eps);
                 return KernelStatus::Converged;
             }
-            if self.iterations >= MAX_ITERATIONS {
+            if self.iterations >= self.max_iterations.unwrap_or(MAX_ITERATIONS) {
                 return KernelStatus::Stalled;
             }
             if self.stopped() {

@@ -55,7 +55,8 @@ use crate::report::{AllocationReport, allocation_of, report_of};
 /// ([`RobotScales::with_speculative_shortfall`]). Should the shortfall solve stall (from zero,
 /// then warm from the last clean optimum), one certified common scale for all as
 /// [`DirectionPreserving`] finds it; when not even zero force is reachable (slew bounds), its
-/// least-squares fallback.
+/// least-squares fallback. [`RobotScales::with_attempt_steps`] bounds the attempt's Newton
+/// steps, for a real-time loop: a demand the attempt has not met within them is scaled.
 #[derive(Debug, Clone)]
 pub struct RobotScales {
     problem: StackedProblem,
@@ -187,6 +188,22 @@ impl RobotScales {
             core.kernel.tolerance = Some(tol);
         }
         Ok(self)
+    }
+
+    /// With at most `steps` Newton steps for the attempt as asked (by default the kernel's cap
+    /// of 100). A demand the attempt has not met within them gets the shortfall solve's answer,
+    /// as an unreachable one does: where it was reachable after all, every robot keeps its
+    /// direction and a scale just below 1 for that allocation, as after a crowded streak.
+    ///
+    /// The bound is on steps, not time, so every answer is the same for the same problem. It is
+    /// for a loop with a deadline: certifying that a barely unreachable demand is out of reach
+    /// is the dearest thing this allocator does (on the 100-robot run, attempts of 13-35 steps
+    /// took 5-26 ms, where the shortfall solve beside them took 2-4 ms; docs/allocation.md,
+    /// "A budget for the attempt").
+    #[must_use]
+    pub fn with_attempt_steps(mut self, steps: std::num::NonZeroUsize) -> Self {
+        self.core.kernel.max_iterations = Some(steps.get());
+        self
     }
 
     /// Whether problems with many rows may solve their Newton steps by block-Jacobi conjugate

@@ -284,6 +284,45 @@ fn a_crowded_streak_skips_the_attempt_as_asked() {
     );
 }
 
+/// A budget of Newton steps for the attempt as asked (`with_attempt_steps`). A demand the
+/// attempt meets within it gets the exact answer, bit for bit as without a budget. One step
+/// short of what the attempt needs, the reachable demand gets the shortfall solve's answer:
+/// every robot keeps its direction, with a scale just below 1, at the shortfall problem's
+/// optimum (clarabel). An unreachable demand gets the same answer bit for bit either way.
+#[test]
+fn an_attempt_over_its_step_budget_is_scaled_not_waited_for() {
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let budget = |steps: usize| {
+        RobotScales::new().with_attempt_steps(std::num::NonZeroUsize::new(steps).unwrap())
+    };
+    let reachable = swarm_case(3, 16, 16);
+    let free = RobotScales::new()
+        .allocate_report(&reachable.request())
+        .unwrap();
+    assert_eq!(free.allocation.outcome, AllocationOutcome::Exact);
+    let steps = free.iterations;
+    assert!(steps >= 2, "{steps}");
+    let within = budget(steps).allocate(&reachable.request()).unwrap();
+    assert_eq!(within.outcome, AllocationOutcome::Exact);
+    assert_eq!(bits(&within.currents_a), bits(&free.allocation.currents_a));
+    let mut short = budget(steps - 1);
+    let AllocationOutcome::Scaled { alpha } = check(&reachable, &mut short).unwrap() else {
+        panic!("the attempt over its budget was waited for");
+    };
+    assert!(alpha > 0.9 && alpha < 1.0, "{alpha}");
+    let mut unreachable = reachable.clone();
+    unreachable.scale_demands(3.0);
+    let a = RobotScales::new().allocate(&unreachable.request()).unwrap();
+    let b = budget(steps - 1).allocate(&unreachable.request()).unwrap();
+    assert!(
+        matches!(a.outcome, AllocationOutcome::Scaled { .. }),
+        "{:?}",
+        a.outcome
+    );
+    assert_eq!(a.outcome, b.outcome);
+    assert_eq!(bits(&a.currents_a), bits(&b.currents_a));
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 4, ..ProptestConfig::default() })]
 

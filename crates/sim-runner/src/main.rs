@@ -262,8 +262,8 @@ fn run_scenario(mut scenario: Scenario, out: Option<PathBuf>, seed: Option<u64>)
     );
     println!(
         "  {:.1} s simulated in {:.2} s ({:.0}x real time; {:.2} s of it setup, the loop alone \
-         {:.0}x), tick p50 {:.0} us p99 {:.0} us (control side p50 {:.0} us p99 {:.0} us), \
-         planner p99 {:.2} ms",
+         {:.0}x), tick p50 {:.0} us p99 {:.0} us (control side p50 {:.0} us p99 {:.0} us, \
+         slowest {:.0} us, {} over the control period), planner p99 {:.2} ms",
         s.sim_time_s,
         s.wall_time_s,
         s.sim_time_s / s.wall_time_s.max(1e-9),
@@ -273,6 +273,8 @@ fn run_scenario(mut scenario: Scenario, out: Option<PathBuf>, seed: Option<u64>)
         s.tick_us_p99,
         s.control_us_p50,
         s.control_us_p99,
+        s.control_us_max,
+        s.control_overruns,
         s.planner_ms_p99
     );
     println!("  wrote {}", files.join(", "));

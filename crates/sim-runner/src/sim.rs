@@ -197,6 +197,13 @@ pub struct Summary {
     /// Wall time of the control side of a tick, 99th percentile, us.
     #[serde(default)]
     pub control_us_p99: f64,
+    /// Wall time of the slowest tick's control side, us.
+    #[serde(default)]
+    pub control_us_max: f64,
+    /// Ticks whose control side took longer than the control period: the deadlines a real
+    /// loop on this machine would have missed.
+    #[serde(default)]
+    pub control_overruns: u64,
     /// Simulated time, s.
     pub sim_time_s: f64,
     /// Wall-clock time of the run, s (setup included).
@@ -466,13 +473,25 @@ pub(crate) fn prune_faint_forces(a: &mut Actuation, tol: f64) {
 /// not have (docs/allocation.md, "Residual tolerance").
 pub const SWARM_RESIDUAL_TOLERANCE: f64 = 1e-9;
 
-/// The allocator of [`allocate_swarm`], stopping at [`SWARM_RESIDUAL_TOLERANCE`].
+/// Newton steps a swarm's allocation gives the demand as asked
+/// ([`current_opt::RobotScales::with_attempt_steps`]) before it scales it. On the 100-robot run
+/// 99.9 % of the attempts that met the demand took at most 12; the ones that failed after more
+/// took 5-26 ms, and the control side missed its 10 ms period on those ticks
+/// (docs/allocation.md, "A budget for the attempt").
+pub const SWARM_ATTEMPT_STEPS: std::num::NonZeroUsize = match std::num::NonZeroUsize::new(12) {
+    Some(n) => n,
+    None => std::num::NonZeroUsize::MIN,
+};
+
+/// The allocator of [`allocate_swarm`], stopping at [`SWARM_RESIDUAL_TOLERANCE`], its attempt
+/// as asked within [`SWARM_ATTEMPT_STEPS`].
 #[must_use]
 pub fn swarm_allocator() -> current_opt::RobotScales {
     // In range (test `the_swarm_tolerance_is_in_range`); were it not, the kernel's own.
     current_opt::RobotScales::new()
         .with_residual_tolerance(SWARM_RESIDUAL_TOLERANCE)
         .unwrap_or_default()
+        .with_attempt_steps(SWARM_ATTEMPT_STEPS)
 }
 
 fn allocate_dropping(
@@ -727,6 +746,14 @@ impl TickClock {
     pub(crate) fn tick_done(&mut self) {
         let us = self.since_begin_us();
         self.tick_us.push(us);
+    }
+
+    /// The slowest control side (us) and the number of control sides longer than `period_s`.
+    pub(crate) fn overruns(&self, period_s: f64) -> (f64, u64) {
+        let period_us = period_s * 1e6;
+        let worst = self.control_us.iter().copied().fold(0.0, f64::max);
+        let over = self.control_us.iter().filter(|us| **us > period_us).count();
+        (worst, over as u64)
     }
 
     /// Tick p50, tick p99, control side p50, control side p99, us.
@@ -1826,6 +1853,7 @@ fn run_here(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOut
         .map(|a| a.tracking.summary(&a.name, a.reached_at, a.travelled_m))
         .collect();
     let [tick_us_p50, tick_us_p99, control_us_p50, control_us_p99] = clock.percentiles();
+    let (control_us_max, control_overruns) = clock.overruns(dt);
     let summary = Summary {
         scenario: scenario.name.clone(),
         seed: scenario.seed,
@@ -1846,6 +1874,8 @@ fn run_here(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOut
         tick_us_p99,
         control_us_p50,
         control_us_p99,
+        control_us_max,
+        control_overruns,
         sim_time_s: ticks as f64 * dt,
         wall_time_s: wall_start.elapsed().as_secs_f64(),
         setup_s,

@@ -678,6 +678,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
         .map(|r| r.tracking.summary(&r.name, done_at, r.travelled_m))
         .collect();
     let [tick_us_p50, tick_us_p99, control_us_p50, control_us_p99] = clock.percentiles();
+    let (control_us_max, control_overruns) = clock.overruns(dt);
     let summary = Summary {
         scenario: scenario.name.clone(),
         seed: scenario.seed,
@@ -698,6 +699,8 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
         tick_us_p99,
         control_us_p50,
         control_us_p99,
+        control_us_max,
+        control_overruns,
         sim_time_s: ticks_run as f64 * dt,
         wall_time_s: wall_start.elapsed().as_secs_f64(),
         setup_s,
