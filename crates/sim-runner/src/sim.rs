@@ -1917,6 +1917,20 @@ mod tests {
         allocate_joint(allocator, &request).unwrap()
     }
 
+    /// The slowest control side, and the control sides longer than the period (not those
+    /// equal to it); the whole ticks do not count.
+    #[test]
+    fn overruns_count_the_control_sides_longer_than_the_period() {
+        let clock = TickClock {
+            start: None,
+            tick_us: vec![30_000.0; 5],
+            control_us: vec![5_000.0, 12_000.0, 10_000.0, 9_000.0, 15_000.0],
+        };
+        assert_eq!(clock.overruns(0.01), (15_000.0, 2));
+        assert_eq!(clock.overruns(0.02), (15_000.0, 0));
+        assert_eq!(TickClock::default().overruns(0.01), (0.0, 0));
+    }
+
     /// `swarm_allocator` falls back to the kernel's own tolerance only for a constant out of
     /// range: it is not.
     #[test]
