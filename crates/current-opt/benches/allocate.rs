@@ -411,6 +411,17 @@ fn crowded_swarm(c: &mut Criterion) {
     group.bench_function("robot_scales_pruned_3e-4_residual_1e-9", |b| {
         b.iter(|| black_box(loose.allocate(black_box(&sparser_request)).unwrap()));
     });
+    // The runner's swarm since session 24: the shortfall solve's Newton matrix from every entry.
+    let mut full = RobotScales::new()
+        .with_residual_tolerance(1e-9)
+        .unwrap()
+        .with_truncated_shortfall(false);
+    group.bench_function(
+        "robot_scales_pruned_3e-4_residual_1e-9_full_shortfall",
+        |b| {
+            b.iter(|| black_box(full.allocate(black_box(&sparser_request)).unwrap()));
+        },
+    );
     group.bench_function("clarabel_max_scale", |b| {
         b.iter(|| {
             black_box(max_scale_clarabel(black_box(&problem), OracleAccuracy::Tight).unwrap())

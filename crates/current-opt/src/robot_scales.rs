@@ -218,6 +218,17 @@ impl RobotScales {
         self
     }
 
+    /// Whether the shortfall solve may build its Newton matrix from the significant entries only
+    /// (the default; see [`crate::MinPower::set_sparse_newton`]), or always from every entry.
+    /// Both reach the same optimum. Every entry took fewer and cheaper steps on the 100-robot
+    /// run's crowded ticks, whose rows the runner prunes, but twice as long on a swarm asked
+    /// too much all at once (docs/allocation.md, "A budget for the attempt").
+    #[must_use]
+    pub fn with_truncated_shortfall(mut self, truncated: bool) -> Self {
+        self.shortfall.kernel.exact_newton = !truncated;
+        self
+    }
+
     /// Per-robot factors on the shortfall cost for the following allocations: robot k's
     /// shortfall costs `priorities[k] w`. A robot that has been starved for a while (a
     /// controller's call) can be given a larger share of contested coils this way. Applied

@@ -484,7 +484,10 @@ pub const SWARM_ATTEMPT_STEPS: std::num::NonZeroUsize = match std::num::NonZeroU
 };
 
 /// The allocator of [`allocate_swarm`], stopping at [`SWARM_RESIDUAL_TOLERANCE`], its attempt
-/// as asked within [`SWARM_ATTEMPT_STEPS`].
+/// as asked within [`SWARM_ATTEMPT_STEPS`], its shortfall solve's Newton matrix from every
+/// entry: on the 100-robot run's own requests that took the slowest allocations from 24.6 to
+/// 16.4 ms and the scaled ticks' median by 12 % (docs/allocation.md, "A budget for the
+/// attempt").
 #[must_use]
 pub fn swarm_allocator() -> current_opt::RobotScales {
     // In range (test `the_swarm_tolerance_is_in_range`); were it not, the kernel's own.
@@ -492,6 +495,7 @@ pub fn swarm_allocator() -> current_opt::RobotScales {
         .with_residual_tolerance(SWARM_RESIDUAL_TOLERANCE)
         .unwrap_or_default()
         .with_attempt_steps(SWARM_ATTEMPT_STEPS)
+        .with_truncated_shortfall(false)
 }
 
 fn allocate_dropping(
