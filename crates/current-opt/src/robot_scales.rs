@@ -221,7 +221,7 @@ impl RobotScales {
     /// Whether the shortfall solve may build its Newton matrix from the significant entries only
     /// (the default; see [`crate::MinPower::set_sparse_newton`]), or always from every entry.
     /// Both reach the same optimum. Every entry took fewer and cheaper steps on the 100-robot
-    /// run's crowded ticks, whose rows the runner prunes, but twice as long on a swarm asked
+    /// run's crowded ticks, whose rows the runner prunes, but nearly twice as long on a swarm asked
     /// too much all at once (docs/allocation.md, "A budget for the attempt").
     #[must_use]
     pub fn with_truncated_shortfall(mut self, truncated: bool) -> Self {

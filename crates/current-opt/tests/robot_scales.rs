@@ -326,7 +326,7 @@ fn an_attempt_over_its_step_budget_is_scaled_not_waited_for() {
 /// The shortfall solve's Newton matrix from every entry (`with_truncated_shortfall(false)`)
 /// reaches the truncated matrix's optimum: 50 robots on 32 x 32 coils (150 rows, where the
 /// kernel truncates) asked three times their reach, through a crowded streak. Each answer is
-/// checked against clarabel (`check`), and the two agree on every scale and current.
+/// checked against clarabel (`check`), and the two agree on every robot's scale.
 #[test]
 fn the_shortfall_solve_reaches_one_optimum_from_either_matrix() {
     let mut case = swarm_case(5, 32, 50);

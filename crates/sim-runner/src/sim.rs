@@ -485,8 +485,8 @@ pub const SWARM_ATTEMPT_STEPS: std::num::NonZeroUsize = match std::num::NonZeroU
 
 /// The allocator of [`allocate_swarm`], stopping at [`SWARM_RESIDUAL_TOLERANCE`], its attempt
 /// as asked within [`SWARM_ATTEMPT_STEPS`], its shortfall solve's Newton matrix from every
-/// entry: on the 100-robot run's own requests that took the slowest allocations from 24.6 to
-/// 16.4 ms and the scaled ticks' median by 12 % (docs/allocation.md, "A budget for the
+/// entry: on the 100-robot run's own requests that took the slowest allocation from 24.6 to
+/// 16.4 ms and cut the scaled ticks' median by 12 % (docs/allocation.md, "A budget for the
 /// attempt").
 #[must_use]
 pub fn swarm_allocator() -> current_opt::RobotScales {
