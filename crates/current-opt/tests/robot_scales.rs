@@ -326,13 +326,23 @@ fn an_attempt_over_its_step_budget_is_scaled_not_waited_for() {
 /// The shortfall solve's Newton matrix from every entry (`with_truncated_shortfall(false)`)
 /// reaches the truncated matrix's optimum: 50 robots on 32 x 32 coils (150 rows, where the
 /// kernel truncates) asked three times their reach, through a crowded streak. Each answer is
-/// checked against clarabel (`check`), and the two agree on every robot's scale.
+/// checked against clarabel (`check`), and the two agree on every robot's scale, by different
+/// steps.
 #[test]
 fn the_shortfall_solve_reaches_one_optimum_from_either_matrix() {
     let mut case = swarm_case(5, 32, 50);
     case.scale_demands(3.0);
     let mut truncated = RobotScales::new();
     let mut full = RobotScales::new().with_truncated_shortfall(false);
+    // The switch takes effect: the two take different Newton steps to the optimum (17 and 25
+    // here; every robot is overloaded, where the truncated matrix is the faster one).
+    let steps = |r: &RobotScales| {
+        r.clone()
+            .allocate_report(&case.request())
+            .unwrap()
+            .iterations
+    };
+    assert_ne!(steps(&truncated), steps(&full));
     for _ in 0..2 {
         let a = check(&case, &mut truncated).unwrap();
         let b = check(&case, &mut full).unwrap();
