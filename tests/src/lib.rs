@@ -18,3 +18,30 @@ pub fn closest_robots(trace: &[sim_runner::sim::TraceRow], robots: usize) -> (f6
     }
     closest
 }
+
+/// The largest step any robot's reference (`wp_x_m`, `wp_y_m`) took from one tick to the next
+/// away from its robot (ending farther from the robot's position at the later tick than it
+/// started) in `trace` (rows tick by tick, `robots` to a tick), m, and the time it did. Steps
+/// towards the robot are left out: a reference more than its lead ahead of a robot thrown back
+/// is pulled back to it, by design.
+#[must_use]
+pub fn largest_reference_step_away(
+    trace: &[sim_runner::sim::TraceRow],
+    robots: usize,
+) -> (f64, f64) {
+    let ticks: Vec<&[sim_runner::sim::TraceRow]> = trace.chunks(robots.max(1)).collect();
+    let mut largest = (0.0, 0.0);
+    for pair in ticks.windows(2) {
+        for (a, b) in pair[0].iter().zip(pair[1]) {
+            let from_robot = |x: f64, y: f64| (x - b.x_m).hypot(y - b.y_m);
+            if from_robot(b.wp_x_m, b.wp_y_m) <= from_robot(a.wp_x_m, a.wp_y_m) {
+                continue;
+            }
+            let d = (b.wp_x_m - a.wp_x_m).hypot(b.wp_y_m - a.wp_y_m);
+            if d > largest.0 {
+                largest = (d, b.t_s);
+            }
+        }
+    }
+    largest
+}

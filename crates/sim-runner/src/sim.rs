@@ -350,6 +350,8 @@ struct Agent {
     goal_index: usize,
     reference: Vec2,
     path_world: Vec<Vec2>,
+    /// The joint plan's path as it last came (`path_world` is it continued from the reference).
+    plan_path: Vec<Vec2>,
     dynamic_blocked: BTreeSet<Cell>,
     reached_at: Option<f64>,
     planner_ok: bool,
@@ -679,6 +681,24 @@ fn project_on_polyline(p: Vec2, path: &[Vec2]) -> (f64, f64) {
         s_acc += len;
     }
     (if best.is_finite() { best } else { 0.0 }, best_s)
+}
+
+/// The joint plan's `path` (the current move, two points, or the cell to wait in, one) as the
+/// reference goes on along it from where it is: from the reference to the move's end, or to the
+/// cell to wait in.
+///
+/// A move is complete once the robot is within a quarter cell of its end, and the next move
+/// starts at that end. Projected onto it, the reference jumped up to a quarter cell (250 um on
+/// the 100-robot swarm) in one tick, and the robot, held by static friction until its
+/// controller's error had grown by as much, broke loose and was thrown (up to 20 mm/s, 120 um a
+/// tick). Going from the reference to the next move's end cuts the corner inside the cell the
+/// robot has reached, and where the plan sends it back it turns at once instead of first going
+/// on to the cell's centre (`regression_a_completed_move_does_not_jump_the_reference`).
+fn continued_from(reference: Vec2, path: &[Vec2]) -> Vec<Vec2> {
+    let rest = if path.len() > 1 { &path[1..] } else { path };
+    std::iter::once(reference)
+        .chain(rest.iter().copied())
+        .collect()
 }
 
 /// The point at arc length `s` along `path` and the unit tangent there (zero past the end).
@@ -1374,6 +1394,7 @@ fn run_here(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOut
             goal_index: 0,
             reference: start,
             path_world: vec![start],
+            plan_path: Vec::new(),
             dynamic_blocked: BTreeSet::new(),
             reached_at: None,
             planner_ok: false,
@@ -1476,9 +1497,10 @@ fn run_here(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOut
         if let Some(plan) = joint.as_mut() {
             let plan_start = std::time::Instant::now();
             for (a, path) in agents.iter_mut().zip(plan.step(&estimated, goal_tol)) {
-                if path != a.path_world {
-                    a.s_ref = project_on_polyline(a.reference, &path).1;
-                    a.path_world = path;
+                if path != a.plan_path {
+                    a.path_world = continued_from(a.reference, &path);
+                    a.s_ref = 0.0;
+                    a.plan_path = path;
                 }
                 a.planner_ok = true;
             }
@@ -2543,5 +2565,53 @@ mod tests {
             control_kept < world_kept,
             "{control_kept} coils kept at the control tolerance, {world_kept} at the world's"
         );
+    }
+
+    /// Regression: when a move of the joint plan was complete (the robot within a quarter cell
+    /// of its end), the reference was projected onto the next move, which starts at that end,
+    /// and jumped there in one tick: 245 um on the 100-robot swarm, whose robots were then
+    /// thrown at up to 20 mm/s. The next path now starts at the reference, for a move on, a
+    /// move back, and a wait.
+    #[test]
+    fn regression_a_completed_move_does_not_jump_the_reference() {
+        let um = |x: f64, y: f64| Vec2::new(x, y) * 1e-6;
+        let step = 5e-6; // 500 um/s for one 10 ms tick
+        // The robot came along +x to the cell at (0, 0) and its reference is 250 um short of it.
+        let reference = um(-250.0, 0.0);
+        // The next move, where it ends, and whether the projection jumped there.
+        let moves = [
+            (vec![um(0.0, 0.0), um(0.0, 1000.0)], um(0.0, 1000.0), true), // round a corner
+            (
+                vec![um(0.0, 0.0), um(-1000.0, 0.0)],
+                um(-1000.0, 0.0),
+                false,
+            ), // back
+            (vec![um(0.0, 0.0)], um(0.0, 0.0), true),                     // wait in the cell
+        ];
+        for (plan, end, jumped) in moves {
+            // What the reference did before: a quarter cell in one tick round a corner or into
+            // the cell to wait in (a move back passes through the reference).
+            let projected = point_at(&plan, project_on_polyline(reference, &plan).1 + step).0;
+            assert_eq!(
+                (projected - reference).length() > 200e-6,
+                jumped,
+                "{plan:?}"
+            );
+            let path = continued_from(reference, &plan);
+            assert_eq!(path.first(), Some(&reference), "{plan:?}");
+            assert_eq!(path.last(), Some(&end), "{plan:?}");
+            // Tick by tick at the cruise speed, the reference moves one step at a time to the
+            // move's end and stays there.
+            let mut last = reference;
+            for tick in 1..400 {
+                let now = point_at(&path, f64::from(tick) * step).0;
+                assert!(
+                    (now - last).length() <= step * (1.0 + 1e-9),
+                    "{plan:?} tick {tick}"
+                );
+                last = now;
+            }
+            assert_eq!(last, end, "{plan:?}");
+        }
     }
 }
