@@ -683,22 +683,35 @@ fn project_on_polyline(p: Vec2, path: &[Vec2]) -> (f64, f64) {
     (if best.is_finite() { best } else { 0.0 }, best_s)
 }
 
-/// The joint plan's `path` (the current move, two points, or the cell to wait in, one) as the
-/// reference goes on along it from where it is: from the reference to the move's end, or to the
-/// cell to wait in.
+/// A reference this close to a new path is on it, m.
+const ON_PATH_M: f64 = 1e-9;
+
+/// A new `path` as the reference goes on along it from where it is, and the reference's arc
+/// length on what is returned: where the reference lies on the path, the path itself; else the
+/// reference first goes straight to its nearest point on it.
 ///
-/// A move is complete once the robot is within a quarter cell of its end, and the next move
-/// starts at that end. Projected onto it, the reference jumped up to a quarter cell (250 um on
-/// the 100-robot swarm) in one tick, and the robot, held by static friction until its
-/// controller's error had grown by as much, broke loose and was thrown (up to 20 mm/s, 120 um a
-/// tick). Going from the reference to the next move's end cuts the corner inside the cell the
-/// robot has reached, and where the plan sends it back it turns at once instead of first going
-/// on to the cell's centre (`regression_a_completed_move_does_not_jump_the_reference`).
-fn continued_from(reference: Vec2, path: &[Vec2]) -> Vec<Vec2> {
-    let rest = if path.len() > 1 { &path[1..] } else { path };
-    std::iter::once(reference)
-        .chain(rest.iter().copied())
-        .collect()
+/// Projected onto the new path, the reference jumped there in one tick. A move of the joint
+/// plan is complete once the robot is within a quarter cell of the move's end, and the next
+/// path starts at that end: up to 250 um ahead on the 100-robot swarm, whose robots, held by
+/// static friction until their controller's error had grown by as much, broke loose and were
+/// thrown (up to 20 mm/s, 120 um a tick). D* Lite's paths start at the robot's cell's centre,
+/// which the reference had not always reached: up to 123 um on fig7
+/// (`regression_a_completed_move_does_not_jump_the_reference`; the fig7 and fig8 tests check
+/// every run's reference).
+fn continued_from(reference: Vec2, path: &[Vec2]) -> (Vec<Vec2>, f64) {
+    let (off, s) = project_on_polyline(reference, path);
+    if off <= ON_PATH_M {
+        return (path.to_vec(), s);
+    }
+    let mut out = vec![reference, point_at(path, s).0];
+    let mut along = 0.0;
+    for w in path.windows(2) {
+        along += (w[1] - w[0]).length();
+        if along > s {
+            out.push(w[1]);
+        }
+    }
+    (out, 0.0)
 }
 
 /// The point at arc length `s` along `path` and the unit tangent there (zero past the end).
@@ -1498,8 +1511,15 @@ fn run_here(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOut
             let plan_start = std::time::Instant::now();
             for (a, path) in agents.iter_mut().zip(plan.step(&estimated, goal_tol)) {
                 if path != a.plan_path {
-                    a.path_world = continued_from(a.reference, &path);
-                    a.s_ref = 0.0;
+                    // Towards the move's end (or the cell to wait in) straight from the
+                    // reference: round a corner it is cut inside the cell the robot has
+                    // reached. Through the move's start, a robot stuck beside the corner
+                    // projected onto the few micrometres before it and held its reference
+                    // back (fig8 seed 8: no robot reached its goal).
+                    if let Some(end) = path.last() {
+                        (a.path_world, a.s_ref) =
+                            continued_from(a.reference, std::slice::from_ref(end));
+                    }
                     a.plan_path = path;
                 }
                 a.planner_ok = true;
@@ -1598,13 +1618,13 @@ fn run_here(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOut
                     Ok(_) => {
                         if let Some(path) = fresh.or_else(|| a.planner.path()) {
                             let grid = a.planner.grid();
-                            a.path_world =
+                            let mut cells: Vec<Vec2> =
                                 path.iter().map(|c| grid.cell_center_world(*c)).collect();
                             let final_goal = a.goals[a.goal_index];
-                            if let Some(last) = a.path_world.last_mut() {
+                            if let Some(last) = cells.last_mut() {
                                 *last = final_goal;
                             }
-                            a.s_ref = project_on_polyline(a.reference, &a.path_world).1;
+                            (a.path_world, a.s_ref) = continued_from(a.reference, &cells);
                             if first_plans[k].is_empty() {
                                 first_plans[k] = a.path_world.clone();
                             }
@@ -2570,41 +2590,55 @@ mod tests {
     /// Regression: when a move of the joint plan was complete (the robot within a quarter cell
     /// of its end), the reference was projected onto the next move, which starts at that end,
     /// and jumped there in one tick: 245 um on the 100-robot swarm, whose robots were then
-    /// thrown at up to 20 mm/s. The next path now starts at the reference, for a move on, a
-    /// move back, and a wait.
+    /// thrown at up to 20 mm/s. A new path now continues the reference: for a move on round a
+    /// corner, a wait, and a D* Lite path that starts at a cell centre the reference has not
+    /// reached, it first goes to the new path; on a move back, it is on it already.
     #[test]
     fn regression_a_completed_move_does_not_jump_the_reference() {
         let um = |x: f64, y: f64| Vec2::new(x, y) * 1e-6;
         let step = 5e-6; // 500 um/s for one 10 ms tick
         // The robot came along +x to the cell at (0, 0) and its reference is 250 um short of it.
         let reference = um(-250.0, 0.0);
-        // The next move, where it ends, and whether the projection jumped there.
-        let moves = [
-            (vec![um(0.0, 0.0), um(0.0, 1000.0)], um(0.0, 1000.0), true), // round a corner
+        // The new path, the points the reference passes through, and whether the projection
+        // jumped.
+        let paths = [
+            (
+                vec![um(0.0, 0.0), um(0.0, 1000.0)],
+                vec![reference, um(0.0, 0.0), um(0.0, 1000.0)],
+                true,
+            ), // round a corner
             (
                 vec![um(0.0, 0.0), um(-1000.0, 0.0)],
-                um(-1000.0, 0.0),
+                vec![um(0.0, 0.0), um(-1000.0, 0.0)],
                 false,
-            ), // back
-            (vec![um(0.0, 0.0)], um(0.0, 0.0), true),                     // wait in the cell
+            ), // back: on the path, 250 um along it
+            (vec![um(0.0, 0.0)], vec![reference, um(0.0, 0.0)], true), // wait in the cell
+            (
+                vec![um(0.0, -500.0), um(0.0, 500.0), um(1000.0, 500.0)],
+                vec![reference, um(0.0, 0.0), um(0.0, 500.0), um(1000.0, 500.0)],
+                true,
+            ), // a path beside the reference: to its nearest point first
         ];
-        for (plan, end, jumped) in moves {
-            // What the reference did before: a quarter cell in one tick round a corner or into
-            // the cell to wait in (a move back passes through the reference).
+        for (plan, through, jumped) in paths {
+            // What the reference did before: a quarter cell in one tick.
             let projected = point_at(&plan, project_on_polyline(reference, &plan).1 + step).0;
             assert_eq!(
                 (projected - reference).length() > 200e-6,
                 jumped,
                 "{plan:?}"
             );
-            let path = continued_from(reference, &plan);
-            assert_eq!(path.first(), Some(&reference), "{plan:?}");
-            assert_eq!(path.last(), Some(&end), "{plan:?}");
+            let (path, s) = continued_from(reference, &plan);
+            assert_eq!(path, through, "{plan:?}");
+            assert!(
+                (point_at(&path, s).0 - reference).length() < 1e-12,
+                "{plan:?}"
+            );
             // Tick by tick at the cruise speed, the reference moves one step at a time to the
-            // move's end and stays there.
+            // path's end and stays there.
+            let end = *plan.last().unwrap();
             let mut last = reference;
-            for tick in 1..400 {
-                let now = point_at(&path, f64::from(tick) * step).0;
+            for tick in 1..800 {
+                let now = point_at(&path, s + f64::from(tick) * step).0;
                 assert!(
                     (now - last).length() <= step * (1.0 + 1e-9),
                     "{plan:?} tick {tick}"
