@@ -18,15 +18,8 @@ fn fig7_reaches_the_goal_for_several_seeds() {
         let r = &run.summary.robots[0];
         // 3.5 sigma of the tracking noise, RMS over the run.
         assert!(r.rms_tracking_error_m < 70e-6, "seed {seed}: {r:?}");
-        // The reference runs ahead at the cruise speed at most, across replans too
-        // (`regression_a_completed_move_does_not_jump_the_reference`: projected onto D* Lite's
-        // new path, it jumped up to 123 um).
-        let cruise_step = base.reference.speed_um_s * 1e-6 / base.rates.control_hz;
-        let (step, at) = magnav_tests::largest_reference_step_away(&run.trace, 1);
-        assert!(
-            step <= cruise_step * (1.0 + 1e-9),
-            "seed {seed} t {at}: {step} m"
-        );
+        // Across D* Lite's replans too (it jumped up to 123 um to a cell's centre).
+        common::assert_reference_keeps_to_cruise(&base, &run, seed);
     }
 }
 

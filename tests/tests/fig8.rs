@@ -30,15 +30,8 @@ fn fig8_coordinated_robots_reach_every_goal_for_several_seeds() {
         // separation guarantees, and what keeps their magnetic repulsion below friction.
         let (d, at) = magnav_tests::closest_robots(&run.trace, m.robots.len());
         assert!(d > 500e-6, "seed {seed} t {at}: {d} m");
-        // The reference runs ahead at the cruise speed at most, from move to move too
-        // (`regression_a_completed_move_does_not_jump_the_reference`: it jumped a quarter
-        // cell, 125 um here, ahead of the robot).
-        let cruise_step = s.reference.speed_um_s * 1e-6 / s.rates.control_hz;
-        let (step, at) = magnav_tests::largest_reference_step_away(&run.trace, m.robots.len());
-        assert!(
-            step <= cruise_step * (1.0 + 1e-9),
-            "seed {seed} t {at}: {step} m"
-        );
+        // From move to move too (it jumped a quarter cell, 125 um here, ahead of the robot).
+        common::assert_reference_keeps_to_cruise(&s, &run, seed);
     }
 }
 

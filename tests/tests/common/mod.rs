@@ -28,3 +28,20 @@ pub fn clean_run(base: &Scenario, seed: u64, max_current_a: f64) -> sim_runner::
     assert!(m.max_current_a <= max_current_a, "seed {seed}");
     run
 }
+
+/// Checks that no robot's reference ran ahead of its robot faster than `base`'s cruise speed
+/// over `run`, from one path to the next too (`regression_a_completed_move_does_not_jump_the_reference`:
+/// projected onto a new path, it jumped to the path's start).
+pub fn assert_reference_keeps_to_cruise(
+    base: &Scenario,
+    run: &sim_runner::sim::RunOutput,
+    seed: u64,
+) {
+    let cruise_step = base.reference.speed_um_s * 1e-6 / base.rates.control_hz;
+    let (step, at) =
+        magnav_tests::largest_reference_step_away(&run.trace, run.summary.robots.len());
+    assert!(
+        step <= cruise_step * (1.0 + 1e-9),
+        "seed {seed} t {at}: {step} m"
+    );
+}
