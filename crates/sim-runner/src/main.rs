@@ -262,7 +262,8 @@ fn run_scenario(mut scenario: Scenario, out: Option<PathBuf>, seed: Option<u64>)
     );
     println!(
         "  {:.1} s simulated in {:.2} s ({:.0}x real time; {:.2} s of it setup, the loop alone \
-         {:.0}x), tick p50 {:.0} us p99 {:.0} us (control side p50 {:.0} us p99 {:.0} us, \
+         {:.0}x), tick p50 {:.0} us p99 {:.0} us ({:.0} us up to the last arrival; control side \
+         p50 {:.0} us p99 {:.0} us, \
          slowest {:.0} us, {} over the control period), planner p99 {:.2} ms",
         s.sim_time_s,
         s.wall_time_s,
@@ -271,6 +272,7 @@ fn run_scenario(mut scenario: Scenario, out: Option<PathBuf>, seed: Option<u64>)
         s.sim_time_s / (s.wall_time_s - s.setup_s).max(1e-9),
         s.tick_us_p50,
         s.tick_us_p99,
+        s.tick_us_p99_en_route,
         s.control_us_p50,
         s.control_us_p99,
         s.control_us_max,

@@ -189,6 +189,12 @@ pub struct Summary {
     pub tick_us_p50: f64,
     /// Wall time per tick (control and the simulated world), 99th percentile, us.
     pub tick_us_p99: f64,
+    /// [`Summary::tick_us_p99`] over the ticks up to the last robot's arrival (the object's,
+    /// in a formation push; every tick when it never comes), us. The ticks after it hold the
+    /// robots at their goals, cost less, and on a long run dilute the whole run's percentile:
+    /// the 100-robot swarm's last robot arrives at 175 s of 300.
+    #[serde(default)]
+    pub tick_us_p99_en_route: f64,
     /// Wall time of the control side of a tick, median, us: observation, estimation, planning,
     /// control, actuation and allocation up to the command sent, what a real loop must fit in
     /// its period (the world's substeps are the simulation's own cost).
@@ -791,6 +797,16 @@ impl TickClock {
         let worst = self.control_us.iter().copied().fold(0.0, f64::max);
         let over = self.control_us.iter().filter(|us| **us > period_us).count();
         (worst, over as u64)
+    }
+
+    /// The tick p99 of the ticks up to the one that ends at `end_s` (`dt_s` apart; every tick
+    /// when `end_s` is `None`), us.
+    pub(crate) fn tick_p99_until(&self, end_s: Option<f64>, dt_s: f64) -> f64 {
+        let n = end_s.map_or(self.tick_us.len(), |end| {
+            // Finite and non-negative by construction; as a tick count, rounded.
+            ((end / dt_s).round().max(0.0) as usize).min(self.tick_us.len())
+        });
+        percentile(&mut self.tick_us[..n].to_vec(), 0.99)
     }
 
     /// Tick p50, tick p99, control side p50, control side p99, us.
@@ -1899,6 +1915,12 @@ fn run_here(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOut
         .map(|a| a.tracking.summary(&a.name, a.reached_at, a.travelled_m))
         .collect();
     let [tick_us_p50, tick_us_p99, control_us_p50, control_us_p99] = clock.percentiles();
+    // A robot that arrives in the tick starting at t records t + dt: the end of that tick.
+    let last_arrival = agents
+        .iter()
+        .map(|a| a.reached_at)
+        .try_fold(0.0_f64, |last, at| at.map(|at| last.max(at)));
+    let tick_us_p99_en_route = clock.tick_p99_until(last_arrival, dt);
     let (control_us_max, control_overruns) = clock.overruns(dt);
     let summary = Summary {
         scenario: scenario.name.clone(),
@@ -1918,6 +1940,7 @@ fn run_here(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOut
         planner_ms_p99: percentile(&mut planner_ms, 0.99),
         tick_us_p50,
         tick_us_p99,
+        tick_us_p99_en_route,
         control_us_p50,
         control_us_p99,
         control_us_max,
@@ -1975,6 +1998,29 @@ mod tests {
         assert_eq!(clock.overruns(0.01), (15_000.0, 2));
         assert_eq!(clock.overruns(0.02), (15_000.0, 0));
         assert_eq!(TickClock::default().overruns(0.01), (0.0, 0));
+    }
+
+    /// The en-route p99 reads the ticks up to the arrival alone: 200 dear ticks en route, then
+    /// 800 cheap ones holding. The whole run's p99 is then the dear ticks' 95th percentile, the
+    /// en-route one their 99th; an arrival that never comes (or after the run) reads every
+    /// tick.
+    #[test]
+    fn the_en_route_p99_leaves_out_the_ticks_after_the_last_arrival() {
+        let tick_us: Vec<f64> = (0..1000)
+            .map(|k| if k < 200 { 5_000.0 + k as f64 } else { 1_000.0 })
+            .collect();
+        let clock = TickClock {
+            start: None,
+            tick_us,
+            control_us: Vec::new(),
+        };
+        let [_, whole, _, _] = clock.percentiles();
+        assert_eq!(whole, 5_000.0 + 189.0);
+        // Arrival at the end of tick 199 (t = 1.99 s + dt).
+        assert_eq!(clock.tick_p99_until(Some(2.0), 0.01), 5_000.0 + 197.0);
+        assert_eq!(clock.tick_p99_until(None, 0.01), whole);
+        // Past the run's end: every tick.
+        assert_eq!(clock.tick_p99_until(Some(50.0), 0.01), whole);
     }
 
     /// `swarm_allocator` falls back to the kernel's own tolerance only for a constant out of

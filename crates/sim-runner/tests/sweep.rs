@@ -416,8 +416,8 @@ fn the_settings_are_the_cartesian_product() {
     assert_eq!(report.records.len(), 6);
     assert_eq!(
         report.paired.len(),
-        5 * 5,
-        "five settings against the baseline, five metrics"
+        5 * 6,
+        "five settings against the baseline, success and five metrics"
     );
     assert!(dir.join("out/plots/success_rate.svg").exists());
     assert!(dir.join("out/plots/energy_j.svg").exists());

@@ -678,6 +678,8 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
         .map(|r| r.tracking.summary(&r.name, done_at, r.travelled_m))
         .collect();
     let [tick_us_p50, tick_us_p99, control_us_p50, control_us_p99] = clock.percentiles();
+    // `done_at` is the start of the tick in which the object arrived: through its end.
+    let tick_us_p99_en_route = clock.tick_p99_until(done_at.map(|t| t + dt), dt);
     let (control_us_max, control_overruns) = clock.overruns(dt);
     let summary = Summary {
         scenario: scenario.name.clone(),
@@ -697,6 +699,7 @@ pub fn run_push(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<Ru
         planner_ms_p99: 0.0,
         tick_us_p50,
         tick_us_p99,
+        tick_us_p99_en_route,
         control_us_p50,
         control_us_p99,
         control_us_max,

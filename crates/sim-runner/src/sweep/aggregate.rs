@@ -12,7 +12,8 @@ use super::stats::{
     wilson_interval,
 };
 
-/// A per-run number summarised over the runs of a setting.
+/// A per-run number summarised over the runs of a setting. The discriminants name each
+/// metric's bootstrap stream, so a metric added later leaves the others' intervals as they were.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum Metric {
     /// Time for every robot to reach its last goal, s (runs where all did).
@@ -23,13 +24,17 @@ pub enum Metric {
     Energy,
     /// Fraction of ticks with an inexact allocation.
     SaturatedFraction,
+    /// The largest tracking error of any robot, m: a stick-slip throw shows here, not in the
+    /// RMS.
+    MaxTrackingError,
 }
 
 impl Metric {
-    /// The four, in table order.
-    pub const ALL: [Metric; 4] = [
+    /// The five, in table order.
+    pub const ALL: [Metric; 5] = [
         Metric::TimeToGoal,
         Metric::RmsTrackingError,
+        Metric::MaxTrackingError,
         Metric::Energy,
         Metric::SaturatedFraction,
     ];
@@ -40,6 +45,7 @@ impl Metric {
         match self {
             Metric::TimeToGoal => "time_to_goal_s",
             Metric::RmsTrackingError => "rms_tracking_error_m",
+            Metric::MaxTrackingError => "max_tracking_error_m",
             Metric::Energy => "energy_j",
             Metric::SaturatedFraction => "saturated_fraction",
         }
@@ -51,6 +57,7 @@ impl Metric {
         let v = match self {
             Metric::TimeToGoal => o.time_to_goal_s?,
             Metric::RmsTrackingError => o.rms_tracking_error_m,
+            Metric::MaxTrackingError => o.max_tracking_error_m?,
             Metric::Energy => o.energy_j,
             Metric::SaturatedFraction => o.saturated_fraction,
         };

@@ -41,6 +41,10 @@ pub struct Outcome {
     pub time_to_goal_s: Option<f64>,
     /// RMS over robots of each robot's RMS tracking error, m.
     pub rms_tracking_error_m: f64,
+    /// The largest tracking error of any robot, m; `None` in records written before it was
+    /// kept.
+    #[serde(default)]
+    pub max_tracking_error_m: Option<f64>,
     /// Coil energy, J.
     pub energy_j: f64,
     /// Fraction of ticks whose allocation was not exact.
@@ -63,6 +67,13 @@ impl Outcome {
             success: summary.success,
             time_to_goal_s: times.and_then(|t| t.into_iter().reduce(f64::max)),
             rms_tracking_error_m: mean_sq.sqrt(),
+            max_tracking_error_m: Some(
+                summary
+                    .robots
+                    .iter()
+                    .map(|r| r.max_tracking_error_m)
+                    .fold(0.0, f64::max),
+            ),
             energy_j: summary.energy_j,
             saturated_fraction: summary.saturated_fraction,
         }
@@ -176,4 +187,53 @@ pub fn read_record(path: &Path) -> Result<Option<RunRecord>, SweepError> {
             path: path.to_owned(),
             reason: e.to_string(),
         })
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::sweep::aggregate::Metric;
+
+    /// A run summary of two robots whose largest errors are 120 and 310 um.
+    fn two_robots() -> Summary {
+        let robot = |name: &str, max_um: f64| {
+            serde_json::json!({
+                "name": name, "reached_goal": true, "time_to_goal_s": 10.0,
+                "rms_tracking_error_m": 4e-5, "max_tracking_error_m": max_um * 1e-6,
+                "path_length_m": 0.01,
+            })
+        };
+        serde_json::from_value(serde_json::json!({
+            "scenario": "s", "seed": 1, "success": true,
+            "robots": [robot("a", 120.0), robot("b", 310.0)],
+            "collisions": 0, "max_current_a": 0.5, "current_limit_violations": 0,
+            "energy_j": 1.0, "saturated_fraction": 0.0, "planner_ms_p50": 0.0,
+            "planner_ms_p99": 0.0, "tick_us_p50": 1.0, "tick_us_p99": 2.0,
+            "sim_time_s": 20.0, "wall_time_s": 0.1,
+        }))
+        .unwrap()
+    }
+
+    /// The sweep's largest tracking error is the worst robot's, not a mean over them.
+    #[test]
+    fn the_max_tracking_error_is_the_worst_robots() {
+        let o = Outcome::from_summary(&two_robots());
+        assert_eq!(o.max_tracking_error_m, Some(310e-6));
+        assert_eq!(Metric::MaxTrackingError.of(&o), Some(310e-6));
+    }
+
+    /// A record written before the metric was kept resumes with the metric undefined (left
+    /// out of its statistics), not as a zero error.
+    #[test]
+    fn an_older_record_has_no_max_tracking_error() {
+        let o: Outcome = serde_json::from_value(serde_json::json!({
+            "success": true, "time_to_goal_s": 14.2, "rms_tracking_error_m": 4e-5,
+            "energy_j": 19.0, "saturated_fraction": 0.001,
+        }))
+        .unwrap();
+        assert_eq!(o.max_tracking_error_m, None);
+        assert_eq!(Metric::MaxTrackingError.of(&o), None);
+        assert_eq!(Metric::RmsTrackingError.of(&o), Some(4e-5));
+    }
 }
