@@ -92,6 +92,7 @@ impl SweepReport {
     #[must_use]
     pub fn table(&self) -> String {
         let mut out = tables::table(&self.settings, &self.paired);
+        out.push_str(&tables::speed_table(&self.settings, &self.records));
         if !self.missing.is_empty() {
             out.push_str(&format!(
                 "{} runs have no record yet (first: {})\n",

@@ -9,7 +9,7 @@ use super::SweepError;
 use super::aggregate::{Metric, PairedComparison, SettingSummary};
 use super::plan::SweepPlan;
 use super::record::{RunRecord, write_atomic};
-use super::stats::{Estimate, Statistic};
+use super::stats::{Estimate, Statistic, quantile_sorted};
 use crate::numfmt::shortest;
 
 fn num(v: Option<f64>) -> String {
@@ -236,4 +236,132 @@ pub fn table(settings: &[SettingSummary], paired: &[PairedComparison]) -> String
         }
     }
     out
+}
+
+/// Per setting, how fast its `ok` runs went on this machine, from their records: the median
+/// run's real-time factor (whole and the loop alone), tick p50 and p99, tick p99 up to the
+/// last arrival and control-side p99, and the slowest run's tick p99. Printed only: it depends
+/// on the machine, its load and how many runs shared it (`--jobs`), and `summary.csv` must not
+/// (`runs.csv` has every run's).
+#[must_use]
+pub fn speed_table(settings: &[SettingSummary], records: &[RunRecord]) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "speed on this machine (median run; runs shared it --jobs at a time):"
+    );
+    for s in settings {
+        let runs: Vec<&RunRecord> = records
+            .iter()
+            .filter(|r| r.setting == s.setting.index && r.outcome.is_some())
+            .collect();
+        // The sorted values of a summary field over the runs that have it.
+        let field = |f: &dyn Fn(&RunRecord) -> Option<f64>| {
+            let mut v: Vec<f64> = runs.iter().filter_map(|r| f(r)).collect();
+            v.sort_by(f64::total_cmp);
+            v
+        };
+        let get = |r: &RunRecord, key: &str| r.metrics.get(key).and_then(Value::as_f64);
+        let median = |v: &[f64]| quantile_sorted(v, 0.5);
+        let whole = field(&|r| Some(get(r, "sim_time_s")? / get(r, "wall_time_s")?));
+        let looped =
+            field(&|r| Some(get(r, "sim_time_s")? / (get(r, "wall_time_s")? - get(r, "setup_s")?)));
+        let tick_p50 = field(&|r| get(r, "tick_us_p50"));
+        let tick_p99 = field(&|r| get(r, "tick_us_p99"));
+        let en_route = field(&|r| get(r, "tick_us_p99_en_route"));
+        let control = field(&|r| get(r, "control_us_p99"));
+        let (Some(w), Some(p50), Some(p99)) =
+            (median(&whole), median(&tick_p50), median(&tick_p99))
+        else {
+            let _ = writeln!(out, "  setting {}: no timed runs", s.setting.index);
+            continue;
+        };
+        let us = |v: Option<f64>| v.map_or_else(|| "-".to_owned(), |v| format!("{v:.0} us"));
+        let _ = writeln!(
+            out,
+            "  setting {}: {w:.1}x real time (the loop alone {}), tick p50 {p50:.0} us, p99 {p99:.0} \
+             us (slowest run {}), up to the last arrival {}; control side p99 {}",
+            s.setting.index,
+            median(&looped).map_or_else(|| "-".to_owned(), |v| format!("{v:.1}x")),
+            us(tick_p99.last().copied()),
+            us(median(&en_route)),
+            us(median(&control)),
+        );
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sweep::plan::Setting;
+    use crate::sweep::record::{Outcome, RunStatus};
+
+    fn record(setting: usize, seed: u64, wall_s: f64, tick_p99_us: f64) -> RunRecord {
+        let metrics = serde_json::json!({
+            "sim_time_s": 20.0, "wall_time_s": wall_s, "setup_s": 0.1, "tick_us_p50": 60.0,
+            "tick_us_p99": tick_p99_us, "tick_us_p99_en_route": tick_p99_us + 10.0,
+            "control_us_p99": 90.0,
+        });
+        RunRecord {
+            id: format!("s{setting}-seed{seed}"),
+            setting,
+            seed,
+            values: Vec::new(),
+            fingerprint: String::new(),
+            status: RunStatus::Ok,
+            reason: String::new(),
+            outcome: Some(Outcome {
+                success: true,
+                time_to_goal_s: Some(14.0),
+                rms_tracking_error_m: 4e-5,
+                max_tracking_error_m: Some(2.5e-4),
+                energy_j: 19.0,
+                saturated_fraction: 0.0,
+            }),
+            metrics: serde_json::from_value(metrics).unwrap_or_default(),
+        }
+    }
+
+    fn setting(index: usize) -> SettingSummary {
+        SettingSummary {
+            setting: Setting {
+                index,
+                values: Vec::new(),
+            },
+            label: "base".into(),
+            runs: 2,
+            ok: 2,
+            errors: 0,
+            timeouts: 0,
+            successes: 2,
+            success_rate: Some(1.0),
+            success_ci: None,
+            metrics: Vec::new(),
+        }
+    }
+
+    /// The medians of the setting's own runs, and its slowest run's p99: setting 0's runs took
+    /// 0.2 and 0.4 s (100x and 50x, the loops 200x and 67x), setting 1's are not mixed in.
+    #[test]
+    fn the_speed_table_gives_each_settings_median_and_slowest_run() {
+        let records = [
+            record(0, 0, 0.2, 300.0),
+            record(0, 1, 0.4, 500.0),
+            record(1, 0, 2.0, 9000.0),
+        ];
+        let table = speed_table(&[setting(0), setting(1), setting(2)], &records);
+        let lines: Vec<&str> = table.lines().collect();
+        assert_eq!(
+            lines[1],
+            "  setting 0: 75.0x real time (the loop alone 133.3x), tick p50 60 us, p99 400 us \
+             (slowest run 500 us), up to the last arrival 410 us; control side p99 90 us"
+        );
+        assert!(
+            lines[2].starts_with("  setting 1: 10.0x real time"),
+            "{}",
+            lines[2]
+        );
+        assert_eq!(lines[3], "  setting 2: no timed runs");
+    }
 }
