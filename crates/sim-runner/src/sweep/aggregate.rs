@@ -220,3 +220,29 @@ fn of_setting(records: &[RunRecord], setting: usize) -> Vec<&RunRecord> {
     mine.sort_by_key(|r| r.seed);
     mine
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A sweep's intervals replay across versions only if each metric keeps its bootstrap
+    /// stream: the metric added in session 26 took a new one, and the four before it kept
+    /// theirs, wherever the table shows it.
+    #[test]
+    fn each_metric_keeps_its_bootstrap_stream() {
+        let streams: Vec<(&str, u64)> = Metric::ALL
+            .iter()
+            .map(|m| (m.name(), m.stream_id()))
+            .collect();
+        assert_eq!(
+            streams,
+            [
+                ("time_to_goal_s", 1),
+                ("rms_tracking_error_m", 2),
+                ("max_tracking_error_m", 5),
+                ("energy_j", 3),
+                ("saturated_fraction", 4),
+            ]
+        );
+    }
+}
