@@ -238,9 +238,9 @@ pub fn table(settings: &[SettingSummary], paired: &[PairedComparison]) -> String
     out
 }
 
-/// Per setting, how fast its `ok` runs went on this machine, from their records: the median
-/// run's real-time factor (whole and the loop alone), tick p50 and p99, tick p99 up to the
-/// last arrival and control-side p99, and the slowest run's tick p99. Printed only: it depends
+/// Per setting, how fast its `ok` runs went on this machine, from their records: each
+/// figure's median over the runs (the real-time factor, whole and the loop alone, tick p50 and
+/// p99, tick p99 up to the last arrival, control-side p99), and the slowest run's tick p99. Printed only: it depends
 /// on the machine, its load and how many runs shared it (`--jobs`), and `summary.csv` must not
 /// (`runs.csv` has every run's).
 #[must_use]
@@ -248,7 +248,7 @@ pub fn speed_table(settings: &[SettingSummary], records: &[RunRecord]) -> String
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "speed on this machine (median run; runs shared it --jobs at a time):"
+        "speed on this machine (medians over the runs; they shared it --jobs at a time):"
     );
     for s in settings {
         let runs: Vec<&RunRecord> = records
