@@ -70,6 +70,9 @@ const CG_TRUNCATED_REL_TOL: f64 = 1e-3;
 /// the residual to rounding (with the Cholesky factor a round cost two triangular solves; to
 /// the Newton steps' 1e-12 it took half of the swarm's conjugate-gradient iterations).
 const CG_POLISH_REL_TOL: f64 = 1e-4;
+/// Largest forcing term of a forced solve ([`DualNewton::forcing`]): its conjugate gradients
+/// stop at `min(FORCING_MAX, relative residual)` of the step's right-hand side.
+const FORCING_MAX: f64 = 0.1;
 /// Conjugate-gradient iterations after which the Newton step is solved directly after all (the
 /// 100-robot run's steps need 11.5 on average on the truncated matrix, 26 on the exact one).
 const CG_MAX_ITERATIONS: usize = 60;
@@ -191,6 +194,18 @@ pub(crate) struct DualNewton {
     /// runner's columns to 1e-4 of the largest) gets the digits it can use
     /// ([`crate::RobotScales::with_residual_tolerance`]).
     pub tolerance: Option<f64>,
+    /// Whether the Newton steps on the exact matrix that conjugate gradients solve are inexact
+    /// Newton steps (Dembo, Eisenstat and Steihaug, "Inexact Newton methods", SIAM J. Numer.
+    /// Anal. 19, 1982): solved to a relative residual `eta = min(FORCING_MAX, r)`, with `r` the
+    /// iterate's relative residual, rather than to the tolerance's tenth at every step. A step
+    /// far from the optimum mostly finds the next free set, which a few digits find as well as
+    /// twelve; `eta = O(r)` keeps the local quadratic rate, so the last steps are as accurate as
+    /// before, and no step is solved past a tenth of what would meet the tolerance. The
+    /// optimum is the same to the tolerance; on the 100-robot run's crowded streaks, solve for
+    /// solve, it halved the conjugate-gradient iterations for one more Newton step and cut the
+    /// solves' time by a fifth (the slowest 2 % by 28 %; docs/allocation.md, "Inexact Newton
+    /// steps").
+    pub forcing: bool,
     /// Newton steps after which a solve stops as [`KernelStatus::Stalled`] (`None`:
     /// [`MAX_ITERATIONS`]): a budget for a solve whose caller has an answer without it
     /// ([`crate::RobotScales::with_attempt_steps`]).
@@ -407,8 +422,14 @@ impl DualNewton {
             let tolerance = if self.truncated {
                 CG_TRUNCATED_REL_TOL
             } else {
-                self.tolerance
-                    .map_or(CG_REL_TOL, |t| (0.1 * t).max(CG_REL_TOL))
+                let tight = self
+                    .tolerance
+                    .map_or(CG_REL_TOL, |t| (0.1 * t).max(CG_REL_TOL));
+                if self.forcing {
+                    forcing_term(r_max, d_norm + x_norm, base_tol).max(tight)
+                } else {
+                    tight
+                }
             };
             self.newton_solve(p, eps, tolerance);
             let slope: f64 = self.r.iter().zip(&self.step).map(|(a, b)| a * b).sum();
@@ -910,6 +931,21 @@ impl DualNewton {
 
 /// Dual value at `lambda`; fills the unclipped minimiser `z`, the clipped `x` and the dual gradient `r`.
 /// The products with `A` go through `by_coil` when given (the same sums without the zeros).
+/// The relative residual a forced Newton step's conjugate gradients stop at
+/// ([`DualNewton::forcing`]), given the iterate's largest residual `r_max` (positive), the
+/// problem's scale and the residual `base_tol` at which the solve converges: `min(FORCING_MAX,
+/// r_max / scale)`, but never below a tenth of `base_tol / r_max`, which a step on the right
+/// piece of the dual already brings under the tolerance.
+fn forcing_term(r_max: f64, scale: f64, base_tol: f64) -> f64 {
+    // A scale of zero (no target and x = 0, the start of a shortfall solve) is the largest term.
+    let relative = if scale > 0.0 {
+        r_max / scale
+    } else {
+        FORCING_MAX
+    };
+    FORCING_MAX.min(relative).max(0.1 * base_tol / r_max)
+}
+
 fn evaluate(
     p: &KernelProblem<'_>,
     by_coil: Option<&ByCoil>,
@@ -1239,6 +1275,45 @@ mod tests {
             .zip(&tight.x)
             .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()));
         assert!(diff < 1e-4, "loose and tight optima differ by {diff}");
+    }
+
+    /// The cut-off 160-row problem on the exact Newton matrix, at the kernel's own tolerance and
+    /// at a swarm's 1e-9: forced steps reach the plain steps' optimum, clean, in fewer
+    /// conjugate-gradient iterations.
+    #[test]
+    fn forced_newton_steps_reach_the_same_optimum_in_fewer_iterations() {
+        let (m, n) = (160, 800);
+        let b = Banded::cut_off(m, n);
+        let p = b.problem();
+        for tolerance in [None, Some(1e-9)] {
+            let solve = |forcing| {
+                let mut k = DualNewton {
+                    exact_newton: true,
+                    forcing,
+                    tolerance,
+                    ..DualNewton::default()
+                };
+                assert_eq!(k.solve(&p), KernelStatus::Converged, "forcing {forcing}");
+                assert!(k.clean, "forcing {forcing}");
+                k
+            };
+            let (plain, forced) = (solve(false), solve(true));
+            assert!(
+                forced.cg_iterations < plain.cg_iterations,
+                "{tolerance:?}: {} conjugate-gradient iterations forced, {} plain",
+                forced.cg_iterations,
+                plain.cg_iterations
+            );
+            let diff = forced
+                .x
+                .iter()
+                .zip(&plain.x)
+                .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()));
+            let x_norm = plain.x.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let allowed = 10.0 * tolerance.unwrap_or(REL_TOL) * (max_abs(&b.d) + x_norm);
+            assert!(diff <= allowed, "{tolerance:?}: optima differ by {diff}");
+            assert!(forced.x.iter().zip(&b.hi).all(|(x, hi)| x.abs() <= *hi));
+        }
     }
 
     #[test]

@@ -48,6 +48,13 @@ pub(crate) struct MinPowerCore {
 }
 
 impl MinPowerCore {
+    /// A core whose kernel takes inexact Newton steps ([`DualNewton::forcing`]).
+    pub(crate) fn forced() -> Self {
+        let mut core = Self::default();
+        core.kernel.forcing = true;
+        core
+    }
+
     /// The demand as asked, exactly, at minimum power, if it is reachable (from zero, or warm
     /// from the last clean solve with `warm_start`); `problem` prepared either way. Every
     /// allocator tries this first.

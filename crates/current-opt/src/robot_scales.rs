@@ -57,6 +57,9 @@ use crate::report::{AllocationReport, allocation_of, report_of};
 /// [`DirectionPreserving`] finds it; when not even zero force is reachable (slew bounds), its
 /// least-squares fallback. [`RobotScales::with_attempt_steps`] bounds the attempt's Newton
 /// steps, for a real-time loop: a demand the attempt has not met within them is scaled.
+/// The shortfall solve's conjugate-gradient steps are inexact Newton steps, each solved only as
+/// far as its iterate's residual warrants (the attempt's are not: more, cheaper steps would
+/// spend its budget).
 #[derive(Debug, Clone)]
 pub struct RobotScales {
     problem: StackedProblem,
@@ -110,7 +113,7 @@ impl Default for RobotScales {
             problem: StackedProblem::default(),
             augmented: StackedProblem::default(),
             core: MinPowerCore::default(),
-            shortfall: MinPowerCore::default(),
+            shortfall: MinPowerCore::forced(),
             shortfall_cost_w: DEFAULT_SHORTFALL_COST_W,
             priorities: Vec::new(),
             costs: Vec::new(),
