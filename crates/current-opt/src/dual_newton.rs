@@ -199,12 +199,12 @@ pub(crate) struct DualNewton {
     /// Anal. 19, 1982): solved to a relative residual `eta = min(FORCING_MAX, r)`, with `r` the
     /// iterate's relative residual, rather than to the tolerance's tenth at every step. A step
     /// far from the optimum mostly finds the next free set, which a few digits find as well as
-    /// twelve; `eta = O(r)` keeps the local quadratic rate, so the last steps are as accurate as
+    /// ten; `eta = O(r)` keeps the local quadratic rate, so the last steps are as accurate as
     /// before, and no step is solved past a tenth of what would meet the tolerance. The
     /// optimum is the same to the tolerance; on the 100-robot run's crowded streaks, solve for
     /// solve, it halved the conjugate-gradient iterations for one more Newton step and cut the
     /// solves' time by a fifth (the slowest 2 % by 28 %; docs/allocation.md, "Inexact Newton
-    /// steps").
+    /// steps for the shortfall solve").
     pub forcing: bool,
     /// Newton steps after which a solve stops as [`KernelStatus::Stalled`] (`None`:
     /// [`MAX_ITERATIONS`]): a budget for a solve whose caller has an answer without it
@@ -929,8 +929,6 @@ impl DualNewton {
     }
 }
 
-/// Dual value at `lambda`; fills the unclipped minimiser `z`, the clipped `x` and the dual gradient `r`.
-/// The products with `A` go through `by_coil` when given (the same sums without the zeros).
 /// The relative residual a forced Newton step's conjugate gradients stop at
 /// ([`DualNewton::forcing`]), given the iterate's largest residual `r_max` (positive), the
 /// problem's scale and the residual `base_tol` at which the solve converges: `min(FORCING_MAX,
@@ -946,6 +944,8 @@ fn forcing_term(r_max: f64, scale: f64, base_tol: f64) -> f64 {
     FORCING_MAX.min(relative).max(0.1 * base_tol / r_max)
 }
 
+/// Dual value at `lambda`; fills the unclipped minimiser `z`, the clipped `x` and the dual gradient `r`.
+/// The products with `A` go through `by_coil` when given (the same sums without the zeros).
 fn evaluate(
     p: &KernelProblem<'_>,
     by_coil: Option<&ByCoil>,
