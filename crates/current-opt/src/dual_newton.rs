@@ -1101,6 +1101,23 @@ mod tests {
         assert_eq!(k.solve(&p), KernelStatus::Infeasible);
     }
 
+    /// `fewer` took fewer conjugate-gradient iterations than `more`.
+    fn assert_fewer_cg_iterations(fewer: &DualNewton, more: &DualNewton, what: &str) {
+        assert!(
+            fewer.cg_iterations < more.cg_iterations,
+            "{what}: {} conjugate-gradient iterations against {}",
+            fewer.cg_iterations,
+            more.cg_iterations
+        );
+    }
+
+    /// `max_i |a_i - b_i|`.
+    fn largest_difference(a: &[f64], b: &[f64]) -> f64 {
+        a.iter()
+            .zip(b)
+            .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()))
+    }
+
     /// 40 rows over 400 coils whose entries fall like the fourth power of the distance (as a
     /// swarm on an array): the truncated Newton matrix must stay in use and reach the same
     /// optimum as the exact one, bounds active.
@@ -1224,11 +1241,7 @@ mod tests {
                     assert_eq!(iterative.cg_fallbacks, 0);
                 }
                 assert!(iterative.clean);
-                let diff = iterative
-                    .x
-                    .iter()
-                    .zip(&direct.x)
-                    .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()));
+                let diff = largest_difference(&iterative.x, &direct.x);
                 assert!(
                     diff < 1e-9,
                     "{exact_newton}, {} blocks: iterative and direct differ by {diff}",
@@ -1263,17 +1276,8 @@ mod tests {
             "a row misses by {miss}, |x| = {x_norm}"
         );
         assert!(loose.x.iter().zip(&b.hi).all(|(x, hi)| x.abs() <= *hi));
-        assert!(
-            loose.cg_iterations < tight.cg_iterations,
-            "{} conjugate-gradient iterations against {}",
-            loose.cg_iterations,
-            tight.cg_iterations
-        );
-        let diff = loose
-            .x
-            .iter()
-            .zip(&tight.x)
-            .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()));
+        assert_fewer_cg_iterations(&loose, &tight, "loose against tight");
+        let diff = largest_difference(&loose.x, &tight.x);
         assert!(diff < 1e-4, "loose and tight optima differ by {diff}");
     }
 
@@ -1298,17 +1302,8 @@ mod tests {
                 k
             };
             let (plain, forced) = (solve(false), solve(true));
-            assert!(
-                forced.cg_iterations < plain.cg_iterations,
-                "{tolerance:?}: {} conjugate-gradient iterations forced, {} plain",
-                forced.cg_iterations,
-                plain.cg_iterations
-            );
-            let diff = forced
-                .x
-                .iter()
-                .zip(&plain.x)
-                .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()));
+            assert_fewer_cg_iterations(&forced, &plain, &format!("{tolerance:?}, forced"));
+            let diff = largest_difference(&forced.x, &plain.x);
             let x_norm = plain.x.iter().map(|v| v * v).sum::<f64>().sqrt();
             let allowed = 10.0 * tolerance.unwrap_or(REL_TOL) * (max_abs(&b.d) + x_norm);
             assert!(diff <= allowed, "{tolerance:?}: optima differ by {diff}");
@@ -1332,11 +1327,7 @@ mod tests {
             exact.x.iter().any(|x| x.abs() >= 0.145),
             "no bound is active"
         );
-        let diff = truncated
-            .x
-            .iter()
-            .zip(&exact.x)
-            .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()));
+        let diff = largest_difference(&truncated.x, &exact.x);
         assert!(diff < 1e-9, "truncated and exact optima differ by {diff}");
     }
 
@@ -1369,10 +1360,7 @@ mod tests {
             assert_eq!(by.solve(&p), KernelStatus::Converged);
             assert!(by.by_coil, "the cut-off rows were not multiplied by coil");
             assert!(by.x.iter().any(|x| x.abs() >= 0.145), "no bound is active");
-            let diff =
-                by.x.iter()
-                    .zip(&dense.x)
-                    .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()));
+            let diff = largest_difference(&by.x, &dense.x);
             assert!(
                 diff < 1e-9,
                 "{exact_newton}: by coil and dense differ by {diff}"
@@ -1405,11 +1393,7 @@ mod tests {
             ..DualNewton::default()
         };
         assert_eq!(exact.solve(&p), KernelStatus::Converged);
-        let diff = capped
-            .x
-            .iter()
-            .zip(&exact.x)
-            .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()));
+        let diff = largest_difference(&capped.x, &exact.x);
         assert!(diff < 1e-9, "capped and exact optima differ by {diff}");
     }
 
