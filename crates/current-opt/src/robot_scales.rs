@@ -58,8 +58,9 @@ use crate::report::{AllocationReport, allocation_of, report_of};
 /// least-squares fallback. [`RobotScales::with_attempt_steps`] bounds the attempt's Newton
 /// steps, for a real-time loop: a demand the attempt has not met within them is scaled.
 /// The shortfall solve's conjugate-gradient steps are inexact Newton steps, each solved only as
-/// far as its iterate's residual warrants (the attempt's are not: more, cheaper steps would
-/// spend its budget).
+/// far as its iterate's residual warrants. The attempt's are not: they are mostly on the
+/// truncated matrix, whose conjugate gradients stop early anyway (forced, the swarm's attempts
+/// took 0.994 of the time), and more steps would spend its budget.
 #[derive(Debug, Clone)]
 pub struct RobotScales {
     problem: StackedProblem,
