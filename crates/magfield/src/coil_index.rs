@@ -168,14 +168,17 @@ impl CoilIndex {
             self.clamp_y(ty_hi * self.inv_cell),
         );
         let r2 = radius * radius;
-        for iy in iy0..=iy1 {
+        // The cells of one row are contiguous in `items`.
+        let row_items = |iy: usize| {
             let row = iy * self.nx;
-            let (a, b) = (
-                self.starts[row + ix0] as usize,
-                self.starts[row + ix1 + 1] as usize,
-            );
-            // The cells of one row are contiguous in `items`.
-            for &i in &self.items[a..b] {
+            self.starts[row + ix0] as usize..self.starts[row + ix1 + 1] as usize
+        };
+        // One allocation for every candidate: growing by pushes reallocated a swarm's
+        // hundreds of far coils about ten times a call (5 % of the 100-robot run's samples,
+        // much of it in the allocator's lock between the two worker threads).
+        out.reserve((iy0..=iy1).map(|iy| row_items(iy).len()).sum());
+        for iy in iy0..=iy1 {
+            for &i in &self.items[row_items(iy)] {
                 let d2 = (self.centers[i as usize] - p).length_squared();
                 if d2 < r2 {
                     out.push((i as usize, d2.sqrt()));
