@@ -310,7 +310,11 @@ impl StackedProblem {
     /// Per robot, the achieved value of each targeted row (the layout of core's `Allocation::achieved`).
     #[must_use]
     pub fn achieved_per_robot(&self, currents_a: &[f64]) -> Vec<Vec<f64>> {
-        let mut out = vec![Vec::new(); self.n_robots];
+        let mut rows = vec![0; self.n_robots];
+        for &k in &self.robot_of_row {
+            rows[k] += 1;
+        }
+        let mut out: Vec<Vec<f64>> = rows.into_iter().map(Vec::with_capacity).collect();
         for r in 0..self.n_rows() {
             out[self.robot_of_row[r]].push(dot(self.row(r), currents_a));
         }

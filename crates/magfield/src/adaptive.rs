@@ -593,7 +593,8 @@ fn cutoff_columns<'a>(
     let mut known = Vec::with_capacity(scale_set.len());
     // Tabled scale-set columns, with their bounds (and with a split their entries): used
     // again below where the bound fits.
-    let mut known_tabled: Vec<(usize, Column, Allowance, Option<TabledEntry>)> = Vec::new();
+    let mut known_tabled: Vec<(usize, Column, Allowance, Option<TabledEntry>)> =
+        Vec::with_capacity(scale_set.len());
     let mut scales = Scales::default();
     for &(i, _) in &scale_set {
         // A tabled column is the column itself (to its bound), a better scale than the
@@ -659,11 +660,7 @@ fn cutoff_columns<'a>(
     });
     let mut near = Vec::new();
     index.within(p, d_near, &mut near);
-    for &(i, d) in &scale_set {
-        if d >= d_near {
-            near.push((i, d));
-        }
-    }
+    near.extend(scale_set.iter().filter(|(_, d)| *d >= d_near));
     let mut largest = Scales::default();
     for &(i, _) in &near {
         let s = known.iter().find(|(k, _)| *k == i).map(|(_, s)| *s);
