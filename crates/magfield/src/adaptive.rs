@@ -658,11 +658,11 @@ fn cutoff_columns<'a>(
     let d_near = threshold(&optimistic, rho_mag, &worst, |d| {
         extent.model_error(&worst, d)
     });
-    let mut near = Vec::new();
-    index.within(p, d_near, &mut near);
-    near.extend(scale_set.iter().filter(|(_, d)| *d >= d_near));
+    let near = index
+        .around(p, d_near)
+        .chain(scale_set.iter().copied().filter(|(_, d)| *d >= d_near));
     let mut largest = Scales::default();
-    for &(i, _) in &near {
+    for (i, _) in near {
         let s = known.iter().find(|(k, _)| *k == i).map(|(_, s)| *s);
         let tabled = known_tabled.iter().find(|(k, ..)| *k == i);
         // The scale set's columns bound the largest column from below, wanted or not.
@@ -699,11 +699,9 @@ fn cutoff_columns<'a>(
     });
     let d_model = threshold(&cut, rho_mag, &worst, |d| extent.model_error(&worst, d));
     let d_zero = threshold(&cut, rho_mag, &worst, |d| extent.column_size(&worst, d));
-    let mut far = Vec::new();
-    index.within(p, d_zero, &mut far);
     // Every scale-set coil is within this distance (all were integrated above).
     let scale_reach = scale_set.iter().map(|(_, d)| *d).fold(0.0, f64::max);
-    for (i, d) in far {
+    for (i, d) in index.around(p, d_zero) {
         let in_scale_set = d <= scale_reach && scale_set.iter().any(|(k, _)| *k == i);
         if d < d_near || !wanted(i) || in_scale_set {
             continue;

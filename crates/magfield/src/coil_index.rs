@@ -144,11 +144,32 @@ impl CoilIndex {
     }
 
     /// Appends to `out` every coil whose centre is closer than `radius` to `p` (3D distance),
-    /// with that distance. Visits only the cells the disc of `radius` about `p` touches.
+    /// with that distance: [`CoilIndex::around`], collected.
     pub(crate) fn within(&self, p: Vec3, radius: f64, out: &mut Vec<(usize, f64)>) {
-        if radius.is_nan() || radius <= 0.0 {
-            return;
-        }
+        // One allocation for every candidate: growing by pushes reallocated a swarm's
+        // hundreds of far coils about ten times a call (5 % of the 100-robot run's samples,
+        // much of it in the allocator's lock between the two worker threads).
+        let (rows, ix0, ix1) = self.touched(p, radius);
+        out.reserve(rows.map(|iy| self.row_items(iy, ix0, ix1).len()).sum());
+        out.extend(self.around(p, radius));
+    }
+
+    /// Every coil whose centre is closer than `radius` to `p` (3D distance), with that
+    /// distance, row by row of the grid. Visits only the cells the disc of `radius` about `p`
+    /// touches, and allocates nothing.
+    pub(crate) fn around(&self, p: Vec3, radius: f64) -> impl Iterator<Item = (usize, f64)> + '_ {
+        let (rows, ix0, ix1) = self.touched(p, radius);
+        let r2 = radius * radius;
+        rows.flat_map(move |iy| self.row_items(iy, ix0, ix1))
+            .filter_map(move |&i| {
+                let d2 = (self.centers[i as usize] - p).length_squared();
+                (d2 < r2).then(|| (i as usize, d2.sqrt()))
+            })
+    }
+
+    /// The rows of cells the disc of `radius` about `p` touches (none for a disc wholly off
+    /// the grid, a NaN or a radius not above zero), and the first and last column.
+    fn touched(&self, p: Vec3, radius: f64) -> (std::ops::Range<usize>, usize, usize) {
         let (tx_lo, tx_hi) = ((p.x - radius - self.x0), (p.x + radius - self.x0));
         let (ty_lo, ty_hi) = ((p.y - radius - self.y0), (p.y + radius - self.y0));
         // Discs wholly off the grid touch no cell (clamping would pick the edge cells).
@@ -156,35 +177,26 @@ impl CoilIndex {
             self.nx as f64 / self.inv_cell,
             self.ny as f64 / self.inv_cell,
         );
-        if tx_hi < 0.0 || ty_hi < 0.0 || tx_lo > gw || ty_lo > gh {
-            return;
+        if radius.is_nan()
+            || radius <= 0.0
+            || tx_hi < 0.0
+            || ty_hi < 0.0
+            || tx_lo > gw
+            || ty_lo > gh
+        {
+            return (0..0, 0, 0);
         }
-        let (ix0, ix1) = (
+        (
+            self.clamp_y(ty_lo * self.inv_cell)..self.clamp_y(ty_hi * self.inv_cell) + 1,
             self.clamp_x(tx_lo * self.inv_cell),
             self.clamp_x(tx_hi * self.inv_cell),
-        );
-        let (iy0, iy1) = (
-            self.clamp_y(ty_lo * self.inv_cell),
-            self.clamp_y(ty_hi * self.inv_cell),
-        );
-        let r2 = radius * radius;
-        // The cells of one row are contiguous in `items`.
-        let row_items = |iy: usize| {
-            let row = iy * self.nx;
-            self.starts[row + ix0] as usize..self.starts[row + ix1 + 1] as usize
-        };
-        // One allocation for every candidate: growing by pushes reallocated a swarm's
-        // hundreds of far coils about ten times a call (5 % of the 100-robot run's samples,
-        // much of it in the allocator's lock between the two worker threads).
-        out.reserve((iy0..=iy1).map(|iy| row_items(iy).len()).sum());
-        for iy in iy0..=iy1 {
-            for &i in &self.items[row_items(iy)] {
-                let d2 = (self.centers[i as usize] - p).length_squared();
-                if d2 < r2 {
-                    out.push((i as usize, d2.sqrt()));
-                }
-            }
-        }
+        )
+    }
+
+    /// The coils of row `iy`'s cells `ix0..=ix1`: contiguous in `items`.
+    fn row_items(&self, iy: usize, ix0: usize, ix1: usize) -> &[u32] {
+        let row = iy * self.nx;
+        &self.items[self.starts[row + ix0] as usize..self.starts[row + ix1 + 1] as usize]
     }
 
     /// The coil whose centre is closest to `p`, and its distance (`None` for an empty set or a
