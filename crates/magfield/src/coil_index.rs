@@ -271,6 +271,43 @@ mod tests {
         }
     }
 
+    /// `around` walks the coils `within` collects, in the same order (the cutoff's columns are
+    /// summed in it), and nothing for a radius that is NaN or not above zero, a NaN centre or
+    /// a disc off the grid.
+    #[test]
+    fn around_walks_what_within_collects_and_nothing_for_bad_discs() {
+        let radii = [150e-6, 100e-6];
+        let set = CoilSet::spiral_array(8, 8, 500e-6, Vec3::ZERO, &radii).unwrap();
+        let index = CoilIndex::build(set.coils());
+        let mut unit = crate::test_rng::uniform(0x9e37_79b9_7f4a_7c15u64);
+        for _ in 0..200 {
+            let p = Vec3::new(-3e-3 + 6e-3 * unit(), -3e-3 + 6e-3 * unit(), 1e-3 * unit());
+            let radius = 3e-3 * unit();
+            let mut collected = Vec::new();
+            index.within(p, radius, &mut collected);
+            let walked: Vec<(usize, f64)> = index.around(p, radius).collect();
+            assert_eq!(walked, collected, "{p:?} {radius}");
+            let mut found: Vec<usize> = walked.iter().map(|(i, _)| *i).collect();
+            found.sort_unstable();
+            assert_eq!(found, brute(&set, p, radius), "{p:?} {radius}");
+        }
+        let inside = Vec3::new(0.1e-3, -0.2e-3, 0.0);
+        assert!(index.around(inside, 1e-3).count() > 0);
+        for (p, radius) in [
+            (inside, f64::NAN),
+            (inside, 0.0),
+            (inside, -1e-3),
+            (Vec3::new(f64::NAN, 0.0, 0.0), 1e-3),
+            (Vec3::new(20e-3, 0.0, 0.0), 1e-3),
+            (Vec3::new(0.0, -20e-3, 0.0), 1e-3),
+        ] {
+            assert_eq!(index.around(p, radius).count(), 0, "{p:?} {radius}");
+            let mut collected = Vec::new();
+            index.within(p, radius, &mut collected);
+            assert!(collected.is_empty(), "{p:?} {radius}");
+        }
+    }
+
     /// The plane's sharper bounds are claimed for a flat array facing +z or -z only: one coil
     /// tilted, or one a micrometre off the plane, and the set has no plane.
     #[test]
