@@ -146,9 +146,10 @@ impl CoilIndex {
     /// Appends to `out` every coil whose centre is closer than `radius` to `p` (3D distance),
     /// with that distance: [`CoilIndex::around`], collected.
     pub(crate) fn within(&self, p: Vec3, radius: f64, out: &mut Vec<(usize, f64)>) {
-        // One allocation for every candidate: growing by pushes reallocated a swarm's
-        // hundreds of far coils about ten times a call (5 % of the 100-robot run's samples,
-        // much of it in the allocator's lock between the two worker threads).
+        // One allocation for every candidate: lists of a swarm's hundreds of coils grown by
+        // pushes reallocated about ten times a call (5 % of the 100-robot run's samples, much
+        // of it in the allocator's lock between the two worker threads). The cutoff's long
+        // lists now walk `around` instead.
         let (rows, ix0, ix1) = self.touched(p, radius);
         out.reserve(rows.map(|iy| self.row_items(iy, ix0, ix1).len()).sum());
         out.extend(self.around(p, radius));
