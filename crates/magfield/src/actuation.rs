@@ -347,7 +347,7 @@ pub struct WrenchColumns {
     /// coil the evaluation did not hand on. The others are not known, not zero.
     held: Vec<bool>,
     /// Held columns in the order the evaluation produced them (the contraction sums in it).
-    columns: Vec<(usize, Column)>,
+    columns: HeldColumns,
     /// When every column came from its column table: their split at the heading, for
     /// [`WrenchColumns::turn`].
     split: Option<TabledSplit>,
@@ -434,7 +434,7 @@ impl WrenchColumns {
                 pose: *pose,
                 m_act_world,
                 held: vec![true; coils.len()],
-                columns: cols.into_iter().enumerate().collect(),
+                columns: HeldColumns::of(magnet, cols.into_iter().enumerate()),
                 split: Some(split),
                 cutoff_split: None,
             });
@@ -443,10 +443,10 @@ impl WrenchColumns {
         let mut held: Vec<bool> = (0..coils.len()).map(driven).collect();
         // Only driven coils are emitted: sized once, a swarm's few hundred columns are not
         // copied as the vector grows (a fifth of the evaluation on 1024 coils).
-        let mut kept = Vec::with_capacity(held.iter().filter(|h| **h).count());
+        let mut kept = HeldColumns::with_capacity(magnet, held.iter().filter(|h| **h).count());
         let mut emit = |i: usize, c: &Column| {
             held[i] = true;
-            kept.push((i, *c));
+            kept.push(i, c);
         };
         // On a larger set with column tables, a robot held in place still turns: the cutoff's
         // allowances are then set from floors over every heading, so that its decisions do
@@ -499,7 +499,8 @@ impl WrenchColumns {
         let m_act_world = magnet.actuation_magnetization_world(pose);
         if let Some(split) = &self.cutoff_split {
             pose.check()?;
-            if !split.turn(pose, m_act_world, &mut self.columns) {
+            let columns = &mut self.columns;
+            if !split.turn(pose, m_act_world, columns.len(), |k, c| columns.set(k, &c)) {
                 return Ok(false);
             }
             self.pose = *pose;
@@ -514,8 +515,8 @@ impl WrenchColumns {
         };
         self.pose = *pose;
         self.m_act_world = m_act_world;
-        for ((_, c), new) in self.columns.iter_mut().zip(cols) {
-            *c = new;
+        for (k, new) in cols.iter().enumerate().take(self.columns.len()) {
+            self.columns.set(k, new);
         }
         Ok(true)
     }
@@ -582,13 +583,16 @@ impl WrenchColumns {
         if !covered {
             return Ok(None);
         }
+        let amps = |i: &u32| currents_a.get(*i as usize).copied().unwrap_or(0.0);
         let mut w = Wrench::default();
+        for (i, [force, torque]) in self.columns.coils.iter().zip(&self.columns.loads) {
+            let a = amps(i);
+            w.force_world_n += a * *force;
+            w.torque_world_nm += a * *torque;
+        }
         let mut b_center = Vec3::ZERO;
-        for (i, c) in &self.columns {
-            let amps = currents_a.get(*i).copied().unwrap_or(0.0);
-            w.force_world_n += amps * c.force;
-            w.torque_world_nm += amps * c.torque;
-            b_center += amps * c.field;
+        for (i, field) in self.columns.coils.iter().zip(&self.columns.fields) {
+            b_center += amps(i) * *field;
         }
         let m = magnet.magnetization_world(&self.pose, b_center);
         let scale = match self.m_act_world.length_squared() {
@@ -598,6 +602,61 @@ impl WrenchColumns {
         w.force_world_n *= scale;
         w.torque_world_nm *= scale;
         Ok(Some(w))
+    }
+}
+
+/// [`WrenchColumns`]' held columns, laid out for the contraction: each coil's index, its force
+/// and torque per ampere, and its centroid field per ampere only for a magnet whose
+/// magnetisation follows that field (a soft one). A swarm streams some hundred columns per
+/// robot and load, so 52 bytes a column where the nine components of [`Column`] and an index
+/// took 80.
+#[derive(Debug, Clone)]
+struct HeldColumns {
+    coils: Vec<u32>,
+    loads: Vec<[Vec3; 2]>,
+    /// Whether the fields are kept: not for a hard magnet, whose magnetisation ignores them.
+    keeps_fields: bool,
+    fields: Vec<Vec3>,
+}
+
+impl HeldColumns {
+    fn with_capacity(magnet: &Magnet, n: usize) -> Self {
+        let keeps_fields = matches!(magnet.material(), Material::Soft { .. });
+        Self {
+            coils: Vec::with_capacity(n),
+            loads: Vec::with_capacity(n),
+            keeps_fields,
+            fields: Vec::with_capacity(if keeps_fields { n } else { 0 }),
+        }
+    }
+
+    fn of(magnet: &Magnet, columns: impl ExactSizeIterator<Item = (usize, Column)>) -> Self {
+        let mut held = Self::with_capacity(magnet, columns.len());
+        for (i, c) in columns {
+            held.push(i, &c);
+        }
+        held
+    }
+
+    fn len(&self) -> usize {
+        self.coils.len()
+    }
+
+    fn push(&mut self, i: usize, c: &Column) {
+        // Coil sets index their coils in u32 (`CoilIndex`).
+        self.coils.push(i as u32);
+        self.loads.push([c.force, c.torque]);
+        if self.keeps_fields {
+            self.fields.push(c.field);
+        }
+    }
+
+    /// Column `k`'s values (its coil stays).
+    fn set(&mut self, k: usize, c: &Column) {
+        self.loads[k] = [c.force, c.torque];
+        if let Some(f) = self.fields.get_mut(k) {
+            *f = c.field;
+        }
     }
 }
 

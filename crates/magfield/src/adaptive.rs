@@ -839,19 +839,21 @@ impl CutoffSplit {
         self.emitted += 1;
     }
 
-    /// Turns `columns` (this evaluation's emitted columns, in order) to `pose` for
-    /// magnetisation `m_world`; false (and `columns` left alone) unless the split turns and
-    /// `pose` differs from its own in the heading only (same centroid and magnetisation).
-    pub(crate) fn turn<T>(
+    /// Turns this evaluation's `emitted` columns to `pose` for magnetisation `m_world`,
+    /// handing each changed one to `set` with its place among them; false (and nothing
+    /// handed on) unless the split turns and `pose` differs from its own in the heading only
+    /// (same centroid and magnetisation).
+    pub(crate) fn turn(
         &self,
         pose: &MagnetPose,
         m_world: Vec3,
-        columns: &mut [(T, Column)],
+        emitted: usize,
+        mut set: impl FnMut(usize, Column),
     ) -> bool {
         if !(self.turnable
             && pose.p_world == self.p_world
             && m_world == self.m_world
-            && columns.len() == self.emitted)
+            && emitted == self.emitted)
         {
             return false;
         }
@@ -861,11 +863,14 @@ impl CutoffSplit {
                 self.tables[e.table]
                     .1
                     .at_heading(&e.radial, &self.values[e.start..e.end], heading);
-            columns[k].1 = Column {
-                force: e.factor * col.force,
-                torque: e.factor * col.torque,
-                field: col.field,
-            };
+            set(
+                k,
+                Column {
+                    force: e.factor * col.force,
+                    torque: e.factor * col.torque,
+                    field: col.field,
+                },
+            );
         }
         true
     }
