@@ -3,7 +3,7 @@
 //! currents on the coils they hold they meet `wrench`'s guarantee; a coil they do not hold is a
 //! typed error, never a silent zero.
 
-use magfield::{MagnetPose, WrenchColumns, wrench, wrench_every_coil};
+use magfield::{Magnet, MagnetPose, Material, WrenchColumns, wrench, wrench_every_coil};
 use magnav_core::{FieldError, Vec3};
 use proptest::prelude::*;
 
@@ -125,6 +125,37 @@ proptest! {
             (got.force_world_n - want.force_world_n).length() <= 1e-4 * largest * amps,
             "{got:?} {want:?}"
         );
+    }
+
+    /// A soft magnet's magnetisation follows the currents' centroid field, so its columns keep
+    /// the field (a hard magnet's do not): built for some currents, the full columns give
+    /// `wrench` of those currents bit for bit, and the planar ones a non-zero force.
+    #[test]
+    fn a_soft_magnets_kept_columns_follow_the_field(
+        x in -2.2e-3..2.2e-3f64,
+        y in -2.2e-3..2.2e-3f64,
+        heading in -4.0..4.0f64,
+        seed in 0.0..6.3f64,
+        keep in 1usize..4,
+        tabled in any::<bool>(),
+    ) {
+        let (plain, with_tables) = arrays();
+        let set = if tabled { with_tables } else { plain };
+        let soft = Magnet::cuboid(
+            Vec3::new(300e-6, 300e-6, 50e-6),
+            Material::Soft { chi_eff: 100.0, saturation_a_per_m: 4.85e5 },
+        )
+        .and_then(|m| m.with_tolerance(1e-4))
+        .expect("a valid robot");
+        let pose = MagnetPose::new(Vec3::new(x, y, Z_M), heading);
+        let i = currents(seed, keep);
+        let exact = wrench(set, &i, &soft, &pose).expect("wrench");
+        prop_assert!(exact.force_world_n.length() > 0.0);
+        let full = WrenchColumns::new(set, &i, &soft, &pose).expect("columns");
+        prop_assert_eq!(full.wrench(&i, &soft).expect("covered"), exact);
+        let planar = WrenchColumns::planar(set, &i, &soft, &pose).expect("columns");
+        // Without the field the magnetisation, and so the force, would be zero.
+        prop_assert!(planar.wrench(&i, &soft).expect("covered").force_world_n.length() > 0.0);
     }
 
     /// A robot turned in place: the columns turned with it are those evaluated afresh at the
