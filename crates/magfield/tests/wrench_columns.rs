@@ -9,7 +9,7 @@ use proptest::prelude::*;
 
 mod common;
 
-use common::{Z_M, ndfeb_robot as robot, tabled_8x8 as arrays};
+use common::{Z_M, ndfeb_robot as robot, pose_over_8x8, tabled_8x8 as arrays};
 
 /// Currents on every `keep`-th coil from `seed`.
 fn currents(seed: f64, keep: usize) -> Vec<f64> {
@@ -86,9 +86,7 @@ proptest! {
     /// column came from its table, since those do not depend on the currents).
     #[test]
     fn kept_columns_are_the_wrench_of_any_currents_they_cover(
-        x in -2.2e-3..2.2e-3f64,
-        y in -2.2e-3..2.2e-3f64,
-        heading in -4.0..4.0f64,
+        pose in pose_over_8x8(),
         seed in 0.0..6.3f64,
         other_seed in 0.0..6.3f64,
         keep in 1usize..4,
@@ -97,7 +95,6 @@ proptest! {
         let (plain, with_tables) = arrays();
         let set = if tabled { with_tables } else { plain };
         let m = robot(1e-4);
-        let pose = MagnetPose::new(Vec3::new(x, y, Z_M), heading);
         let built_for = currents(seed, keep);
         let kept = WrenchColumns::new(set, &built_for, &m, &pose).expect("columns");
         prop_assert_eq!(kept.pose(), &pose);
@@ -132,9 +129,7 @@ proptest! {
     /// `wrench` of those currents bit for bit, and the planar ones a non-zero force.
     #[test]
     fn a_soft_magnets_kept_columns_follow_the_field(
-        x in -2.2e-3..2.2e-3f64,
-        y in -2.2e-3..2.2e-3f64,
-        heading in -4.0..4.0f64,
+        pose in pose_over_8x8(),
         seed in 0.0..6.3f64,
         keep in 1usize..4,
         tabled in any::<bool>(),
@@ -147,7 +142,6 @@ proptest! {
         )
         .and_then(|m| m.with_tolerance(1e-4))
         .expect("a valid robot");
-        let pose = MagnetPose::new(Vec3::new(x, y, Z_M), heading);
         let i = currents(seed, keep);
         let exact = wrench(set, &i, &soft, &pose).expect("wrench");
         prop_assert!(exact.force_world_n.length() > 0.0);

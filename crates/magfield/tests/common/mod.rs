@@ -2,7 +2,7 @@
 //! column-wise comparison of two actuation maps.
 #![allow(clippy::unwrap_used, dead_code)]
 
-use magfield::{CoilSet, Magnet, Material, TableDomain};
+use magfield::{CoilSet, Magnet, MagnetPose, Material, TableDomain};
 use magnav_core::{Actuation, Vec3};
 use proptest::prelude::*;
 
@@ -57,6 +57,13 @@ pub fn relative_errors(got: &Actuation, reference: &Actuation) -> [f64; 3] {
 
 /// The runner's robot height over the seed arrays, m.
 pub const Z_M: f64 = 275e-6;
+
+/// A robot's pose over the middle of the 8 x 8 seed array (within 2.2 mm of its centre, at
+/// [`Z_M`]), at any heading.
+pub fn pose_over_8x8() -> impl Strategy<Value = MagnetPose> {
+    (-2.2e-3..2.2e-3f64, -2.2e-3..2.2e-3f64, -4.0..4.0f64)
+        .prop_map(|(x, y, heading)| MagnetPose::new(Vec3::new(x, y, Z_M), heading))
+}
 
 /// The seed's NdFeB robot (300 x 300 x 250 um, M = (0, 0, -5.1e4) A/m) at tolerance `tol`.
 pub fn ndfeb_robot(tol: f64) -> Magnet {
