@@ -335,7 +335,10 @@ fn wrench_reach(
 /// It knows the columns of the coils driven by the currents it was built for (a far one cut
 /// off as zero, as in [`wrench`]), plus any the evaluation produced for free (on a small set
 /// every coil's comes from its column table); [`WrenchColumns::covers`] says whether other
-/// currents drive only coils it knows. A wrench from it is within [`Magnet::tolerance`] times
+/// currents drive only coils it knows. On a larger set with column tables it also knows the
+/// coils its cutoff never reaches as zeros, driven or not: that cutoff does not depend on which
+/// coils are driven, so a coil switched on beyond its reach leaves the columns what a fresh
+/// evaluation would give (a swarm drives new coils somewhere on its array nearly every tick). A wrench from it is within [`Magnet::tolerance`] times
 /// the largest column force it holds times the sum of |current| (torque likewise), as
 /// [`wrench`]'s.
 #[derive(Debug, Clone)]
@@ -451,6 +454,9 @@ impl WrenchColumns {
         // On a larger set with column tables, a robot held in place still turns: the cutoff's
         // allowances are then set from floors over every heading, so that its decisions do
         // not depend on the heading and the columns turn.
+        // The coils the cutoff never reaches are zero whether driven or not, and their zeros are
+        // known: coils switched on beyond its reach leave the columns as good as they were.
+        let mut reached = vec![false; coils.len()];
         let cutoff_split = if turnable && reach == Reach::Cutoff && coils.has_column_tables() {
             Some(heading_free_columns(
                 coils,
@@ -460,8 +466,10 @@ impl WrenchColumns {
                 driven,
                 parts,
                 &mut emit,
+                &mut reached,
             )?)
         } else {
+            reached.fill(true);
             columns(
                 coils,
                 magnet,
@@ -474,6 +482,9 @@ impl WrenchColumns {
             )?;
             None
         };
+        for (held, reached) in held.iter_mut().zip(&reached) {
+            *held |= !reached;
+        }
         Ok(Self {
             pose: *pose,
             m_act_world,

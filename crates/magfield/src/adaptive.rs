@@ -421,7 +421,7 @@ pub(crate) fn columns(
     emit: &mut impl FnMut(usize, &Column),
 ) -> Result<(), FieldError> {
     columns_recording(
-        coils, magnet, pose, m_world, wanted, reach, parts, emit, None,
+        coils, magnet, pose, m_world, wanted, reach, parts, emit, None, None,
     )
 }
 
@@ -444,6 +444,7 @@ pub(crate) fn heading_free_columns(
     wanted: impl Fn(usize) -> bool,
     parts: Parts,
     emit: &mut impl FnMut(usize, &Column),
+    reached: &mut [bool],
 ) -> Result<CutoffSplit, FieldError> {
     let mut split = CutoffSplit {
         p_world: pose.p_world,
@@ -465,6 +466,7 @@ pub(crate) fn heading_free_columns(
         parts,
         emit,
         Some(&mut split),
+        Some(reached),
     )?;
     Ok(split)
 }
@@ -481,6 +483,7 @@ fn columns_recording(
     parts: Parts,
     emit: &mut impl FnMut(usize, &Column),
     mut split: Option<&mut CutoffSplit>,
+    reached: Option<&mut [bool]>,
 ) -> Result<(), FieldError> {
     check_input(pose, m_world)?;
     let p = pose.p_world;
@@ -547,6 +550,9 @@ fn columns_recording(
                     // Not recorded: `TabledSplit` turns these.
                     split.turnable = false;
                 }
+                if let Some(reached) = reached {
+                    reached.fill(true);
+                }
                 return Ok(());
             }
             cutoff_columns(
@@ -557,6 +563,7 @@ fn columns_recording(
                 &mut slices,
                 emit,
                 split,
+                reached,
             )
         }
     }
@@ -572,6 +579,7 @@ fn cutoff_columns<'a>(
     slices: &mut SliceCache<'a>,
     emit: &mut impl FnMut(usize, &Column),
     mut split: Option<&mut CutoffSplit>,
+    mut reached: Option<&mut [bool]>,
 ) -> Result<(), FieldError> {
     let (coils, p, rho_mag, moment) = (setup.coils, setup.p, setup.rho_mag, setup.moment);
     let index = coils.index();
@@ -589,6 +597,14 @@ fn cutoff_columns<'a>(
     index.within(p, 2.0 * (worst.r_max + rho_mag), &mut scale_set);
     if scale_set.is_empty() {
         scale_set.extend(index.nearest(p));
+    }
+    let mut reach_coil = |i: usize| {
+        if let Some(slot) = reached.as_deref_mut().and_then(|r| r.get_mut(i)) {
+            *slot = true;
+        }
+    };
+    for &(i, _) in &scale_set {
+        reach_coil(i);
     }
     let mut known = Vec::with_capacity(scale_set.len());
     // Tabled scale-set columns, with their bounds (and with a split their entries): used
@@ -663,6 +679,7 @@ fn cutoff_columns<'a>(
         .chain(scale_set.iter().copied().filter(|(_, d)| *d >= d_near));
     let mut largest = Scales::default();
     for (i, _) in near {
+        reach_coil(i);
         let s = known.iter().find(|(k, _)| *k == i).map(|(_, s)| *s);
         let tabled = known_tabled.iter().find(|(k, ..)| *k == i);
         // The scale set's columns bound the largest column from below, wanted or not.
@@ -702,6 +719,7 @@ fn cutoff_columns<'a>(
     // Every scale-set coil is within this distance (all were integrated above).
     let scale_reach = scale_set.iter().map(|(_, d)| *d).fold(0.0, f64::max);
     for (i, d) in index.around(p, d_zero) {
+        reach_coil(i);
         let in_scale_set = d <= scale_reach && scale_set.iter().any(|(k, _)| *k == i);
         if d < d_near || !wanted(i) || in_scale_set {
             continue;

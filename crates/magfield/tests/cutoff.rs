@@ -542,6 +542,52 @@ proptest! {
         prop_assert_eq!(kept.pose(), &to);
     }
 
+    /// The columns the runner's world keeps know the coils the cutoff never reaches as zeros
+    /// (on a set with column tables, whose cutoff does not depend on which coils are driven):
+    /// built for sparse currents, they cover the same currents plus the coil farthest from the
+    /// robot and give the wrench a fresh evaluation of those currents gives, bit for bit. The
+    /// coil nearest the robot switched on is not covered, however weak its current.
+    #[test]
+    fn kept_columns_cover_coils_switched_on_beyond_the_cutoffs_reach(
+        x in -7.5e-3f64..7.5e-3, y in -7.5e-3f64..7.5e-3, heading in -3.2f64..3.2,
+        currents in prop::collection::vec(-0.3f64..0.3, 1024), keep in 2usize..8,
+        extra in 1e-6f64..0.3, planar in any::<bool>()
+    ) {
+        let set = columns32();
+        let m = robot(Vec3::new(0.0, 0.0, -5.1e4), 1e-4);
+        let pose = MagnetPose::new(Vec3::new(x, y, 275e-6), heading);
+        let distance = |i: usize| (set.coils()[i].center_world() - pose.p_world).length();
+        let by_distance = |a: &usize, b: &usize| distance(*a).total_cmp(&distance(*b));
+        let far = (0..1024).max_by(by_distance).unwrap();
+        let near = (0..1024).min_by(by_distance).unwrap();
+        let mut built_for: Vec<f64> = currents
+            .iter()
+            .enumerate()
+            .map(|(i, c)| if i % keep == 0 { *c } else { 0.0 })
+            .collect();
+        built_for[far] = 0.0;
+        built_for[near] = 0.0;
+        let make = |currents: &[f64]| {
+            if planar {
+                WrenchColumns::planar(set, currents, &m, &pose).unwrap()
+            } else {
+                WrenchColumns::new(set, currents, &m, &pose).unwrap()
+            }
+        };
+        let kept = make(&built_for);
+        let mut far_on = built_for.clone();
+        far_on[far] = extra;
+        prop_assert!(kept.covers(&far_on), "coil {far}, {:.1} mm away", distance(far) * 1e3);
+        prop_assert_eq!(
+            kept.wrench(&far_on, &m).unwrap(),
+            make(&far_on).wrench(&far_on, &m).unwrap()
+        );
+        let mut near_on = built_for.clone();
+        near_on[near] = extra;
+        prop_assert!(!kept.covers(&near_on));
+        prop_assert_eq!(kept.try_wrench(&near_on, &m).unwrap(), None);
+    }
+
     /// Random poses on the 8 x 8 array against the converged brute force, hard and soft.
     #[test]
     fn cutoff_meets_the_tolerance_on_8x8(
