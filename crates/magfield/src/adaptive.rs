@@ -562,8 +562,7 @@ fn columns_recording(
                 wanted,
                 &mut slices,
                 emit,
-                split,
-                reached,
+                (split, reached),
             )
         }
     }
@@ -578,8 +577,7 @@ fn cutoff_columns<'a>(
     wanted: impl Fn(usize) -> bool,
     slices: &mut SliceCache<'a>,
     emit: &mut impl FnMut(usize, &Column),
-    mut split: Option<&mut CutoffSplit>,
-    mut reached: Option<&mut [bool]>,
+    (mut split, mut reached): (Option<&mut CutoffSplit>, Option<&mut [bool]>),
 ) -> Result<(), FieldError> {
     let (coils, p, rho_mag, moment) = (setup.coils, setup.p, setup.rho_mag, setup.moment);
     let index = coils.index();
