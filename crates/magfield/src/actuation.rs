@@ -442,49 +442,48 @@ impl WrenchColumns {
                 cutoff_split: None,
             });
         }
-        // A driven coil the evaluation does not hand on is cut off: its column is zero, known.
-        let mut held: Vec<bool> = (0..coils.len()).map(driven).collect();
         // Only driven coils are emitted: sized once, a swarm's few hundred columns are not
         // copied as the vector grows (a fifth of the evaluation on 1024 coils).
-        let mut kept = HeldColumns::with_capacity(magnet, held.iter().filter(|h| **h).count());
-        let mut emit = |i: usize, c: &Column| {
-            held[i] = true;
-            kept.push(i, c);
-        };
+        let mut kept =
+            HeldColumns::with_capacity(magnet, currents_a.iter().filter(|a| **a != 0.0).count());
         // On a larger set with column tables, a robot held in place still turns: the cutoff's
         // allowances are then set from floors over every heading, so that its decisions do
-        // not depend on the heading and the columns turn.
-        // The coils the cutoff never reaches are zero whether driven or not, and their zeros are
-        // known: coils switched on beyond its reach leave the columns as good as they were.
-        let mut reached = vec![false; coils.len()];
-        let cutoff_split = if turnable && reach == Reach::Cutoff && coils.has_column_tables() {
-            Some(heading_free_columns(
-                coils,
-                magnet,
-                pose,
-                m_act_world,
-                driven,
-                parts,
-                &mut emit,
-                &mut reached,
-            )?)
-        } else {
-            reached.fill(true);
-            columns(
-                coils,
-                magnet,
-                pose,
-                m_act_world,
-                driven,
-                reach,
-                parts,
-                &mut emit,
-            )?;
-            None
-        };
-        for (held, reached) in held.iter_mut().zip(&reached) {
-            *held |= !reached;
-        }
+        // not depend on the heading and the columns turn. Nor do they depend on which coils
+        // are driven, so the coils it never reaches are known zeros, driven or not: a coil
+        // switched on beyond its reach leaves the columns what a fresh evaluation gives.
+        let (held, cutoff_split) =
+            if turnable && reach == Reach::Cutoff && coils.has_column_tables() {
+                let mut held = vec![true; coils.len()];
+                let split = heading_free_columns(
+                    coils,
+                    magnet,
+                    pose,
+                    m_act_world,
+                    driven,
+                    parts,
+                    &mut |i, c| kept.push(i, c),
+                    &mut held,
+                )?;
+                (held, Some(split))
+            } else {
+                // A driven coil the evaluation does not hand on is cut off: its column is
+                // zero, known.
+                let mut held: Vec<bool> = (0..coils.len()).map(driven).collect();
+                columns(
+                    coils,
+                    magnet,
+                    pose,
+                    m_act_world,
+                    driven,
+                    reach,
+                    parts,
+                    &mut |i, c| {
+                        held[i] = true;
+                        kept.push(i, c);
+                    },
+                )?;
+                (held, None)
+            };
         Ok(Self {
             pose: *pose,
             m_act_world,

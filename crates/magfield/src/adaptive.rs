@@ -433,6 +433,10 @@ pub(crate) fn columns(
 /// evaluation gives there. The allowances are at most [`columns`]'s (each scale is a floor of
 /// the column it stands for), so the columns meet the same guarantee.
 ///
+/// The cutoff's reach does not depend on which coils are `wanted` either: every coil it
+/// reaches gets in `known` whether it is wanted (its column is then emitted, or zero), and
+/// the caller's entries for the coils it never reaches, zero whatever drives them, are left.
+///
 /// # Errors
 /// As [`columns`].
 #[allow(clippy::too_many_arguments)]
@@ -444,7 +448,7 @@ pub(crate) fn heading_free_columns(
     wanted: impl Fn(usize) -> bool,
     parts: Parts,
     emit: &mut impl FnMut(usize, &Column),
-    reached: &mut [bool],
+    known: &mut [bool],
 ) -> Result<CutoffSplit, FieldError> {
     let mut split = CutoffSplit {
         p_world: pose.p_world,
@@ -466,12 +470,13 @@ pub(crate) fn heading_free_columns(
         parts,
         emit,
         Some(&mut split),
-        Some(reached),
+        Some(known),
     )?;
     Ok(split)
 }
 
-/// [`columns`], recording the cutoff's columns into `split` ([`heading_free_columns`]).
+/// [`columns`], recording the cutoff's columns into `split` and the coils it reaches into
+/// `known` ([`heading_free_columns`]).
 #[allow(clippy::too_many_arguments)]
 fn columns_recording(
     coils: &CoilSet,
@@ -483,7 +488,7 @@ fn columns_recording(
     parts: Parts,
     emit: &mut impl FnMut(usize, &Column),
     mut split: Option<&mut CutoffSplit>,
-    reached: Option<&mut [bool]>,
+    known: Option<&mut [bool]>,
 ) -> Result<(), FieldError> {
     check_input(pose, m_world)?;
     let p = pose.p_world;
@@ -550,8 +555,8 @@ fn columns_recording(
                     // Not recorded: `TabledSplit` turns these.
                     split.turnable = false;
                 }
-                if let Some(reached) = reached {
-                    reached.fill(true);
+                if let Some(known) = known {
+                    known.fill(true);
                 }
                 return Ok(());
             }
@@ -562,7 +567,7 @@ fn columns_recording(
                 wanted,
                 &mut slices,
                 emit,
-                (split, reached),
+                (split, known),
             )
         }
     }
@@ -577,7 +582,7 @@ fn cutoff_columns<'a>(
     wanted: impl Fn(usize) -> bool,
     slices: &mut SliceCache<'a>,
     emit: &mut impl FnMut(usize, &Column),
-    (mut split, mut reached): (Option<&mut CutoffSplit>, Option<&mut [bool]>),
+    (mut split, mut known): (Option<&mut CutoffSplit>, Option<&mut [bool]>),
 ) -> Result<(), FieldError> {
     let (coils, p, rho_mag, moment) = (setup.coils, setup.p, setup.rho_mag, setup.moment);
     let index = coils.index();
@@ -596,9 +601,11 @@ fn cutoff_columns<'a>(
     if scale_set.is_empty() {
         scale_set.extend(index.nearest(p));
     }
+    // A coil the cutoff reaches is known where it is wanted (its column is emitted, or zero);
+    // the others are left as the caller set them.
     let mut reach_coil = |i: usize| {
-        if let Some(slot) = reached.as_deref_mut().and_then(|r| r.get_mut(i)) {
-            *slot = true;
+        if let Some(slot) = known.as_deref_mut().and_then(|k| k.get_mut(i)) {
+            *slot = wanted(i);
         }
     };
     for &(i, _) in &scale_set {
