@@ -338,9 +338,9 @@ fn wrench_reach(
 /// currents drive only coils it knows. On a larger set with column tables it also knows the
 /// coils its cutoff never reaches as zeros, driven or not: that cutoff does not depend on which
 /// coils are driven, so a coil switched on beyond its reach leaves the columns what a fresh
-/// evaluation would give (a swarm drives new coils somewhere on its array nearly every tick). A wrench from it is within [`Magnet::tolerance`] times
-/// the largest column force it holds times the sum of |current| (torque likewise), as
-/// [`wrench`]'s.
+/// evaluation would give (a swarm drives new coils somewhere on its array nearly every tick).
+/// A wrench from it is within [`Magnet::tolerance`] times the largest column force it holds
+/// times the sum of |current| (torque likewise), as [`wrench`]'s.
 #[derive(Debug, Clone)]
 pub struct WrenchColumns {
     pose: MagnetPose,

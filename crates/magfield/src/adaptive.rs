@@ -434,7 +434,7 @@ pub(crate) fn columns(
 /// the column it stands for), so the columns meet the same guarantee.
 ///
 /// The cutoff's reach does not depend on which coils are `wanted` either: every coil it
-/// reaches gets in `known` whether it is wanted (its column is then emitted, or zero), and
+/// reaches gets in `known_coils` whether it is wanted (its column is then emitted, or zero), and
 /// the caller's entries for the coils it never reaches, zero whatever drives them, are left.
 ///
 /// # Errors
@@ -448,7 +448,7 @@ pub(crate) fn heading_free_columns(
     wanted: impl Fn(usize) -> bool,
     parts: Parts,
     emit: &mut impl FnMut(usize, &Column),
-    known: &mut [bool],
+    known_coils: &mut [bool],
 ) -> Result<CutoffSplit, FieldError> {
     let mut split = CutoffSplit {
         p_world: pose.p_world,
@@ -470,13 +470,13 @@ pub(crate) fn heading_free_columns(
         parts,
         emit,
         Some(&mut split),
-        Some(known),
+        Some(known_coils),
     )?;
     Ok(split)
 }
 
 /// [`columns`], recording the cutoff's columns into `split` and the coils it reaches into
-/// `known` ([`heading_free_columns`]).
+/// `known_coils` ([`heading_free_columns`]).
 #[allow(clippy::too_many_arguments)]
 fn columns_recording(
     coils: &CoilSet,
@@ -488,7 +488,7 @@ fn columns_recording(
     parts: Parts,
     emit: &mut impl FnMut(usize, &Column),
     mut split: Option<&mut CutoffSplit>,
-    known: Option<&mut [bool]>,
+    known_coils: Option<&mut [bool]>,
 ) -> Result<(), FieldError> {
     check_input(pose, m_world)?;
     let p = pose.p_world;
@@ -555,8 +555,8 @@ fn columns_recording(
                     // Not recorded: `TabledSplit` turns these.
                     split.turnable = false;
                 }
-                if let Some(known) = known {
-                    known.fill(true);
+                if let Some(known_coils) = known_coils {
+                    known_coils.fill(true);
                 }
                 return Ok(());
             }
@@ -567,7 +567,7 @@ fn columns_recording(
                 wanted,
                 &mut slices,
                 emit,
-                (split, known),
+                (split, known_coils),
             )
         }
     }
@@ -582,7 +582,7 @@ fn cutoff_columns<'a>(
     wanted: impl Fn(usize) -> bool,
     slices: &mut SliceCache<'a>,
     emit: &mut impl FnMut(usize, &Column),
-    (mut split, mut known): (Option<&mut CutoffSplit>, Option<&mut [bool]>),
+    (mut split, mut known_coils): (Option<&mut CutoffSplit>, Option<&mut [bool]>),
 ) -> Result<(), FieldError> {
     let (coils, p, rho_mag, moment) = (setup.coils, setup.p, setup.rho_mag, setup.moment);
     let index = coils.index();
@@ -604,7 +604,7 @@ fn cutoff_columns<'a>(
     // A coil the cutoff reaches is known where it is wanted (its column is emitted, or zero);
     // the others are left as the caller set them.
     let mut reach_coil = |i: usize| {
-        if let Some(slot) = known.as_deref_mut().and_then(|k| k.get_mut(i)) {
+        if let Some(slot) = known_coils.as_deref_mut().and_then(|k| k.get_mut(i)) {
             *slot = wanted(i);
         }
     };
