@@ -541,6 +541,12 @@ fn columns_recording(
                     emit(i, &setup.full_column(i, known, &mut slices)?);
                 }
             }
+            // Every coil is reached: known exactly where wanted.
+            if let Some(known_coils) = known_coils {
+                for (i, slot) in known_coils.iter_mut().enumerate() {
+                    *slot = wanted(i);
+                }
+            }
             Ok(())
         }
         Reach::Cutoff => {
