@@ -13,6 +13,10 @@ pub const FOUR_COIL_WORKSPACE_M: f64 = 15.24e-3;
 pub const DEFAULT_PITCH_M: f64 = 500e-6;
 /// Copper resistivity at 20 C, ohm m.
 pub const COPPER_RESISTIVITY_OHM_M: f64 = 1.72e-8;
+/// Most coils along either side of a microcoil array: 128 x 128 = 16 384 coils, sixteen times
+/// the 100-robot scenario's 32 x 32. Beyond it a typo (`rows: 100000`) would allocate
+/// terabytes before anything could say so.
+pub const MAX_ARRAY_SIDE: u32 = 128;
 
 /// The coils of a scenario with their limits and workspace.
 #[derive(Debug, Clone)]
@@ -53,56 +57,119 @@ pub fn workspace_rect(spec: &CoilSystemSpec) -> Rect {
     }
 }
 
+/// The planner grid of a scenario on `workspace`: the corner of its first cell, m, and its
+/// cells along x and y (at least 1 each; as counts in f64, so that a cell far too small for the
+/// workspace is reported instead of wrapping). On a microcoil array the cell centres sit between
+/// four coils (the seed's waypoints).
+#[must_use]
+pub fn planner_grid_layout(scenario: &Scenario, workspace: Rect) -> (Vec2, f64, f64) {
+    let cell = um(scenario.planner.cell_um);
+    let origin = match scenario.coil_system {
+        CoilSystemSpec::MicrocoilArray { .. } => workspace.min + Vec2::splat(cell / 2.0),
+        CoilSystemSpec::FourCoil { .. } => workspace.min,
+    };
+    let span = workspace.max - origin;
+    (
+        origin,
+        (span.x / cell).floor().max(1.0),
+        (span.y / cell).floor().max(1.0),
+    )
+}
+
+/// How far the planner grid grows the static obstacles for robots of `kind`, m: the scenario's
+/// `inflation_um`, else the robot's bounding radius.
+#[must_use]
+pub fn inflation_m(scenario: &Scenario, kind: RobotKind) -> f64 {
+    scenario
+        .planner
+        .inflation_um
+        .map_or(0.5 * robot_body_size(kind).truncate().length(), um)
+}
+
 /// Radii of a seed microcoil's ten turns: 150 um outermost, 14 um pitch (7 um track + 7 um gap).
 #[must_use]
 pub fn microcoil_radii_m() -> Vec<f64> {
     (0..10).map(|t| um(150.0 - 14.0 * f64::from(t))).collect()
 }
 
+/// The first field of a coil system outside its domain, with a message that names the allowed
+/// values; `None` when [`coil_rig`] can build it. `validate` reports it at the field, and
+/// `coil_rig` refuses the same specs.
+#[must_use]
+pub fn coil_system_problem(spec: &CoilSystemSpec) -> Option<(&'static str, String)> {
+    if let CoilSystemSpec::MicrocoilArray {
+        rows,
+        cols,
+        pitch_um,
+        ..
+    } = spec
+    {
+        for (key, v) in [("rows", *rows), ("cols", *cols)] {
+            if !(1..=MAX_ARRAY_SIDE).contains(&v) {
+                return Some((
+                    key,
+                    format!("a microcoil array needs {key} in 1..={MAX_ARRAY_SIDE}, got {v}"),
+                ));
+            }
+        }
+        let pitch = pitch_um.map_or(DEFAULT_PITCH_M, um);
+        let outer = microcoil_radii_m()[0];
+        if !(pitch.is_finite() && pitch > 2.0 * outer) {
+            return Some((
+                "pitch_um",
+                format!(
+                    "pitch_um must exceed the coil diameter {:.0} um, got {:?}",
+                    2.0 * outer * 1e6,
+                    pitch * 1e6
+                ),
+            ));
+        }
+    }
+    let imax = current_limit_a(spec);
+    (!(imax.is_finite() && imax > 0.0)).then(|| {
+        (
+            "max_current_a",
+            format!("max_current_a must be a positive number of amperes, got {imax:?}"),
+        )
+    })
+}
+
+/// Every coil's current limit, A: the spec's `max_current_a`, else 5 A on the 4-coil system
+/// (the seed's) and 1 A on a microcoil array (seed section 6).
+#[must_use]
+pub fn current_limit_a(spec: &CoilSystemSpec) -> f64 {
+    match spec {
+        CoilSystemSpec::FourCoil { max_current_a } => max_current_a.unwrap_or(5.0),
+        CoilSystemSpec::MicrocoilArray { max_current_a, .. } => max_current_a.unwrap_or(1.0),
+    }
+}
+
 /// Builds the coil system: `coilsys-hw`'s description of it (geometry, resistance, slew and
 /// thermal limits, the one source of those numbers) with the scenario's current limit.
 ///
 /// # Errors
-/// A message for an invalid geometry (zero rows, a non-positive pitch or current limit).
+/// A message for a spec outside its domain ([`coil_system_problem`]).
 pub fn coil_rig(spec: &CoilSystemSpec) -> Result<CoilRig, String> {
+    if let Some((_, message)) = coil_system_problem(spec) {
+        return Err(message);
+    }
     let workspace = workspace_rect(spec);
-    let (mut system, imax) = match spec {
-        CoilSystemSpec::FourCoil { max_current_a } => (
-            coilsys_hw::CoilSystem::four_coil().map_err(|e| e.to_string())?,
-            max_current_a.unwrap_or(5.0),
-        ),
+    let imax = current_limit_a(spec);
+    let mut system = match spec {
+        CoilSystemSpec::FourCoil { .. } => coilsys_hw::CoilSystem::four_coil(),
         CoilSystemSpec::MicrocoilArray {
             rows,
             cols,
             pitch_um,
-            max_current_a,
-        } => {
-            if *rows == 0 || *cols == 0 {
-                return Err(format!(
-                    "a microcoil array needs rows, cols >= 1, got {rows} x {cols}"
-                ));
-            }
-            let pitch = pitch_um.map_or(DEFAULT_PITCH_M, um);
-            let outer = microcoil_radii_m()[0];
-            if !(pitch.is_finite() && pitch > 2.0 * outer) {
-                return Err(format!(
-                    "microcoil pitch {:.1} um must exceed the coil diameter 300 um",
-                    pitch * 1e6
-                ));
-            }
-            (
-                coilsys_hw::CoilSystem::microcoil_array(
-                    *rows as usize,
-                    *cols as usize,
-                    pitch,
-                    coilsys_hw::SpiralTrack::seed(),
-                )
-                .map_err(|e| e.to_string())?,
-                max_current_a.unwrap_or(1.0),
-            )
-        }
-    };
-    check_limit(imax)?;
+            ..
+        } => coilsys_hw::CoilSystem::microcoil_array(
+            *rows as usize,
+            *cols as usize,
+            pitch_um.map_or(DEFAULT_PITCH_M, um),
+            coilsys_hw::SpiralTrack::seed(),
+        ),
+    }
+    .map_err(|e| e.to_string())?;
     for c in &mut system.channels {
         c.limits.max_current_a = imax;
     }
@@ -126,14 +193,6 @@ pub fn coil_rig(spec: &CoilSystemSpec) -> Result<CoilRig, String> {
         radii_m,
         system,
     })
-}
-
-fn check_limit(imax: f64) -> Result<(), String> {
-    if imax.is_finite() && imax > 0.0 {
-        Ok(())
-    } else {
-        Err(format!("max_current_a must be positive, got {imax}"))
-    }
 }
 
 /// Body size of a robot kind (x, y, z), m.

@@ -39,6 +39,50 @@ pub struct PlanReport {
 }
 
 impl JointPlan {
+    /// The plan of a scenario's `Mapf` coordination, with its defaults (robots 2 cells apart on
+    /// a microcoil array, else 1; a 2 s budget; LaCAM): every robot from its start to its first
+    /// goal on `occupancy`, the first robot's grid. `run` executes it; `validate` makes it too,
+    /// so that a plan that does not exist is an error there.
+    ///
+    /// # Errors
+    /// As [`JointPlan::new`]; a robot without a goal.
+    pub fn for_scenario(
+        scenario: &crate::scenario::Scenario,
+        spec: &crate::scenario::MapfSpec,
+        occupancy: &OccupancyGrid,
+    ) -> Result<(Self, PlanReport), String> {
+        let on_array = matches!(
+            scenario.coil_system,
+            crate::scenario::CoilSystemSpec::MicrocoilArray { .. }
+        );
+        let separation = spec
+            .separation_cells
+            .unwrap_or(if on_array { 2 } else { 1 });
+        let starts: Vec<Vec2> = scenario
+            .robots
+            .iter()
+            .map(|r| crate::scenario::um2(r.start_um))
+            .collect();
+        let goals = scenario
+            .robots
+            .iter()
+            .map(|r| {
+                r.goals_um
+                    .first()
+                    .map(|g| crate::scenario::um2(*g))
+                    .ok_or_else(|| format!("robot `{}` has no goal", r.name))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Self::new(
+            occupancy,
+            &starts,
+            &goals,
+            separation,
+            spec.time_limit_s.unwrap_or(2.0),
+            spec.solver.unwrap_or(Solver::Lacam),
+        )
+    }
+
     /// Plans every robot from its start to its goal on the free cells of `occupancy`.
     ///
     /// # Errors
@@ -74,7 +118,9 @@ impl JointPlan {
         let instance =
             Instance::new(lattice.clone(), &starts, &goal_cells).map_err(|e| e.to_string())?;
         let config = SolveConfig {
-            time_limit: std::time::Duration::from_secs_f64(time_limit_s.max(1e-3)),
+            // `validate` bounds it; a caller that did not still gets an error, not a panic.
+            time_limit: std::time::Duration::try_from_secs_f64(time_limit_s.max(1e-3))
+                .map_err(|e| format!("time_limit_s {time_limit_s}: {e}"))?,
             rule: ConflictRule {
                 min_separation: separation_cells.max(1),
                 forbid_rotations: true,
@@ -288,5 +334,20 @@ mod tests {
         )
         .unwrap_err();
         assert!(err.contains("no joint plan exists"), "{err}");
+    }
+
+    /// An infinite or huge solver budget is an error, not the panic of
+    /// `Duration::from_secs_f64` it was (`sim-runner run` exited with status 101).
+    #[test]
+    fn regression_an_infinite_mapf_budget_is_an_error_not_a_panic() {
+        let g = lattice(&["....", "...."]);
+        let (starts, goals) = ([at(&g, 0, 0)], [at(&g, 3, 1)]);
+        for budget in [f64::INFINITY, 1e300] {
+            let err = JointPlan::new(&g, &starts, &goals, 1, budget, Solver::Lacam)
+                .err()
+                .unwrap();
+            assert!(err.contains("time_limit_s"), "{err}");
+        }
+        assert!(JointPlan::new(&g, &starts, &goals, 1, 1.0, Solver::Lacam).is_ok());
     }
 }

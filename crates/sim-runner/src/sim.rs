@@ -927,17 +927,16 @@ pub(crate) fn static_grid(
     inflation_m: f64,
 ) -> Result<OccupancyGrid, SimError> {
     let cell = crate::scenario::um2((scenario.planner.cell_um, 0.0)).x;
-    let ws: Rect = rig.workspace;
-    // On a microcoil array the cell centres sit between four coils (the seed's waypoints).
-    let origin = match scenario.coil_system {
-        crate::scenario::CoilSystemSpec::MicrocoilArray { .. } => ws.min + Vec2::splat(cell / 2.0),
-        crate::scenario::CoilSystemSpec::FourCoil { .. } => ws.min,
-    };
-    let span = ws.max - origin;
-    let w = (span.x / cell).floor().max(1.0) as u32;
-    let h = (span.y / cell).floor().max(1.0) as u32;
-    let mut grid = OccupancyGrid::new(w, h, cell, origin, scenario.planner.connectivity)
-        .map_err(|e| SimError::Build(e.to_string()))?;
+    let (origin, w, h) = crate::build::planner_grid_layout(scenario, rig.workspace);
+    // Saturating casts: a count past u32 is past `OccupancyGrid`'s cell limit too.
+    let mut grid = OccupancyGrid::new(
+        w as u32,
+        h as u32,
+        cell,
+        origin,
+        scenario.planner.connectivity,
+    )
+    .map_err(|e| SimError::Build(e.to_string()))?;
     let parry: Vec<Obstacle> = obstacles.iter().filter_map(parry_obstacle).collect();
     inflate(
         &mut grid,
@@ -1356,10 +1355,7 @@ fn run_here(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOut
         if !models.iter().any(|(k, _, _)| *k == spec.kind) {
             let model =
                 crate::build::robot_model_uncalibrated(spec.kind).map_err(SimError::Build)?;
-            let inflation = scenario
-                .planner
-                .inflation_um
-                .map_or(model.bounding_radius_m(), |v| um2((v, 0.0)).x);
+            let inflation = crate::build::inflation_m(scenario, spec.kind);
             let grid = static_grid(scenario, &rig, &obstacles, inflation)?;
             models.push((spec.kind, model, grid));
         }
@@ -1448,28 +1444,12 @@ fn run_here(scenario: &Scenario, mut progress: impl FnMut(f64)) -> Result<RunOut
     let mut joint = match scenario.coordination {
         Coordination::Independent => None,
         Coordination::Mapf(spec) => {
-            let on_array = matches!(
-                scenario.coil_system,
-                crate::scenario::CoilSystemSpec::MicrocoilArray { .. }
-            );
-            let separation = spec
-                .separation_cells
-                .unwrap_or(if on_array { 2 } else { 1 });
-            let starts: Vec<Vec2> = agents.iter().map(|a| a.truth.pose.p_world).collect();
-            let goals: Vec<Vec2> = agents.iter().map(|a| a.goals[0]).collect();
             let grid = agents
                 .first()
                 .map(|a| a.planner.grid().clone())
                 .ok_or_else(|| SimError::Build("a scenario needs a robot".into()))?;
-            let (plan, report) = JointPlan::new(
-                &grid,
-                &starts,
-                &goals,
-                separation,
-                spec.time_limit_s.unwrap_or(2.0),
-                spec.solver.unwrap_or(coordinator::Solver::Lacam),
-            )
-            .map_err(SimError::Build)?;
+            let (plan, report) =
+                JointPlan::for_scenario(scenario, &spec, &grid).map_err(SimError::Build)?;
             events.push(Event {
                 t_s: 0.0,
                 kind: "mapf_plan".into(),

@@ -4,10 +4,12 @@
 //! rates in hertz. [`Scenario::load`] parses and checks it; every error carries
 //! `file:line:col`. Inside the program everything is SI (see the accessors).
 
+mod domain;
 mod object;
 mod spec;
 mod validate;
 
+pub use domain::{MAX_MAPF_TIME_LIMIT_S, MAX_TICKS};
 pub use object::{FormationSpec, ObjectShape, ObjectSpec, ObjectTolerance};
 pub use spec::*;
 pub use validate::{Diagnostic, Severity, obstacle_polygons, validate};

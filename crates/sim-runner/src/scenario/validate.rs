@@ -47,38 +47,40 @@ impl fmt::Display for Diagnostic {
     }
 }
 
-/// Line and column (from 1) of the `nth` (from 0) occurrence of `key` as a field name, or of the
-/// file start when it is not found (a field left at its default).
-fn locate(text: &str, key: &str, nth: usize) -> (usize, usize) {
-    let mut found = 0;
-    let mut offset = 0;
-    while let Some(pos) = text[offset..].find(key) {
-        let at = offset + pos;
+/// Byte offsets of `key` as a field name (`key:`), in order.
+fn field_offsets<'t>(text: &'t str, key: &'t str) -> impl Iterator<Item = usize> + 't {
+    text.match_indices(key).filter_map(move |(at, _)| {
         let before_ok = at == 0
             || !text.as_bytes()[at - 1].is_ascii_alphanumeric() && text.as_bytes()[at - 1] != b'_';
         let after = text[at + key.len()..].trim_start();
-        if before_ok && after.starts_with(':') {
-            if found == nth {
-                let line = text[..at].matches('\n').count() + 1;
-                let col = at - text[..at].rfind('\n').map_or(0, |p| p + 1) + 1;
-                return (line, col);
-            }
-            found += 1;
-        }
-        offset = at + key.len();
-    }
-    (1, 1)
+        (before_ok && after.starts_with(':')).then_some(at)
+    })
 }
 
-struct Checker<'a> {
+/// Line and column (from 1) of a byte offset.
+fn line_col(text: &str, at: usize) -> (usize, usize) {
+    let line = text[..at].matches('\n').count() + 1;
+    let col = at - text[..at].rfind('\n').map_or(0, |p| p + 1) + 1;
+    (line, col)
+}
+
+/// Line and column (from 1) of the `nth` (from 0) occurrence of `key` as a field name, or of the
+/// file start when it is not found (a field left at its default).
+fn locate(text: &str, key: &str, nth: usize) -> (usize, usize) {
+    field_offsets(text, key)
+        .nth(nth)
+        .map_or((1, 1), |at| line_col(text, at))
+}
+
+/// The findings so far, each placed at the field it is about.
+pub(super) struct Checker<'a> {
     text: &'a str,
     file: &'a str,
     out: Vec<Diagnostic>,
 }
 
 impl Checker<'_> {
-    fn push(&mut self, severity: Severity, key: &str, nth: usize, message: String) {
-        let (line, col) = locate(self.text, key, nth);
+    fn push_at(&mut self, severity: Severity, (line, col): (usize, usize), message: String) {
         self.out.push(Diagnostic {
             severity,
             file: self.file.to_owned(),
@@ -87,8 +89,32 @@ impl Checker<'_> {
             message,
         });
     }
-    fn error(&mut self, key: &str, nth: usize, message: String) {
+    fn push(&mut self, severity: Severity, key: &str, nth: usize, message: String) {
+        let at = locate(self.text, key, nth);
+        self.push_at(severity, at, message);
+    }
+    /// An error at the `nth` (from 0) `key:` of the file.
+    pub(super) fn error(&mut self, key: &str, nth: usize, message: String) {
         self.push(Severity::Error, key, nth, message);
+    }
+    /// A warning at the `nth` (from 0) `key:` of the file.
+    pub(super) fn warning(&mut self, key: &str, nth: usize, message: String) {
+        self.push(Severity::Warning, key, nth, message);
+    }
+    /// An error at the `key:` nearest the `anchor.1`-th `anchor.0:`: a field that may be left
+    /// out of some list entries (`heading_deg`), found beside one its entry always has.
+    pub(super) fn error_near(&mut self, key: &str, anchor: (&str, usize), message: String) {
+        let at = field_offsets(self.text, anchor.0)
+            .nth(anchor.1)
+            .and_then(|a| field_offsets(self.text, key).min_by_key(|k| k.abs_diff(a)))
+            .map_or_else(
+                || locate(self.text, anchor.0, anchor.1),
+                |k| line_col(self.text, k),
+            );
+        self.push_at(Severity::Error, at, message);
+    }
+    fn has_errors(&self) -> bool {
+        self.out.iter().any(|d| d.severity == Severity::Error)
     }
 }
 
@@ -117,70 +143,10 @@ pub fn validate(scenario: &Scenario, text: &str, file: &str) -> Vec<Diagnostic> 
         file,
         out: Vec::new(),
     };
-    let finite_pos = |v: f64| v.is_finite() && v > 0.0;
-    if !finite_pos(scenario.duration_s) {
-        c.error(
-            "duration_s",
-            0,
-            format!(
-                "duration_s must be a positive number of seconds, got {}",
-                scenario.duration_s
-            ),
-        );
-    }
-    let r = &scenario.rates;
-    if !finite_pos(r.control_hz) {
-        c.error(
-            "control_hz",
-            0,
-            format!("control_hz must be positive, got {}", r.control_hz),
-        );
-    }
-    if !finite_pos(r.planner_hz) || r.planner_hz > r.control_hz {
-        c.error(
-            "planner_hz",
-            0,
-            format!(
-                "planner_hz must be positive and at most control_hz ({}), got {}",
-                r.control_hz, r.planner_hz
-            ),
-        );
-    }
-    if r.substeps == 0 || r.substeps > 10_000 {
-        c.error(
-            "substeps",
-            0,
-            format!("substeps must be in 1..=10000, got {}", r.substeps),
-        );
-    }
-    if !(scenario.tracker.noise_um.is_finite() && scenario.tracker.noise_um >= 0.0) {
-        c.error(
-            "noise_um",
-            0,
-            format!("noise_um must be >= 0, got {}", scenario.tracker.noise_um),
-        );
-    }
-    if !finite_pos(scenario.planner.cell_um) {
-        c.error(
-            "cell_um",
-            0,
-            format!("cell_um must be positive, got {}", scenario.planner.cell_um),
-        );
-    }
-    if let Some(infl) = scenario.planner.inflation_um
-        && !(infl.is_finite() && infl >= 0.0)
-    {
-        c.error(
-            "inflation_um",
-            0,
-            format!("inflation_um must be >= 0, got {infl}"),
-        );
-    }
-    if scenario.robots.is_empty() {
-        c.error("robots", 0, "at least one robot is needed".to_owned());
-    }
-
-    let workspace = crate::build::workspace_rect(&scenario.coil_system);
+    let Some(workspace) = super::domain::check_fields(&mut c, scenario) else {
+        // Without coils there is no workspace to place anything in.
+        return c.out;
+    };
     let obstacles = obstacle_polygons(scenario);
     let mut rect_k = 0;
     let mut poly_k = 0;
@@ -206,20 +172,6 @@ pub fn validate(scenario: &Scenario, text: &str, file: &str) -> Vec<Diagnostic> 
             }
         }
     }
-    for (k, m) in scenario.moving_obstacles.iter().enumerate() {
-        let increasing = m.path.windows(2).all(|w| w[1].0 > w[0].0);
-        if m.path.is_empty() || !increasing {
-            c.error("path", k, "moving obstacle path needs at least one (t_s, x_um, y_um) and strictly increasing times".to_owned());
-        }
-        if !(m.size_um.0 > 0.0 && m.size_um.1 > 0.0) {
-            c.error(
-                "size_um",
-                k,
-                format!("moving obstacle size must be positive, got {:?}", m.size_um),
-            );
-        }
-    }
-
     let half_footprints: Vec<f64> = scenario
         .robots
         .iter()
@@ -313,13 +265,89 @@ pub fn validate(scenario: &Scenario, text: &str, file: &str) -> Vec<Diagnostic> 
     }
     if let Some(object) = &scenario.object {
         check_object(&mut c, scenario, object, &workspace, &obstacles);
+    } else if !c.has_errors() {
+        check_routes(&mut c, scenario, &workspace, &obstacles);
     }
-    if c.out.iter().all(|d| d.severity != Severity::Error) {
+    if !c.has_errors() {
         for w in crate::build::friction_warnings(scenario) {
             c.push(Severity::Warning, "start_um", w.robot, w.message);
         }
     }
     c.out
+}
+
+/// Every robot's goals in turn reachable on the planner grid with only the static obstacles,
+/// grown as `run` grows them: a route the run can never find is an error here, where the run
+/// would only hold the robot and log `no_path` until the end. A goal other robots or moving
+/// obstacles block is not: they move. With `Mapf` coordination, the joint plan must exist.
+fn check_routes(c: &mut Checker<'_>, scenario: &Scenario, workspace: &Rect, obstacles: &[Polygon]) {
+    let rig = match crate::build::coil_rig(&scenario.coil_system) {
+        Ok(rig) => rig,
+        Err(e) => {
+            c.error("coil_system", 0, e);
+            return;
+        }
+    };
+    debug_assert_eq!(rig.workspace, *workspace);
+    let mut grids: Vec<(RobotKind, Option<planner_dstar::OccupancyGrid>)> = Vec::new();
+    for (k, robot) in scenario.robots.iter().enumerate() {
+        if !grids.iter().any(|(kind, _)| *kind == robot.kind) {
+            let inflation = crate::build::inflation_m(scenario, robot.kind);
+            let grid = crate::sim::static_grid(scenario, &rig, obstacles, inflation);
+            if let Err(e) = &grid {
+                c.error("planner", 0, format!("cannot build the planner grid: {e}"));
+            }
+            grids.push((robot.kind, grid.ok()));
+        }
+        let Some(Some(grid)) = grids
+            .iter()
+            .find(|(kind, _)| *kind == robot.kind)
+            .map(|(_, g)| g.as_ref())
+        else {
+            continue;
+        };
+        let mut from = (um2(robot.start_um), "its start".to_owned());
+        for (j, g) in robot.goals_um.iter().enumerate() {
+            let goal = um2(*g);
+            if let Some(why) = unreachable(grid, from.0, goal) {
+                c.error(
+                    "goals_um",
+                    k,
+                    format!(
+                        "robot `{}`: goal {} {g:?} um cannot be reached from {} on the planner \
+                         grid, with the obstacles grown by {:.0} um: {why}",
+                        robot.name,
+                        j + 1,
+                        from.1,
+                        crate::build::inflation_m(scenario, robot.kind) * 1e6
+                    ),
+                );
+                break;
+            }
+            from = (goal, format!("goal {}", j + 1));
+        }
+    }
+    // The joint plan as `run` makes it, on the first robot's grid: LaCAM proves an instance
+    // unsolvable (robots kept too far apart for the lattice, a goal in another's keep-out).
+    if let (super::spec::Coordination::Mapf(spec), Some((_, Some(grid)))) =
+        (&scenario.coordination, grids.first())
+        && !c.has_errors()
+        && let Err(e) = crate::joint::JointPlan::for_scenario(scenario, spec, grid)
+    {
+        c.error("coordination", 0, format!("no joint plan: {e}"));
+    }
+}
+
+/// Why the planner finds no route from `a` to `b` on `grid`, or `None` when it finds one.
+fn unreachable(grid: &planner_dstar::OccupancyGrid, a: Vec2, b: Vec2) -> Option<String> {
+    use magnav_core::Planner;
+    let (Some(start), Some(goal)) = (grid.cell_at_world(a), grid.cell_at_world(b)) else {
+        return Some("it lies off the grid".to_owned());
+    };
+    match planner_dstar::AStar::new(grid.clone(), start, goal).and_then(|mut p| p.plan()) {
+        Ok(_) => None,
+        Err(e) => Some(e.to_string()),
+    }
 }
 
 /// The object's footprint at a pose, m.
@@ -630,5 +658,64 @@ mod object_tests {
         };
         assert_eq!(line, line_of(&text, "colour"));
         assert!(message.contains("colour"), "{message}");
+    }
+}
+
+#[cfg(test)]
+mod route_tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    const FIG7: &str = include_str!("../../../../scenarios/fig7_single_robot_4coil.ron");
+
+    /// Grown by 2.5 mm, fig7's two walls close the workspace between start and goal: `run`
+    /// logged `no_path` every replan for the whole run and exited 0; `validate` passed it.
+    #[test]
+    fn regression_a_goal_walled_off_by_the_inflation_is_an_error() {
+        let text = FIG7.replacen("inflation_um: Some(340.0)", "inflation_um: Some(2500.0)", 1);
+        let s = Scenario::parse(&text, "t.ron").unwrap();
+        let out = validate(&s, &text, "t.ron");
+        let at = text.find("goals_um:").unwrap();
+        let line = text[..at].matches('\n').count() + 1;
+        assert!(
+            out.iter().any(|d| d.severity == Severity::Error
+                && d.line == line
+                && d.message.contains("cannot be reached")
+                && d.message.contains("2500 um")),
+            "{out:?}"
+        );
+        // As shipped the route exists.
+        let s = Scenario::parse(FIG7, "t.ron").unwrap();
+        assert!(
+            validate(&s, FIG7, "t.ron")
+                .iter()
+                .all(|d| d.severity != Severity::Error)
+        );
+    }
+
+    /// The goals are checked in turn: a second goal boxed in by four walls is reported as out
+    /// of reach from the first.
+    #[test]
+    fn a_later_goal_is_checked_from_the_one_before() {
+        // A box around (3500, 1500), fig7's goal, closed on every side.
+        let text = FIG7
+            .replacen(
+                "goals_um: [(3500.0, 1500.0)]",
+                "goals_um: [(-3500.0, 1500.0), (3500.0, 1500.0)]",
+                1,
+            )
+            .replacen(
+                "    obstacles: [",
+                "    obstacles: [\n        Rect(min_um: (2500.0, 500.0), max_um: (4500.0, 700.0)),\n        Rect(min_um: (2500.0, 2300.0), max_um: (4500.0, 2500.0)),\n        Rect(min_um: (2500.0, 700.0), max_um: (2700.0, 2300.0)),\n        Rect(min_um: (4300.0, 700.0), max_um: (4500.0, 2300.0)),",
+                1,
+            );
+        let s = Scenario::parse(&text, "t.ron").unwrap();
+        let out = validate(&s, &text, "t.ron");
+        assert!(
+            out.iter().any(|d| d.severity == Severity::Error
+                && d.message
+                    .contains("goal 2 (3500.0, 1500.0) um cannot be reached from goal 1")),
+            "{out:?}"
+        );
     }
 }
