@@ -35,7 +35,7 @@ pub struct FaultConfig {
     pub corrupt_reply_probability: f64,
     /// Probability that a reply is delayed by `delay_s`.
     pub delay_probability: f64,
-    /// Reply delay, s.
+    /// Reply delay, s (negative or NaN: none; at most [`crate::MAX_WAIT_S`]).
     pub delay_s: f64,
     /// Close each connection after this many replies.
     pub disconnect_after_replies: Option<u64>,
@@ -254,9 +254,14 @@ pub fn spawn_emulator(
     config: EmulatorConfig,
 ) -> std::io::Result<EmulatorHandle> {
     let invalid = |e: String| std::io::Error::new(std::io::ErrorKind::InvalidInput, e);
-    let positive = |v: f64| v.is_finite() && v > 0.0;
-    if !positive(config.watchdog_timeout_s) || !positive(config.tick_s) {
-        return Err(invalid("watchdog timeout and tick must be > 0".into()));
+    let wait = |v: f64| v > 0.0 && v <= crate::MAX_WAIT_S;
+    if !wait(config.watchdog_timeout_s) || !wait(config.tick_s) {
+        return Err(invalid(format!(
+            "watchdog timeout and tick must be in (0, {}] s, got {:?} and {:?}",
+            crate::MAX_WAIT_S,
+            config.watchdog_timeout_s,
+            config.tick_s
+        )));
     }
     let n = config.n_channels;
     let sim = SimDriver::new(SimDriverConfig {
@@ -442,8 +447,15 @@ fn respond(
     if d.rng.random::<f64>() < faults.drop_reply_probability {
         return None;
     }
-    let delay = (d.rng.random::<f64>() < faults.delay_probability)
-        .then(|| Duration::from_secs_f64(faults.delay_s.max(0.0)));
+    let delay = (d.rng.random::<f64>() < faults.delay_probability).then(|| {
+        // Not `clamp`: a NaN delay is none, not a panic.
+        let s = if faults.delay_s > 0.0 {
+            faults.delay_s
+        } else {
+            0.0
+        };
+        Duration::from_secs_f64(s.min(crate::MAX_WAIT_S))
+    });
     let corrupt = (d.rng.random::<f64>() < faults.corrupt_reply_probability)
         .then(|| d.rng.random_range(0..usize::MAX / 2));
     Some((seq, reply, delay, corrupt))

@@ -59,3 +59,8 @@ pub use sim_tracker::{SimTracker, TrackerConfig};
 pub use tcp_driver::{TcpDriver, TcpDriverConfig};
 pub use thermal::ThermalModel;
 pub use transport::{ByteStream, TcpTransport, Transport};
+
+/// Longest reply timeout, watchdog timeout, tick or injected delay, s (an hour). The link waits
+/// with `std::time::Duration`, which a value of 1e300 s overflowed: the driver or emulator
+/// panicked where it now refuses the config.
+pub const MAX_WAIT_S: f64 = 3600.0;

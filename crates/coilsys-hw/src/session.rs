@@ -118,8 +118,13 @@ impl<T: Transport> ProtocolDriver<T> {
     /// # Errors
     /// [`HardwareError::Link`] when the device cannot be reached or has another channel count.
     pub fn connect_with(transport: T, link_config: LinkConfig) -> Result<Self, HardwareError> {
-        if !(link_config.reply_timeout_s.is_finite() && link_config.reply_timeout_s > 0.0) {
-            return Err(link("reply timeout must be > 0"));
+        if !(link_config.reply_timeout_s > 0.0 && link_config.reply_timeout_s <= crate::MAX_WAIT_S)
+        {
+            return Err(link(format!(
+                "reply timeout must be in (0, {}] s, got {:?}",
+                crate::MAX_WAIT_S,
+                link_config.reply_timeout_s
+            )));
         }
         let n = link_config.channel_map.len();
         let mut d = Self {
@@ -215,7 +220,7 @@ impl<T: Transport> ProtocolDriver<T> {
         let bytes = frame_len + reply_bytes_bound(self.link.channel_map.len());
         let wire_s = self.transport.byte_time_s() * bytes as f64;
         let wire_s = if wire_s.is_finite() && wire_s > 0.0 {
-            wire_s
+            wire_s.min(crate::MAX_WAIT_S)
         } else {
             0.0
         };

@@ -26,6 +26,28 @@ fn emulator(n: usize, faults: FaultConfig, seed: u64) -> EmulatorHandle {
     .unwrap()
 }
 
+/// A wait of 1e300 s overflowed `Duration::from_secs_f64`: the emulator and the driver
+/// panicked where they now refuse the config.
+#[test]
+fn regression_a_wait_too_long_for_a_duration_is_an_error_not_a_panic() {
+    for (watchdog, tick) in [(1e300, 1e-3), (0.1, f64::INFINITY), (0.1, f64::NAN)] {
+        let config = EmulatorConfig {
+            watchdog_timeout_s: watchdog,
+            tick_s: tick,
+            ..EmulatorConfig::default()
+        };
+        let err = spawn_emulator("127.0.0.1:0", config).err().unwrap();
+        assert_eq!(err.kind(), std::io::ErrorKind::InvalidInput, "{err}");
+    }
+    let emu = emulator(2, FaultConfig::default(), 0);
+    let mut config = TcpDriverConfig::new(emu.local_addr(), 2);
+    config.link.reply_timeout_s = 1e300;
+    let err = TcpDriver::connect(config).err().unwrap();
+    assert!(err.to_string().contains("reply timeout"), "{err}");
+    // The emulator serves a client with a sane timeout.
+    client(&emu, 2);
+}
+
 fn client(emu: &EmulatorHandle, n: usize) -> TcpDriver {
     TcpDriver::connect(TcpDriverConfig::new(emu.local_addr(), n)).unwrap()
 }
