@@ -115,10 +115,24 @@ fn main() -> ExitCode {
     match outcome {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", report(&e));
             ExitCode::from(2)
         }
     }
+}
+
+/// The error and its causes, each said once: many of the libraries' errors end with their
+/// source's own text (`file: cannot read: No such file`), which `{:#}` then repeated.
+fn report(e: &anyhow::Error) -> String {
+    let mut out = e.to_string();
+    for cause in e.chain().skip(1) {
+        let cause = cause.to_string();
+        if !out.ends_with(&cause) {
+            out.push_str(": ");
+            out.push_str(&cause);
+        }
+    }
+    out
 }
 
 fn dispatch(command: Command) -> Result<()> {
@@ -347,8 +361,9 @@ fn run_mapf(
             "unknown solver `{solver}` (expected lacam, lacam-star, pibt or prioritized)"
         )
     })?;
-    if !(time_limit.is_finite() && time_limit > 0.0) {
-        anyhow::bail!("--time-limit must be a positive number of seconds, got {time_limit}");
+    let max = sim_runner::scenario::MAX_MAPF_TIME_LIMIT_S;
+    if !(time_limit > 0.0 && time_limit <= max) {
+        anyhow::bail!("--time-limit must be in (0, {max}] s, got {time_limit:?}");
     }
     let limit = std::time::Duration::from_secs_f64(time_limit);
     let stdout = std::io::stdout();

@@ -41,6 +41,53 @@ fn field_error_exits_2_and_writes_nothing() {
     assert!(!output.exists(), "nothing may be written on error");
 }
 
+/// A file that cannot be read is named with the system's reason, once: the reason was printed
+/// twice (`cannot read: No such file or directory (os error 2): No such file ...`).
+#[test]
+fn regression_a_missing_scenario_is_reported_once() {
+    let missing = scratch("missing").join("nowhere.ron");
+    let out = bin().arg("run").arg(&missing).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("nowhere.ron: cannot read"), "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    let os = std::fs::read(&missing).unwrap_err().to_string();
+    assert_eq!(stderr.matches(os.as_str()).count(), 1, "{stderr}");
+}
+
+/// `mapf --time-limit 1e300` panicked in `Duration::from_secs_f64` (exit status 101).
+#[test]
+fn regression_a_huge_mapf_time_limit_is_an_error_not_a_panic() {
+    let dir = scratch("mapf-limit");
+    let (map, scen) = (dir.join("a.map"), dir.join("a.scen"));
+    std::fs::write(&map, "type octile\nheight 2\nwidth 3\nmap\n...\n...\n").unwrap();
+    std::fs::write(&scen, "version 1\n0\ta.map\t3\t2\t0\t0\t2\t1\t2.0\n").unwrap();
+    for limit in ["1e300", "inf", "NaN", "0"] {
+        let out = bin()
+            .args(["mapf", "--agents", "1", "--time-limit", limit, "--map"])
+            .arg(&map)
+            .arg("--scen")
+            .arg(&scen)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{limit}: {stderr}");
+        assert!(stderr.contains("--time-limit must be"), "{limit}: {stderr}");
+    }
+    let out = bin()
+        .args(["mapf", "--agents", "1", "--time-limit", "1", "--map"])
+        .arg(&map)
+        .arg("--scen")
+        .arg(&scen)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 #[test]
 fn field_writes_output_file() {
     let dir = scratch("field-ok");

@@ -75,6 +75,23 @@ fn run_files(dir: &Path) -> Vec<String> {
     names
 }
 
+/// `--jobs 100000` for two runs started 100 000 threads first: the sweep did not finish
+/// within a minute. The workers are now capped at the runs.
+#[test]
+fn regression_far_more_jobs_than_runs_start_only_what_the_runs_need() {
+    let dir = scratch("jobs");
+    let file = fixture(&dir, TINY);
+    let mut s = spec(&file, &dir.join("out"), &["duration_s=0.05"], "0..2");
+    s.jobs = 100_000;
+    let report = run_sweep(&s, false).unwrap();
+    assert_eq!(report.records.len(), 2);
+    assert!(
+        report.records.iter().all(|r| r.status == RunStatus::Ok),
+        "{:?}",
+        report.records
+    );
+}
+
 #[test]
 fn merged_shards_reproduce_the_unsharded_summary_byte_for_byte() {
     let dir = scratch("shards");

@@ -22,7 +22,7 @@ pub struct SweepArgs {
     /// values are JSON or bare words (`allocator=MinPower,DirectionPreserving`).
     #[arg(long = "set", value_name = "PATH=V1,V2")]
     pub set: Vec<Override>,
-    /// Worker threads (0: every core).
+    /// Worker threads (0: every core; at most one per run).
     #[arg(long, default_value_t = 0)]
     pub jobs: usize,
     /// Output directory (default: out/sweep/STEM, STEM the scenario file name without extension).

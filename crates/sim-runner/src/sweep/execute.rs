@@ -102,8 +102,9 @@ pub struct Job<'a> {
     pub scenario: Scenario,
 }
 
-/// Runs `jobs` on `threads` workers (0: every core), writing each record into `runs_dir` as it
-/// finishes. A progress bar (ETA, runs/s) is drawn only when asked and stderr is a terminal.
+/// Runs `jobs` on `threads` workers (0: every core; never more workers than runs, so that a
+/// `--jobs 100000` typo does not spend minutes starting threads with nothing to do), writing
+/// each record into `runs_dir` as it finishes. A progress bar (ETA, runs/s) is drawn only when asked and stderr is a terminal.
 ///
 /// # Errors
 /// [`SweepError::Pool`] when the workers cannot start, [`SweepError::Io`] when a record cannot
@@ -115,6 +116,11 @@ pub fn run_all(
     runs_dir: &Path,
     progress: bool,
 ) -> Result<(), SweepError> {
+    let threads = if threads == 0 {
+        0
+    } else {
+        threads.min(jobs.len()).max(1)
+    };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
