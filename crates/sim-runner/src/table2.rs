@@ -206,7 +206,29 @@ impl CaseSpec {
                 self.name
             ));
         }
+        // Each non-finite or non-positive number here printed a table of NaN, of zeros, or of
+        // a 1e300 um robot's forces, as if they were results.
+        let (sx, sy, sz) = self.robot_size_um;
+        if ![sx, sy, sz].iter().all(|v| *v > 0.0 && *v <= 1e6) {
+            return Err(format!(
+                "case `{}`: robot_size_um must be positive and at most 1e6 um (1 m), got {:?}",
+                self.name, self.robot_size_um
+            ));
+        }
+        let (cx, cy, cz) = self.robot_center_um;
         let (mx, my, mz) = self.robot_magnetisation_a_per_m;
+        let (fx, fy) = self.paper_force_un;
+        if ![cx, cy, cz, mx, my, mz, fx, fy]
+            .iter()
+            .chain(&self.paper_currents_a)
+            .all(|v| v.is_finite())
+        {
+            return Err(format!(
+                "case `{}`: robot_center_um, robot_magnetisation_a_per_m, paper_currents_a and \
+                 paper_force_un must be finite numbers",
+                self.name
+            ));
+        }
         Ok(Table2Case {
             name: self.name.clone(),
             description: self.description.clone(),

@@ -175,3 +175,46 @@ fn the_shipped_file_has_every_case_and_malformed_files_say_where() {
         "{err}"
     );
 }
+
+/// A NaN magnetisation, a zero-size or a 1e300 um robot printed a table of NaN, zeros or
+/// nonsense forces with exit status 0; each is now refused, naming the case and the field.
+#[test]
+fn regression_a_non_finite_or_empty_robot_is_refused_not_tabled() {
+    for (from, to, field) in [
+        (
+            "robot_magnetisation_a_per_m: (485000.0, 0.0, 0.0)",
+            "robot_magnetisation_a_per_m: (NaN, 0.0, 0.0)",
+            "robot_magnetisation_a_per_m",
+        ),
+        (
+            "robot_size_um: (450.0, 150.0, 50.5)",
+            "robot_size_um: (0.0, 150.0, 50.5)",
+            "robot_size_um",
+        ),
+        (
+            "robot_size_um: (450.0, 150.0, 50.5)",
+            "robot_size_um: (1e300, 150.0, 50.5)",
+            "robot_size_um",
+        ),
+        (
+            "robot_center_um: (0.0, 0.0, 0.0)",
+            "robot_center_um: (inf, 0.0, 0.0)",
+            "robot_center_um",
+        ),
+        (
+            "paper_currents_a: [0.8, 0.0, -0.8, 0.0]",
+            "paper_currents_a: [0.8, 0.0, NaN, 0.0]",
+            "paper_currents_a",
+        ),
+    ] {
+        assert!(table2::SHIPPED.contains(from), "{from}");
+        let text = table2::SHIPPED.replacen(from, to, 1);
+        let Err(err) = table2::load_str(&text, "t2.ron") else {
+            panic!("{to}: accepted");
+        };
+        assert!(
+            err.contains("4coil_table2") && err.contains(field),
+            "{to}: {err}"
+        );
+    }
+}
