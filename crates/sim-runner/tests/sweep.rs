@@ -322,6 +322,25 @@ fn runs_over_the_wall_clock_limit_are_recorded_as_timeouts() {
     assert!(matches!(run_sweep(&s, false), Err(SweepError::Argument(_))));
 }
 
+/// `--set duration_s=0.05,0.1 --set duration_s=0.2` ran two settings, both at 0.2 s, labelled
+/// `duration_s=0.05 duration_s=0.2` and `duration_s=0.1 duration_s=0.2`.
+#[test]
+fn regression_a_path_set_twice_is_an_error() {
+    let dir = scratch("set-twice");
+    let file = fixture(&dir, TINY);
+    let sets = [
+        "duration_s=0.05,0.1",
+        "tracker.noise_um=20",
+        "duration_s=0.2",
+    ];
+    let err = run_sweep(&spec(&file, &dir.join("out"), &sets, "0..1"), false).unwrap_err();
+    assert!(
+        matches!(&err, SweepError::BadPath { path, .. } if path == "duration_s"),
+        "{err}"
+    );
+    assert!(err.to_string().contains("more than once"), "{err}");
+}
+
 #[test]
 fn bad_override_paths_and_values_are_typed_errors_naming_them() {
     let dir = scratch("bad-overrides");

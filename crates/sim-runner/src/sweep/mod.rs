@@ -137,6 +137,18 @@ pub fn run_sweep(spec: &SweepSpec, progress: bool) -> Result<SweepReport, SweepE
             spec.seeds
         )));
     }
+    // Given twice, the last value won in every setting, and the settings were labelled by both.
+    if let Some((_, o)) = spec
+        .overrides
+        .iter()
+        .enumerate()
+        .find(|(k, o)| spec.overrides[..*k].iter().any(|p| p.path == o.path))
+    {
+        return Err(SweepError::BadPath {
+            path: o.path.clone(),
+            reason: "set more than once: give all its values in one --set (path=v1,v2)".to_owned(),
+        });
+    }
     let timeout = spec
         .timeout_s
         .map(|t| {
