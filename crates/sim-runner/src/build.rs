@@ -83,7 +83,12 @@ pub fn inflation_m(scenario: &Scenario, kind: RobotKind) -> f64 {
     scenario
         .planner
         .inflation_um
-        .map_or(0.5 * robot_body_size(kind).truncate().length(), um)
+        .map_or(bounding_radius_m(robot_body_size(kind)), um)
+}
+
+/// Radius of the disc that holds a body of `size_m` (x, y, z) at any heading, m.
+fn bounding_radius_m(size_m: Vec3) -> f64 {
+    0.5 * size_m.truncate().length()
 }
 
 /// Radii of a seed microcoil's ten turns: 150 um outermost, 14 um pitch (7 um track + 7 um gap).
@@ -264,7 +269,7 @@ impl RobotModel {
     /// Radius of the disc that holds the body at any heading, m.
     #[must_use]
     pub fn bounding_radius_m(&self) -> f64 {
-        0.5 * self.size_m.truncate().length()
+        bounding_radius_m(self.size_m)
     }
 
     /// The actuation rows the allocator constrains for this robot, with their wanted values,

@@ -21,7 +21,8 @@ pub const MAX_TICKS: f64 = 1e7;
 /// Largest solver budget of a `Mapf` plan, s.
 pub const MAX_MAPF_TIME_LIMIT_S: f64 = 3600.0;
 
-/// Whether the coils can be built; the checks after it need their workspace.
+/// Checks every field against its domain. Returns the workspace when the coils can be built
+/// (the geometric checks after it need it), else `None`.
 pub(super) fn check_fields(c: &mut Checker<'_>, s: &Scenario) -> Option<Rect> {
     let positive = |v: f64| v.is_finite() && v > 0.0;
     let non_negative = |v: f64| v.is_finite() && v >= 0.0;
