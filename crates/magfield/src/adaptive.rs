@@ -158,7 +158,7 @@ fn source_b(
         Source::Filaments(filaments) => {
             // The filaments share one frame: transform the point once, sum the two scalars.
             let p = frame.coil_from_world(p_world);
-            let r = (p.x * p.x + p.y * p.y).sqrt();
+            let r = crate::axisymmetric::cylinder_radius(p.x, p.y);
             let (q, bz) = Filament::sum_field_parts(filaments, r, p.z)
                 .ok_or_else(|| on_wire(coil, p_world))?;
             Ok(frame.vector_to_world(Vec3::new(p.x * q, p.y * q, bz)))
@@ -190,7 +190,7 @@ fn source_sample(
         }
         Source::Filaments(filaments) => {
             let p = frame.coil_from_world(p_world);
-            let r = (p.x * p.x + p.y * p.y).sqrt();
+            let r = crate::axisymmetric::cylinder_radius(p.x, p.y);
             let sum =
                 Filament::sum_parts(filaments, r, p.z).ok_or_else(|| on_wire(coil, p_world))?;
             let (b, grad) = sum.cartesian(p.x, p.y, r);

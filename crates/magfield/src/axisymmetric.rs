@@ -64,6 +64,25 @@ impl AxialParts {
     }
 }
 
+/// Distance from a filament's centre, in its radii (the larger of the cylinder radius and
+/// |z|), from which its parts are those of its dipole.
+///
+/// Far away the closed form cancels: B_z is the difference of two terms of order R / d whose
+/// result is of order (R / d)^3, so it loses digits like 5e-16 d / R (6e-10 relative at 1e6
+/// radii, 6e-4 at 1e12, every digit at 1e16; from about 1e154 m its squares overflow and it gave
+/// NaN). The dipole is off by the octupole's 1.5 (R / d)^2 instead. The two errors meet near
+/// 1.4e5 radii, at about 7e-11 relative: 21 m from a microcoil, 1.5 km from a 4-coil coil, so no
+/// field a scenario evaluates changes.
+pub(crate) const FAR_DIPOLE_RADII: f64 = 1.4e5;
+
+/// The cylinder radius sqrt(x^2 + y^2), m, without overflow: the plain form wherever it is
+/// finite (bit for bit what the callers computed), else `hypot`.
+#[inline]
+pub(crate) fn cylinder_radius(x: f64, y: f64) -> f64 {
+    let r = (x * x + y * y).sqrt();
+    if r.is_finite() { r } else { x.hypot(y) }
+}
+
 impl Filament {
     /// A filament of `radius` (m, > 0) with `turns` co-located turns.
     pub(crate) fn new(radius: f64, turns: f64) -> Self {
@@ -81,6 +100,9 @@ impl Filament {
     /// The parts at cylinder coordinates (r >= 0, z), or `None` on the wire.
     #[inline]
     pub(crate) fn parts(&self, r: f64, z: f64) -> Option<AxialParts> {
+        if self.is_far(r, z) {
+            return Some(self.dipole_parts(r, z));
+        }
         let big_r = self.radius;
         let d_r = big_r - r;
         let s_r = big_r + r;
@@ -112,6 +134,10 @@ impl Filament {
     /// magnet needs B alone, and skipping the derivative terms saves about a fifth of the work.
     #[inline]
     pub(crate) fn field_parts(&self, r: f64, z: f64) -> Option<(f64, f64)> {
+        if self.is_far(r, z) {
+            let p = self.dipole_parts(r, z);
+            return Some((p.q, p.bz));
+        }
         let big_r = self.radius;
         let d_r = big_r - r;
         let s_r = big_r + r;
@@ -136,6 +162,14 @@ impl Filament {
     #[inline]
     pub(crate) fn sum_field_parts(filaments: &[Self], r: f64, z: f64) -> Option<(f64, f64)> {
         let (mut q, mut bz) = (0.0, 0.0);
+        if Self::any_far(filaments, r, z) {
+            for f in filaments {
+                let (fq, fbz) = f.field_parts(r, z)?;
+                q += fq;
+                bz += fbz;
+            }
+            return Some((q, bz));
+        }
         let mut groups = filaments.chunks_exact(4);
         for group in &mut groups {
             let at = LanePoint::new(group, r, z)?;
@@ -160,6 +194,12 @@ impl Filament {
     #[inline]
     pub(crate) fn sum_parts(filaments: &[Self], r: f64, z: f64) -> Option<AxialParts> {
         let mut sum = AxialParts::default();
+        if Self::any_far(filaments, r, z) {
+            for f in filaments {
+                sum.accumulate(&f.parts(r, z)?);
+            }
+            return Some(sum);
+        }
         let mut groups = filaments.chunks_exact(4);
         for group in &mut groups {
             let at = LanePoint::new(group, r, z)?;
@@ -180,6 +220,40 @@ impl Filament {
             sum.accumulate(&f.parts(r, z)?);
         }
         Some(sum)
+    }
+
+    /// Whether (r, z) is [`FAR_DIPOLE_RADII`] radii away or more.
+    #[inline]
+    fn is_far(&self, r: f64, z: f64) -> bool {
+        r.max(z.abs()) >= FAR_DIPOLE_RADII * self.radius
+    }
+
+    /// Whether (r, z) is far from any of `filaments`: then they are summed one at a time, each
+    /// by its closed form or its dipole, instead of four side by side.
+    #[inline]
+    fn any_far(filaments: &[Self], r: f64, z: f64) -> bool {
+        let d = r.max(z.abs());
+        filaments.iter().any(|f| d >= FAR_DIPOLE_RADII * f.radius)
+    }
+
+    /// The parts of the filament's dipole, N pi R^2 along z: with k = mu0 N R^2 / 4, d the
+    /// distance, (rho, zeta) = (r, z) / d and u = 1 / d,
+    /// Q = 3 k zeta u^4, dQ/dr = -15 k zeta rho u^5, dQ/dz = 3 k (1 - 5 zeta^2) u^5 and
+    /// B_z = k (3 zeta^2 - 1) u^3. In ratios and powers of u nothing overflows: where u^3
+    /// underflows the field is zero.
+    fn dipole_parts(&self, r: f64, z: f64) -> AxialParts {
+        let k = 0.25 * MU0 * self.turns * self.radius * self.radius;
+        let d = r.hypot(z);
+        let u = 1.0 / d;
+        let (rho, zeta) = (r * u, z * u);
+        let u3 = u * u * u;
+        let (u4, u5) = (u3 * u, u3 * u * u);
+        AxialParts {
+            q: 3.0 * k * zeta * u4,
+            q_r: -15.0 * k * zeta * rho * u5,
+            s: 3.0 * k * (1.0 - 5.0 * zeta * zeta) * u5,
+            bz: k * (3.0 * zeta * zeta - 1.0) * u3,
+        }
     }
 
     /// Radius, m.

@@ -129,7 +129,7 @@ impl CircularLoop {
             return Err(non_finite_point());
         }
         let p = self.frame.coil_from_world(p_world);
-        let r = (p.x * p.x + p.y * p.y).sqrt();
+        let r = crate::axisymmetric::cylinder_radius(p.x, p.y);
         let parts = self
             .filament
             .parts(r, p.z)

@@ -19,24 +19,42 @@ pub fn dipole_field(moment_world: Vec3, r_from_dipole: Vec3) -> Result<FieldSamp
         });
     }
     let r2 = r_from_dipole.length_squared();
+    let at_the_dipole = || FieldError::InvalidGeometry {
+        what: "field point at the dipole (or so near that the field overflows)".into(),
+    };
     if r2 == 0.0 {
-        return Err(FieldError::InvalidGeometry {
-            what: "field point at the dipole".into(),
-        });
+        return Err(at_the_dipole());
     }
-    let r = r_from_dipole;
     let m = moment_world;
     let k = MU0 / (4.0 * std::f64::consts::PI);
+    let outer = |a: Vec3, b: Vec3| Mat3::from_cols(a * b.x, a * b.y, a * b.z);
+    if r2 == f64::INFINITY {
+        // Past 1e154 m the squares overflow (the form below gave NaN): the same formulas in
+        // the unit direction n and u = 1 / r, where the field underflows instead.
+        let scale = r_from_dipole.abs().max_element();
+        let n = (r_from_dipole / scale).normalize();
+        let u = 1.0 / (scale * (r_from_dipole / scale).length());
+        let mn = m.dot(n);
+        let u3 = u * u * u;
+        let b = k * u3 * (3.0 * mn * n - m);
+        let grad = (3.0 * k * u3 * u)
+            * (outer(n, m) + outer(m, n) + Mat3::from_diagonal(Vec3::splat(mn))
+                - (5.0 * mn) * outer(n, n));
+        return Ok(FieldSample { b, grad });
+    }
+    let r = r_from_dipole;
     let inv_r2 = 1.0 / r2;
     let inv_r3 = inv_r2 / r2.sqrt();
     let mr = m.dot(r);
     let b = k * inv_r3 * (3.0 * mr * inv_r2 * r - m);
     // dB_i/dx_j = 3k/r^5 (m_j r_i + m_i r_j + (m.r) delta_ij - 5 (m.r) r_i r_j / r^2).
     let c = 3.0 * k * inv_r3 * inv_r2;
-    let outer = |a: Vec3, b: Vec3| Mat3::from_cols(a * b.x, a * b.y, a * b.z);
     let grad = c
         * (outer(r, m) + outer(m, r) + Mat3::from_diagonal(Vec3::splat(mr))
             - (5.0 * mr * inv_r2) * outer(r, r));
+    if !(b.is_finite() && grad.is_finite()) {
+        return Err(at_the_dipole());
+    }
     Ok(FieldSample { b, grad })
 }
 
@@ -81,6 +99,20 @@ pub fn dipole_dipole_wrench(m_source: Vec3, m_target: Vec3, r_source_to_target: 
 pub(crate) fn point_model(coil_moment: Vec3, mu_world: Vec3, r: Vec3) -> (Vec3, Vec3, Vec3) {
     let (m, mu) = (coil_moment, mu_world);
     let r2 = r.length_squared();
+    if r2 == f64::INFINITY {
+        // Past 1e154 m the squares overflow and `a b inv_r2` became `inf * 0`: the same
+        // formulas in the unit direction, scaled by u = 1 / r, where they underflow instead.
+        let scale = r.abs().max_element();
+        let (n, u) = (
+            (r / scale).normalize(),
+            1.0 / (scale * (r / scale).length()),
+        );
+        let k_u3 = MU0_4PI * u * u * u;
+        let (a, b) = (m.dot(n), mu.dot(n));
+        let field = k_u3 * (3.0 * a * n - m);
+        let force = (3.0 * k_u3 * u) * (a * mu + b * m + m.dot(mu) * n - (5.0 * a * b) * n);
+        return (force, field, mu.cross(field));
+    }
     let inv_r2 = 1.0 / r2;
     let k_r3 = MU0_4PI * inv_r2 * inv_r2.sqrt();
     let (a, b) = (m.dot(r), mu.dot(r));

@@ -184,7 +184,7 @@ impl PlanarSpiral {
             return Err(non_finite_point());
         }
         let p = self.frame.coil_from_world(p_world);
-        let r = (p.x * p.x + p.y * p.y).sqrt();
+        let r = crate::axisymmetric::cylinder_radius(p.x, p.y);
         // The filaments share the frame: sum the four axisymmetric scalars, convert once.
         let sum =
             Filament::sum_parts(&self.filaments, r, p.z).ok_or_else(|| on_wire(coil, p_world))?;

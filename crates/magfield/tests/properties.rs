@@ -239,3 +239,55 @@ fn seed_microcoil_has_the_reconstructed_radii() {
     }
     assert!((s.outer_radius_m() - 150e-6).abs() < 1e-18);
 }
+
+proptest! {
+    /// Far from a coil the field is its dipole's, to the octupole's 1.5 (R / d)^2 and the closed
+    /// form's rounding, and where the dipole's underflows it is zero: never NaN. The closed form
+    /// lost digits like 5e-16 d / R (13 % off at 1e12 m from a microcoil, 770 % at 1e16 radii),
+    /// and from about 1e154 m gave NaN in every entry (`x * x` overflowed, and `r * dQ/dr`
+    /// became `inf * 0`).
+    #[test]
+    fn regression_a_far_point_gives_the_dipole_field_never_nan(
+        dir in unit_vec(),
+        log_d in -2.0f64..300.0,
+        axis in unit_vec(),
+    ) {
+        let d = 10f64.powf(log_d);
+        let p = dir * d;
+        let l = CircularLoop::new(Vec3::ZERO, axis, 1e-3, 10.0).unwrap();
+        let s = PlanarSpiral::seed_microcoil(Vec3::ZERO).unwrap();
+        let set = CoilSet::new(vec![l.clone().into(), s.clone().into()]);
+        let (ml, ms) = (l.moment_per_ampere(), s.moment_per_ampere());
+        let dipoles = |ms: &[Vec3]| {
+            let mut sum = ZERO_SAMPLE;
+            for m in ms {
+                let f = dipole_field(*m, p).unwrap();
+                sum.b += f.b;
+                sum.grad += f.grad;
+            }
+            sum
+        };
+        let samples = [
+            (l.field_per_ampere(p).unwrap(), dipoles(&[ml]), ml.length(), 1e-3),
+            (s.field_per_ampere(p).unwrap(), dipoles(&[ms]), ms.length(), 150e-6),
+            (set.field(p, &[1.0, 1.0]).unwrap(), dipoles(&[ml, ms]), ml.length() + ms.length(), 1e-3),
+        ];
+        for (k, (sample, dipole, m, radius)) in samples.iter().enumerate() {
+            let finite = sample.b.is_finite() && sample.grad.is_finite();
+            prop_assert!(finite, "coil {k} at {d:e} m: {sample:?}");
+            // The dipole's largest |B| at d, and the relative error allowed against it.
+            let scale = MU0 * m / (2.0 * std::f64::consts::PI) / d.powi(3);
+            let rel = 3.0 * (radius / d).powi(2) + 1e-10;
+            let err = (sample.b - dipole.b).length();
+            prop_assert!(
+                err <= rel * scale + 1e-300,
+                "coil {k} at {d:e} m: |B - B_dipole| = {err:e} > {:e}", rel * scale
+            );
+            let g_err = frob(sample.grad - dipole.grad);
+            prop_assert!(
+                g_err <= 3.0 * rel * scale / d + 1e-300,
+                "coil {k} at {d:e} m: |grad - grad_dipole| = {g_err:e}"
+            );
+        }
+    }
+}
