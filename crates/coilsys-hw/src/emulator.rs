@@ -264,6 +264,23 @@ pub fn spawn_emulator(
         )));
     }
     let n = config.n_channels;
+    if !(1..=crate::protocol::MAX_CHANNELS).contains(&n) {
+        return Err(invalid(format!(
+            "channels must be in 1..={}, got {n}",
+            crate::protocol::MAX_CHANNELS
+        )));
+    }
+    let f = &config.faults;
+    for (name, p) in [
+        ("drop_request_probability", f.drop_request_probability),
+        ("drop_reply_probability", f.drop_reply_probability),
+        ("corrupt_reply_probability", f.corrupt_reply_probability),
+        ("delay_probability", f.delay_probability),
+    ] {
+        if !(0.0..=1.0).contains(&p) {
+            return Err(invalid(format!("{name} must be in [0, 1], got {p:?}")));
+        }
+    }
     let sim = SimDriver::new(SimDriverConfig {
         tau_s: vec![config.tau_s; n],
         resistance_ohm: vec![config.resistance_ohm; n],

@@ -13,6 +13,11 @@ use thiserror::Error;
 /// Longest frame accepted, bytes (a 1024-channel status fits with room to spare).
 pub const MAX_FRAME_BYTES: usize = 128 * 1024;
 
+/// Most channels a device may have: its status reply (every current and temperature, at most
+/// 25 bytes each, and 96 bytes of the rest) must fit in [`MAX_FRAME_BYTES`]. 2619, more than
+/// twice the 100-robot scenario's 1024 coils.
+pub const MAX_CHANNELS: usize = (MAX_FRAME_BYTES - 96) / 50;
+
 /// Fault bit: the device watchdog zeroed the outputs (no valid frame within its timeout).
 pub const FAULT_WATCHDOG: u32 = 1;
 /// Fault bit: an emergency stop was received.

@@ -106,7 +106,8 @@ pub(crate) fn link(e: impl std::fmt::Display) -> HardwareError {
 }
 
 /// Upper bound on a status reply for `n` channels, bytes: a shortest-round-trip f64 takes at
-/// most 24 characters plus its separator, for n currents and n temperatures.
+/// most 24 characters plus its separator, for n currents and n temperatures
+/// ([`crate::protocol::MAX_CHANNELS`] keeps it within a frame).
 fn reply_bytes_bound(n: usize) -> usize {
     96 + 2 * 25 * n
 }
@@ -127,6 +128,12 @@ impl<T: Transport> ProtocolDriver<T> {
             )));
         }
         let n = link_config.channel_map.len();
+        if !(1..=crate::protocol::MAX_CHANNELS).contains(&n) {
+            return Err(link(format!(
+                "a device needs 1..={} channels, the channel map has {n}",
+                crate::protocol::MAX_CHANNELS
+            )));
+        }
         let mut d = Self {
             transport,
             link: link_config,

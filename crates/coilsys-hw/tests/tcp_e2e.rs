@@ -48,6 +48,35 @@ fn regression_a_wait_too_long_for_a_duration_is_an_error_not_a_panic() {
     client(&emu, 2);
 }
 
+/// `coil-device-emu --channels 100000000000` aborted on an 800 GB allocation, `--channels 0`
+/// served a device with nothing on it, and probabilities of 2 or NaN were taken as given.
+/// Each is refused, by the library and by the binary (exit status 2, `error: ...`).
+#[test]
+fn regression_an_emulator_outside_its_ranges_is_refused() {
+    let huge = coilsys_hw::protocol::MAX_CHANNELS + 1;
+    for (channels, drop) in [(0, 0.0), (huge, 0.0), (4, 2.0), (4, f64::NAN)] {
+        let config = EmulatorConfig {
+            n_channels: channels,
+            faults: FaultConfig {
+                drop_request_probability: drop,
+                ..FaultConfig::default()
+            },
+            ..EmulatorConfig::default()
+        };
+        let err = spawn_emulator("127.0.0.1:0", config).err().unwrap();
+        assert_eq!(err.kind(), std::io::ErrorKind::InvalidInput, "{err}");
+    }
+    for args in [["--channels", "100000000000"], ["--drop-requests", "2"]] {
+        let out = Command::new(env!("CARGO_BIN_EXE_coil-device-emu"))
+            .args(args)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.starts_with("error: "), "{args:?}: {stderr}");
+    }
+}
+
 fn client(emu: &EmulatorHandle, n: usize) -> TcpDriver {
     TcpDriver::connect(TcpDriverConfig::new(emu.local_addr(), n)).unwrap()
 }

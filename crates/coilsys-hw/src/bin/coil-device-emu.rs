@@ -6,6 +6,7 @@
 //! give `SerialDriver`). See `docs/hardware.md` for the protocol.
 
 use std::io::Write;
+use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use clap::Parser;
@@ -68,8 +69,17 @@ struct Args {
     pty: bool,
 }
 
-fn main() -> std::io::Result<()> {
-    let args = Args::parse();
+fn main() -> ExitCode {
+    match serve(&Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn serve(args: &Args) -> std::io::Result<()> {
     let config = EmulatorConfig {
         n_channels: args.channels,
         tau_s: args.tau_ms * 1e-3,
