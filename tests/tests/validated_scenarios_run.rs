@@ -124,3 +124,23 @@ proptest! {
         }
     }
 }
+
+/// A scenario made in code never met `validate`: an infinite moving obstacle hung `sim::run`
+/// (it covered cells from -2^63 to 2^63). `run` validates it first now.
+#[test]
+fn regression_a_scenario_made_in_code_is_validated_by_run() {
+    let (mut scenario, _) = Scenario::load_str(FIG7, "fig7.ron").unwrap();
+    scenario.moving_obstacles = vec![sim_runner::scenario::MovingObstacleSpec {
+        size_um: (f64::INFINITY, 100.0),
+        path: vec![(0.0, 0.0, 0.0)],
+    }];
+    match sim_runner::sim::run(&scenario, |_| {}) {
+        Err(sim_runner::sim::SimError::Invalid(message)) => {
+            assert!(message.contains("moving obstacle size"), "{message}");
+        }
+        other => panic!(
+            "expected SimError::Invalid, got {:?}",
+            other.map(|r| r.summary)
+        ),
+    }
+}

@@ -46,6 +46,10 @@ use crate::world_step::{IndependentBodies, SteppedWorld, checked_step_each};
 /// Why a run could not start or continue.
 #[derive(Debug, Error)]
 pub enum SimError {
+    /// The scenario fails `validate` (a scenario made in code, not loaded from a file, is
+    /// checked here): every error, `; `-separated.
+    #[error("invalid scenario: {0}")]
+    Invalid(String),
     /// The scenario describes something that cannot be built.
     #[error("cannot build the scenario: {0}")]
     Build(String),
@@ -1319,9 +1323,23 @@ pub(crate) fn robot_loads(
 /// swarm's actuation maps took 3.5 ms at their 90th percentile, against 2.4 ms on a worker
 /// (2.0 ms at the median either way).
 ///
+/// A scenario made in code has not met `validate` as a loaded one has, and a value outside its
+/// domain could hang the run or overflow it, so it is validated here too (about a millisecond,
+/// the swarm's joint plan included).
+///
 /// # Errors
-/// [`SimError`] if the scenario cannot be built or a stage fails irrecoverably.
+/// [`SimError::Invalid`] for a scenario `validate` refuses; [`SimError`] if the scenario cannot
+/// be built or a stage fails irrecoverably.
 pub fn run(scenario: &Scenario, progress: impl FnMut(f64) + Send) -> Result<RunOutput, SimError> {
+    let text = ron::to_string(scenario).unwrap_or_default();
+    let errors: Vec<String> = crate::scenario::validate(scenario, &text, "scenario")
+        .into_iter()
+        .filter(|d| d.severity == crate::scenario::Severity::Error)
+        .map(|d| d.message)
+        .collect();
+    if !errors.is_empty() {
+        return Err(SimError::Invalid(errors.join("; ")));
+    }
     rayon::scope(|_| run_here(scenario, progress))
 }
 

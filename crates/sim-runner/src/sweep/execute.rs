@@ -11,7 +11,7 @@ use rayon::prelude::*;
 use super::SweepError;
 use super::plan::RunKey;
 use super::record::{Outcome, RunRecord, RunStatus, fingerprint, flatten, write_atomic};
-use crate::scenario::{Scenario, Severity, validate};
+use crate::scenario::Scenario;
 use crate::sim::{self, Summary};
 
 /// The unwinding payload that stops a run at its wall-clock limit.
@@ -20,26 +20,14 @@ struct TimedOut;
 /// How one run ended: its status, the reason if it failed, its summary if it ran.
 pub type Ended = (RunStatus, String, Option<Summary>);
 
-/// Runs one scenario, turning every way it can fail into data: invalid scenario, [`sim::SimError`],
-/// a panic, or going over `timeout`.
+/// Runs one scenario, turning every way it can fail into data: invalid scenario
+/// ([`sim::SimError::Invalid`], from `sim::run`'s own validation), any other [`sim::SimError`], a
+/// panic, or going over `timeout`.
 ///
 /// The limit is checked when the simulator reports progress (every 100 control ticks), so a run
 /// stops at most that long after its limit.
 #[must_use]
 pub fn run_one(scenario: &Scenario, timeout: Option<Duration>) -> Ended {
-    let text = ron::to_string(scenario).unwrap_or_default();
-    let errors: Vec<String> = validate(scenario, &text, "setting")
-        .into_iter()
-        .filter(|d| d.severity == Severity::Error)
-        .map(|d| d.message)
-        .collect();
-    if !errors.is_empty() {
-        return (
-            RunStatus::Error,
-            format!("invalid scenario: {}", errors.join("; ")),
-            None,
-        );
-    }
     let start = Instant::now();
     let outcome = catch_unwind(AssertUnwindSafe(|| {
         sim::run(scenario, |_| {
