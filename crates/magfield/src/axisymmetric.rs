@@ -245,6 +245,11 @@ impl Filament {
         let k = 0.25 * MU0 * self.turns * self.radius * self.radius;
         let d = r.hypot(z);
         let u = 1.0 / d;
+        if u == 0.0 {
+            // An infinite r (a caller's unguarded sqrt of an overflowed square) would make
+            // rho NaN; the field there is zero.
+            return AxialParts::default();
+        }
         let (rho, zeta) = (r * u, z * u);
         let u3 = u * u * u;
         let (u4, u5) = (u3 * u, u3 * u * u);
