@@ -71,7 +71,7 @@ impl AxialParts {
 /// result is of order (R / d)^3, so it loses digits like 5e-16 d / R (6e-10 relative at 1e6
 /// radii, 6e-4 at 1e12, every digit at 1e16; from about 1e154 m its squares overflow and it gave
 /// NaN). The dipole is off by the octupole's 1.5 (R / d)^2 instead. The two errors meet near
-/// 1.4e5 radii, at about 7e-11 relative: 21 m from a microcoil, 1.5 km from a 4-coil coil, so no
+/// 1.4e5 radii, at about 7e-11 relative: 21 m from a microcoil, 1.4 km from a 4-coil coil, so no
 /// field a scenario evaluates changes.
 pub(crate) const FAR_DIPOLE_RADII: f64 = 1.4e5;
 
