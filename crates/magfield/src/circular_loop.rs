@@ -72,9 +72,12 @@ impl CircularLoop {
                 what: "loop radius or turns".into(),
             });
         }
-        if radius_m <= 0.0 {
+        if radius_m <= 0.0 || radius_m > crate::MAX_COIL_RADIUS_M {
             return Err(FieldError::InvalidGeometry {
-                what: format!("loop radius {radius_m} m is not positive"),
+                what: format!(
+                    "loop radius {radius_m:?} m is not in (0, {:e}] m",
+                    crate::MAX_COIL_RADIUS_M
+                ),
             });
         }
         let filament = Filament::new(radius_m, turns);

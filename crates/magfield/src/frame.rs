@@ -24,6 +24,15 @@ impl CoilFrame {
                 what: "coil centre or axis".into(),
             });
         }
+        // A tiny or huge axis is a direction all the same: scaled to its largest entry first its
+        // squares neither underflow nor overflow (1e-300 and 1e300 were "zero length"). A usual
+        // one keeps the plain division, bit for bit.
+        let len = axis_world.length();
+        let axis_world = if len.is_normal() && (1e-150..1e150).contains(&len) {
+            axis_world
+        } else {
+            axis_world / axis_world.abs().max_element()
+        };
         let len = axis_world.length();
         if len <= 0.0 || !len.is_finite() {
             return Err(FieldError::InvalidGeometry {

@@ -115,9 +115,12 @@ impl PlanarSpiral {
                     what: "spiral radius".into(),
                 });
             }
-            if r <= 0.0 {
+            if r <= 0.0 || r > crate::MAX_COIL_RADIUS_M {
                 return Err(FieldError::InvalidGeometry {
-                    what: format!("spiral radius {r} m is not positive"),
+                    what: format!(
+                        "spiral radius {r:?} m is not in (0, {:e}] m",
+                        crate::MAX_COIL_RADIUS_M
+                    ),
                 });
             }
         }

@@ -81,6 +81,15 @@ pub enum FieldToolError {
         /// The field model's error.
         source: magnav_core::FieldError,
     },
+    /// The field at the row's point, times its current, is beyond f64 (turns and current of
+    /// 1e300 each): written, it would be `inf`.
+    #[error("row {row} (line {line}): the field times the current overflows (not finite)")]
+    Overflow {
+        /// Data row, from 1.
+        row: u64,
+        /// Line in the file.
+        line: u64,
+    },
     /// The input has a header and no rows.
     #[error("the input has no data rows")]
     Empty,
@@ -152,6 +161,9 @@ pub fn run(input: impl Read, mut output: impl Write) -> Result<usize, FieldToolE
             .field_per_ampere(Vec3::new(px, py, pz))
             .map_err(field_err)?
             .scaled(current);
+        if !(sample.b.is_finite() && sample.grad.is_finite()) {
+            return Err(FieldToolError::Overflow { row, line });
+        }
         let mut out: Vec<String> = record.iter().map(str::to_owned).collect();
         out.extend(sample.b.to_array().iter().map(|x| shortest(*x)));
         for i in 0..3 {

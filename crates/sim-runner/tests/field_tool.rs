@@ -153,3 +153,43 @@ fn partial_axis_is_rejected() {
         FieldToolError::PartialAxis { .. }
     ));
 }
+
+/// Inputs past f64's range: 1e300 turns at 1e300 A wrote `inf` as a field; a point 1e300 m away
+/// wrote NaN; an axis of 1e-300 or 1e300 was "zero length"; a loop of 1e300 m called every point
+/// "on the wire". Now: an error, zeros, the axis's direction, and an error.
+#[test]
+fn regression_inputs_past_f64s_range_are_errors_or_exact() {
+    let h = "loop_radius_m,loop_center_x_m,loop_center_y_m,loop_center_z_m,turns,current_a,px,py,pz,axis_x,axis_y,axis_z";
+    let one = |row: &str| run(&format!("{h}\n{row}\n"));
+    let err = one("0.001,0,0,0,1e300,1e300,0,0,0.1,0,0,1").unwrap_err();
+    assert!(
+        matches!(err, FieldToolError::Overflow { row: 1, .. }),
+        "{err}"
+    );
+    let far = one("0.001,0,0,0,1,1,1e300,0,0,0,0,1").unwrap();
+    let values: Vec<f64> = far
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .skip(12)
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert!(values.iter().all(|v| *v == 0.0), "{far}");
+    let unit = one("0.001,0,0,0,1,1,0.0003,0.0002,0.0004,0,0,1").unwrap();
+    for axis in ["0,0,1e-300", "0,0,1e300"] {
+        let scaled = one(&format!("0.001,0,0,0,1,1,0.0003,0.0002,0.0004,{axis}")).unwrap();
+        let tail = |s: &str| {
+            s.lines()
+                .nth(1)
+                .unwrap()
+                .split(',')
+                .skip(12)
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        assert_eq!(tail(&scaled), tail(&unit), "axis {axis}");
+    }
+    let err = one("1e300,0,0,0,1,1,0,0,0.1,0,0,1").unwrap_err();
+    assert!(err.to_string().contains("loop radius"), "{err}");
+}
