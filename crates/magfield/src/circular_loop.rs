@@ -7,6 +7,11 @@ use crate::axisymmetric::Filament;
 use crate::frame::CoilFrame;
 use crate::multipole::Multipole;
 
+/// Largest radius of a loop or a spiral's turn, m (1000 km). The on-wire test squares distances
+/// in radii, which overflow from about 1e154 m: a loop of radius 1e300 m called every point "on
+/// the wire".
+pub const MAX_COIL_RADIUS_M: f64 = 1e6;
+
 /// A circular loop of `turns` co-located turns: radius R, centre and unit axis in the world.
 ///
 /// A positive current flows counter-clockwise seen from the tip of the axis (right-hand rule),

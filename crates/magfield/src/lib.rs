@@ -44,12 +44,7 @@ mod spiral;
 mod test_rng;
 
 pub use axisymmetric::ON_WIRE_RELATIVE_DISTANCE;
-
-/// Largest radius of a loop or a spiral's turn, m (1000 km). The on-wire test squares distances
-/// in radii, which overflow from about 1e154 m: a loop of radius 1e300 m called every point "on
-/// the wire".
-pub const MAX_COIL_RADIUS_M: f64 = 1e6;
-pub use circular_loop::{CircularLoop, LoopSpec};
+pub use circular_loop::{CircularLoop, LoopSpec, MAX_COIL_RADIUS_M};
 pub use coil_set::{Coil, CoilSet};
 pub use column_table::{COLUMN_TABLE_SAFETY, ColumnTableReport, REFERENCE_TOLERANCE};
 pub use frame::CoilFrame;
