@@ -31,9 +31,7 @@ pub fn dipole_field(moment_world: Vec3, r_from_dipole: Vec3) -> Result<FieldSamp
     if r2 == f64::INFINITY {
         // Past 1e154 m the squares overflow (the form below gave NaN): the same formulas in
         // the unit direction n and u = 1 / r, where the field underflows instead.
-        let scale = r_from_dipole.abs().max_element();
-        let n = (r_from_dipole / scale).normalize();
-        let u = 1.0 / (scale * (r_from_dipole / scale).length());
+        let (n, u) = far_direction(r_from_dipole);
         let mn = m.dot(n);
         let u3 = u * u * u;
         let b = k * u3 * (3.0 * mn * n - m);
@@ -56,6 +54,14 @@ pub fn dipole_field(moment_world: Vec3, r_from_dipole: Vec3) -> Result<FieldSamp
         return Err(at_the_dipole());
     }
     Ok(FieldSample { b, grad })
+}
+
+/// The unit direction of an offset whose squared length overflows, and 1 / its length: scaled
+/// to its largest entry first, so that neither overflows (0 where the length itself does).
+fn far_direction(r: Vec3) -> (Vec3, f64) {
+    let scale = r.abs().max_element();
+    let unit = r / scale;
+    (unit.normalize(), 1.0 / (scale * unit.length()))
 }
 
 /// Force (N) on dipole `m_target` at offset `r_source_to_target` from dipole `m_source` (A m^2).
@@ -102,11 +108,7 @@ pub(crate) fn point_model(coil_moment: Vec3, mu_world: Vec3, r: Vec3) -> (Vec3, 
     if r2 == f64::INFINITY {
         // Past 1e154 m the squares overflow and `a b inv_r2` became `inf * 0`: the same
         // formulas in the unit direction, scaled by u = 1 / r, where they underflow instead.
-        let scale = r.abs().max_element();
-        let (n, u) = (
-            (r / scale).normalize(),
-            1.0 / (scale * (r / scale).length()),
-        );
+        let (n, u) = far_direction(r);
         let k_u3 = MU0_4PI * u * u * u;
         let (a, b) = (m.dot(n), mu.dot(n));
         let field = k_u3 * (3.0 * a * n - m);
