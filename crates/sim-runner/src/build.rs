@@ -233,7 +233,7 @@ pub const ACTUATION_TOLERANCE: f64 = 1e-4;
 /// nearest coil's in any case, more than a hundred times this. Three times looser than the
 /// world's [`ACTUATION_TOLERANCE`], a 32 x 32 array's force rows are cut off nearer and keep
 /// 40 % fewer coils after pruning: the 100-robot run's control side takes about three quarters
-/// of its time at the median (docs/runner.md, "Session 23"). The world's wrenches stay at
+/// of its time at the median (docs/speed-log.md, "Session 23"). The world's wrenches stay at
 /// [`ACTUATION_TOLERANCE`]: the physics is not made coarser.
 pub const CONTROL_TOLERANCE: f64 = 3e-4;
 
