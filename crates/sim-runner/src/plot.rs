@@ -6,6 +6,7 @@ use std::path::Path;
 use anyhow::{Result, anyhow};
 use plotters::prelude::*;
 
+use crate::numfmt::tick_label;
 use crate::sim::RunOutput;
 use crate::thinning::{envelope, thin_path};
 
@@ -83,6 +84,8 @@ pub(crate) fn workspace_chart<'a>(
         .configure_mesh()
         .x_desc("x (um)")
         .y_desc("y (um)")
+        .x_label_formatter(&|v| tick_label(*v, x1 - x0))
+        .y_label_formatter(&|v| tick_label(*v, y1 - y0))
         .disable_mesh()
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
@@ -260,6 +263,8 @@ fn draw_currents(run: &RunOutput, path: &Path) -> Result<()> {
         .configure_mesh()
         .x_desc("t (s)")
         .y_desc("I (A)")
+        .x_label_formatter(&|v| tick_label(*v, t_end))
+        .y_label_formatter(&|v| tick_label(*v, 2.1 * imax))
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
     for l in drawn {

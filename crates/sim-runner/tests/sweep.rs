@@ -460,6 +460,47 @@ fn the_settings_are_the_cartesian_product() {
     assert_eq!(SeedRange::runs(3).iter().collect::<Vec<_>>(), vec![0, 1, 2]);
 }
 
+/// Every text of an SVG file plotters wrote (each `<text ...>` element's content).
+fn svg_texts(svg: &str) -> Vec<String> {
+    svg.split("<text")
+        .skip(1)
+        .filter_map(|t| {
+            let body = &t[t.find('>')? + 1..];
+            Some(body[..body.find("</text>")?].trim().to_owned())
+        })
+        .collect()
+}
+
+#[test]
+fn regression_tracking_error_plots_read_micrometres_on_distinct_ticks() {
+    // The y axis was in metres with plotters' labels: every tick of a 37-43 um axis read 0.00004.
+    let dir = scratch("plot-units");
+    let file = fixture(&dir, TINY);
+    let s = spec(&file, &dir.join("out"), &["tracker.noise_um=0,40"], "0..2");
+    run_sweep(&s, false).unwrap();
+    for metric in ["rms_tracking_error_m", "max_tracking_error_m"] {
+        let svg = std::fs::read_to_string(dir.join(format!("out/plots/{metric}.svg"))).unwrap();
+        let texts = svg_texts(&svg);
+        assert!(
+            texts.iter().any(|t| t.ends_with("tracking error (um)")),
+            "{metric}: {texts:?}"
+        );
+        // The y ticks: the numbers other than the settings' indices on the x axis.
+        let ticks: Vec<f64> = texts
+            .iter()
+            .filter(|t| !["0", "1"].contains(&t.as_str()))
+            .filter_map(|t| t.parse().ok())
+            .collect();
+        assert!(ticks.len() >= 3, "{metric}: {texts:?}");
+        let mut distinct = ticks.clone();
+        distinct.sort_by(f64::total_cmp);
+        distinct.dedup();
+        assert_eq!(distinct.len(), ticks.len(), "{metric}: {texts:?}");
+        // In micrometres: a tracking error of tens of um, not a few times 1e-5.
+        assert!(ticks.iter().any(|v| v.abs() >= 1.0), "{metric}: {texts:?}");
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 

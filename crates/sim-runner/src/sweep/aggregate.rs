@@ -51,6 +51,19 @@ impl Metric {
         }
     }
 
+    /// A figure's axis for it: what it reads, and the factor from the metric's SI value to the
+    /// unit the axis is in (lengths in micrometres, where people read them).
+    #[must_use]
+    pub fn axis(self) -> (&'static str, f64) {
+        match self {
+            Metric::TimeToGoal => ("time to goal (s)", 1.0),
+            Metric::RmsTrackingError => ("RMS tracking error (um)", 1e6),
+            Metric::MaxTrackingError => ("largest tracking error (um)", 1e6),
+            Metric::Energy => ("coil energy (J)", 1.0),
+            Metric::SaturatedFraction => ("fraction of ticks saturated", 1.0),
+        }
+    }
+
     /// The run's value; `None` where it is undefined or not finite.
     #[must_use]
     pub fn of(self, o: &Outcome) -> Option<f64> {

@@ -9,6 +9,7 @@ use plotters::prelude::*;
 use super::SweepError;
 use super::aggregate::{Metric, SettingSummary};
 use super::record::write_atomic;
+use crate::numfmt::tick_label;
 
 const POINT: RGBColor = RGBColor(31, 119, 180);
 const MEDIAN: RGBColor = RGBColor(214, 39, 40);
@@ -59,9 +60,10 @@ fn jitter(i: usize) -> f64 {
 }
 
 fn strip_plot(settings: &[SettingSummary], k: usize, metric: Metric) -> Result<String, String> {
+    let (axis, unit) = metric.axis();
     let values = settings
         .iter()
-        .flat_map(|s| s.metrics[k].values.iter().copied());
+        .flat_map(|s| s.metrics[k].values.iter().map(|v| v * unit));
     let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
         (a.min(v), b.max(v))
     });
@@ -76,10 +78,7 @@ fn strip_plot(settings: &[SettingSummary], k: usize, metric: Metric) -> Result<S
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let mut chart = ChartBuilder::on(&root)
             .caption(
-                format!(
-                    "{} per setting (points: runs; red: median; orange: p95)",
-                    metric.name()
-                ),
+                format!("{}: runs, median (red), p95 (orange)", metric.name()),
                 ("sans-serif", 16),
             )
             .margin(10)
@@ -92,26 +91,24 @@ fn strip_plot(settings: &[SettingSummary], k: usize, metric: Metric) -> Result<S
             .disable_x_mesh()
             .x_labels(settings.len() + 1)
             .x_label_formatter(&|x| format!("{}", x.round()))
+            .y_label_formatter(&|v| tick_label(*v, hi - lo + 2.0 * pad))
             .x_desc("setting")
-            .y_desc(metric.name())
+            .y_desc(axis)
             .draw()
             .map_err(|e| e.to_string())?;
         for (x, s) in settings.iter().enumerate() {
             let m = &s.metrics[k];
             let x = x as f64;
             chart
-                .draw_series(
-                    m.values
-                        .iter()
-                        .enumerate()
-                        .map(|(i, v)| Circle::new((x + jitter(i), *v), 3, POINT.mix(0.6).filled())),
-                )
+                .draw_series(m.values.iter().enumerate().map(|(i, v)| {
+                    Circle::new((x + jitter(i), v * unit), 3, POINT.mix(0.6).filled())
+                }))
                 .map_err(|e| e.to_string())?;
             for (stat, color) in [(1, MEDIAN), (2, P95)] {
                 if let Some(e) = m.estimates[stat] {
                     chart
                         .draw_series(std::iter::once(PathElement::new(
-                            vec![(x - 0.35, e.value), (x + 0.35, e.value)],
+                            vec![(x - 0.35, e.value * unit), (x + 0.35, e.value * unit)],
                             color.stroke_width(2),
                         )))
                         .map_err(|e| e.to_string())?;
@@ -143,6 +140,7 @@ fn success_plot(settings: &[SettingSummary]) -> Result<String, String> {
             .disable_x_mesh()
             .x_labels(settings.len() + 1)
             .x_label_formatter(&|x| format!("{}", x.round()))
+            .y_label_formatter(&|v| tick_label(*v, 1.04))
             .x_desc("setting")
             .y_desc("success rate")
             .draw()
