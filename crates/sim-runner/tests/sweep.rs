@@ -2,6 +2,8 @@
 //! overrides.
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use proptest::prelude::*;
@@ -460,17 +462,6 @@ fn the_settings_are_the_cartesian_product() {
     assert_eq!(SeedRange::runs(3).iter().collect::<Vec<_>>(), vec![0, 1, 2]);
 }
 
-/// Every text of an SVG file plotters wrote (each `<text ...>` element's content).
-fn svg_texts(svg: &str) -> Vec<String> {
-    svg.split("<text")
-        .skip(1)
-        .filter_map(|t| {
-            let body = &t[t.find('>')? + 1..];
-            Some(body[..body.find("</text>")?].trim().to_owned())
-        })
-        .collect()
-}
-
 #[test]
 fn regression_tracking_error_plots_read_micrometres_on_distinct_ticks() {
     // The y axis was in metres with plotters' labels: every tick of a 37-43 um axis read 0.00004.
@@ -480,7 +471,7 @@ fn regression_tracking_error_plots_read_micrometres_on_distinct_ticks() {
     run_sweep(&s, false).unwrap();
     for metric in ["rms_tracking_error_m", "max_tracking_error_m"] {
         let svg = std::fs::read_to_string(dir.join(format!("out/plots/{metric}.svg"))).unwrap();
-        let texts = svg_texts(&svg);
+        let texts = common::svg_texts(&svg);
         assert!(
             texts.iter().any(|t| t.ends_with("tracking error (um)")),
             "{metric}: {texts:?}"

@@ -4,27 +4,18 @@
 
 mod common;
 
-/// Every text of an SVG file plotters wrote (each `<text ...>` element's content).
-fn texts(svg: &str) -> Vec<String> {
-    svg.split("<text")
-        .skip(1)
-        .filter_map(|t| {
-            let body = &t[t.find('>')? + 1..];
-            Some(body[..body.find("</text>")?].trim().to_owned())
-        })
-        .collect()
-}
-
 #[test]
 fn regression_axis_labels_read_minus_zero_and_trailing_zeros() {
-    let mut scenario = common::shipped("fig8_three_robots_64coil.ron");
+    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenarios/fig8_three_robots_64coil.ron");
+    let mut scenario = sim_runner::scenario::Scenario::load(&path).unwrap().0;
     scenario.duration_s = 1.0;
     let run = sim_runner::sim::run(&scenario, |_| {}).unwrap();
     let dir = std::env::temp_dir().join(format!("magnav-labels-{}", std::process::id()));
     sim_runner::outputs::write_all(&run, &scenario, &dir).unwrap();
     for figure in ["paths.svg", "currents.svg"] {
         let svg = std::fs::read_to_string(dir.join(figure)).unwrap();
-        let numbers: Vec<String> = texts(&svg)
+        let numbers: Vec<String> = common::svg_texts(&svg)
             .into_iter()
             .filter(|t| t.parse::<f64>().is_ok())
             .collect();
