@@ -11,7 +11,7 @@ use magnav_tests::closest_robots;
 fn fig9_formation_pushes_the_object_to_its_goal_for_two_seeds() {
     let base = common::shipped("fig9_formation_push.ron");
     let spec = base.object.clone().unwrap();
-    // Two seeds, one per core (each is a push of ~7000 ticks, a few minutes on this machine).
+    // Two seeds, one per core (each is a push of ~7000 ticks, half a minute on this machine).
     // Seeds 1-12 all succeed (docs/runner.md, "Session 7"). Seeds 1, 4, 5 and 7 failed at coil
     // column crossings once the world's substeps were fixed and before the allocation's
     // stiffness penalty; seed 6 threw a robot off the array's edge before both.

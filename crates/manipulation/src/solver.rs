@@ -373,13 +373,17 @@ impl QuasiStaticSolver {
             return (0, true);
         }
         let tol = self.config.residual_tolerance_m / h;
+        // Each body's velocity as of its present contact force: a row that leaves its forces
+        // alone (a speculative contact that stays open) leaves its bodies' velocities too, and
+        // the next row of that body need not solve its friction response again.
+        let mut velocity: Vec<Option<(Vec2, f64)>> = vec![None; dyns.len()];
         for sweep in 1..=self.config.max_iterations {
             let mut worst: f64 = 0.0;
             for r in rows.iter_mut() {
-                let (va, wa) = dyns[r.a].velocity();
+                let (va, wa) = *velocity[r.a].get_or_insert_with(|| dyns[r.a].velocity());
                 let mut rate = -(r.n.dot(va) + r.ra_x_n * wa);
                 if let Some(j) = r.b {
-                    let (vb, wb) = dyns[j].velocity();
+                    let (vb, wb) = *velocity[j].get_or_insert_with(|| dyns[j].velocity());
                     rate += r.n.dot(vb) + r.rb_x_n * wb;
                 }
                 // Gap after the substep, as a rate: must be >= 0, complementary to lambda.
@@ -396,9 +400,11 @@ impl QuasiStaticSolver {
                     r.lambda = new;
                     dyns[r.a].contact_force -= r.n * dl;
                     dyns[r.a].contact_torque -= r.ra_x_n * dl;
+                    velocity[r.a] = None;
                     if let Some(j) = r.b {
                         dyns[j].contact_force += r.n * dl;
                         dyns[j].contact_torque += r.rb_x_n * dl;
+                        velocity[j] = None;
                     }
                 }
             }
