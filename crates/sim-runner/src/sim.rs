@@ -398,7 +398,10 @@ pub fn allocate_joint(
     // Robots competing for the same coils can make the joint problem infeasible although each
     // is servable alone. A least-squares answer then bends every robot's force (tens of uN of
     // residual on a 16-robot swarm); scaling every demand by one factor keeps their directions.
-    let scaled = current_opt::DirectionPreserving::new().allocate(request)?;
+    let scaled = current_opt::DirectionPreserving::new()
+        .with_tolerance(JOINT_SCALE_TOLERANCE)
+        .unwrap_or_default()
+        .allocate(request)?;
     if let AllocationOutcome::Scaled { alpha } = scaled.outcome
         && alpha > 0.0
     {
@@ -581,6 +584,14 @@ fn allocate_dropping(
         Ok((joint, Vec::new()))
     }
 }
+
+/// Relative tolerance of the common scale [`allocate_joint`] gives competing robots: a robot
+/// slowed by 0.1 % more than it had to be is slowed by nothing its controller notices, and the
+/// push runner's saturation margin takes 0.8 of the scale anyway. At 1e-9 the search was
+/// clarabel's LP and a bisection: 18 ms on each of fig9's scaled ticks, whose control side then
+/// ran over its 10 ms period (at 1e-3 the exact kernel alone brackets the scale; docs/runner.md,
+/// "Session 31").
+pub const JOINT_SCALE_TOLERANCE: f64 = 1e-3;
 
 /// Relative tolerance of the scale [`scaled_to_capacity`] finds for a robot alone.
 const CAPACITY_SCALE_TOLERANCE: f64 = 1e-2;
@@ -2218,6 +2229,79 @@ mod tests {
             })
             .collect();
         (robots, limits)
+    }
+
+    /// Robots competing for the coils get one common scale no more than
+    /// [`JOINT_SCALE_TOLERANCE`] below the largest reachable one (clarabel's LP), with every
+    /// robot's force at that scale of its demand and every current in its box.
+    #[test]
+    fn the_joint_scale_is_within_its_tolerance_of_the_largest() {
+        use rand::RngExt;
+        let mut scaled = 0;
+        for seed in 0..32 {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let n = 12;
+            let limits = vec![CoilLimits::new(1.0, 2.0); n];
+            let robots: Vec<RobotDemand> = (0..3)
+                .map(|_| {
+                    let kinds = vec![RowKind::ForceX, RowKind::ForceY];
+                    let mut act = Actuation::zeros(kinds.clone(), n);
+                    for r in 0..2 {
+                        for l in 0..n {
+                            act.row_mut(r)[l] = rng.random_range(-1e-6..1e-6);
+                        }
+                    }
+                    RobotDemand {
+                        targets: kinds
+                            .into_iter()
+                            .map(|k| (k, rng.random_range(-3e-6..3e-6)))
+                            .collect(),
+                        actuation: act,
+                    }
+                })
+                .collect();
+            let request = AllocationRequest {
+                robots: &robots,
+                limits: &limits,
+                previous_a: &vec![0.0; n],
+                dt_s: 0.01,
+            };
+            let problem = current_opt::StackedProblem::from_request(&request).unwrap();
+            let largest =
+                current_opt::max_scale_clarabel(&problem, current_opt::OracleAccuracy::Tight)
+                    .unwrap()
+                    .extra[0];
+            let (a, dropped) = allocate_joint(&mut current_opt::MinPower::new(), &request).unwrap();
+            if !dropped.is_empty() {
+                // A robot the coils cannot serve alone was scaled to its own capacity first.
+                continue;
+            }
+            let AllocationOutcome::Scaled { alpha } = a.outcome else {
+                // Servable after all: exact, and clarabel agrees.
+                assert_eq!(a.outcome, AllocationOutcome::Exact, "seed {seed}");
+                assert!(largest >= 1.0 - 1e-6, "seed {seed}: {largest}");
+                continue;
+            };
+            scaled += 1;
+            assert!(
+                alpha <= largest + 1e-6 && alpha >= largest * (1.0 - JOINT_SCALE_TOLERANCE) - 1e-6,
+                "seed {seed}: {alpha} vs the largest {largest}"
+            );
+            assert!(problem.within_bounds(&a.currents_a), "seed {seed}");
+            for d in &robots {
+                let f = d.actuation.apply(&a.currents_a);
+                for (fr, (_, t)) in f.iter().zip(&d.targets) {
+                    assert!(
+                        (fr - alpha * t).abs() <= 1e-9 * t.abs().max(1e-6),
+                        "seed {seed}"
+                    );
+                }
+            }
+        }
+        assert!(
+            scaled >= 8,
+            "only {scaled} of 32 requests were scaled jointly"
+        );
     }
 
     /// A crowded swarm keeps every robot's direction at its own scale, in the box, and moves
