@@ -2231,6 +2231,16 @@ mod tests {
         (robots, limits)
     }
 
+    /// The stacked problem of `request` and the largest common scale of its demands that the
+    /// coils can make (clarabel's LP, the oracle).
+    fn largest_common_scale(request: &AllocationRequest<'_>) -> (current_opt::StackedProblem, f64) {
+        let problem = current_opt::StackedProblem::from_request(request).unwrap();
+        let largest = current_opt::max_scale_clarabel(&problem, current_opt::OracleAccuracy::Tight)
+            .unwrap()
+            .extra[0];
+        (problem, largest)
+    }
+
     /// Robots competing for the coils get one common scale no more than
     /// [`JOINT_SCALE_TOLERANCE`] below the largest reachable one (clarabel's LP), with every
     /// robot's force at that scale of its demand and every current in its box.
@@ -2266,11 +2276,7 @@ mod tests {
                 previous_a: &vec![0.0; n],
                 dt_s: 0.01,
             };
-            let problem = current_opt::StackedProblem::from_request(&request).unwrap();
-            let largest =
-                current_opt::max_scale_clarabel(&problem, current_opt::OracleAccuracy::Tight)
-                    .unwrap()
-                    .extra[0];
+            let (problem, largest) = largest_common_scale(&request);
             let (a, dropped) = allocate_joint(&mut current_opt::MinPower::new(), &request).unwrap();
             if !dropped.is_empty() {
                 // A robot the coils cannot serve alone was scaled to its own capacity first.
@@ -2319,11 +2325,7 @@ mod tests {
                 previous_a: &previous,
                 dt_s: 0.01,
             };
-            let problem = current_opt::StackedProblem::from_request(&request).unwrap();
-            let largest =
-                current_opt::max_scale_clarabel(&problem, current_opt::OracleAccuracy::Tight)
-                    .unwrap()
-                    .extra[0];
+            let (problem, largest) = largest_common_scale(&request);
             assert!(largest < 1.0, "seed {seed}: the swarm must be crowded");
             let mut swarm = swarm_allocator();
             let (a, dropped) =
