@@ -2201,6 +2201,18 @@ mod tests {
         assert!(a.currents_a.iter().all(|i| i.abs() <= 1.0 + 1e-12));
     }
 
+    /// In-plane force rows over `n` coils, each entry uniform in +-1 uN/A.
+    fn random_force_rows(rng: &mut ChaCha8Rng, n: usize) -> Actuation {
+        use rand::RngExt;
+        let mut act = Actuation::zeros(vec![RowKind::ForceX, RowKind::ForceY], n);
+        for r in 0..2 {
+            for l in 0..n {
+                act.row_mut(r)[l] = rng.random_range(-1e-6..1e-6);
+            }
+        }
+        act
+    }
+
     /// 16 robots (32 rows) sharing 48 coils, each row a random mix of every coil, asking
     /// `ask` times what the currents `x0` in the box make: the swarm request of `allocate_swarm`.
     fn swarm_request(seed: u64, ask: f64) -> (Vec<RobotDemand>, Vec<CoilLimits>) {
@@ -2211,13 +2223,8 @@ mod tests {
         let x0: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
         let robots = (0..16)
             .map(|_| {
-                let kinds = vec![RowKind::ForceX, RowKind::ForceY];
-                let mut act = Actuation::zeros(kinds.clone(), n);
-                for r in 0..2 {
-                    for l in 0..n {
-                        act.row_mut(r)[l] = rng.random_range(-1e-6..1e-6);
-                    }
-                }
+                let act = random_force_rows(&mut rng, n);
+                let kinds = act.kinds().to_vec();
                 let f = act.apply(&x0);
                 RobotDemand {
                     targets: kinds
@@ -2254,13 +2261,8 @@ mod tests {
             let limits = vec![CoilLimits::new(1.0, 2.0); n];
             let robots: Vec<RobotDemand> = (0..3)
                 .map(|_| {
-                    let kinds = vec![RowKind::ForceX, RowKind::ForceY];
-                    let mut act = Actuation::zeros(kinds.clone(), n);
-                    for r in 0..2 {
-                        for l in 0..n {
-                            act.row_mut(r)[l] = rng.random_range(-1e-6..1e-6);
-                        }
-                    }
+                    let act = random_force_rows(&mut rng, n);
+                    let kinds = act.kinds().to_vec();
                     RobotDemand {
                         targets: kinds
                             .into_iter()
