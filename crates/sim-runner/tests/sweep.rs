@@ -467,7 +467,7 @@ fn regression_tracking_error_plots_read_micrometres_on_distinct_ticks() {
     // The y axis was in metres with plotters' labels: every tick of a 37-43 um axis read 0.00004.
     let dir = scratch("plot-units");
     let file = fixture(&dir, TINY);
-    let s = spec(&file, &dir.join("out"), &["tracker.noise_um=0,40"], "0..2");
+    let s = spec(&file, &dir.join("out"), &[], "0..3");
     run_sweep(&s, false).unwrap();
     for metric in ["rms_tracking_error_m", "max_tracking_error_m"] {
         let svg = std::fs::read_to_string(dir.join(format!("out/plots/{metric}.svg"))).unwrap();
@@ -476,12 +476,9 @@ fn regression_tracking_error_plots_read_micrometres_on_distinct_ticks() {
             texts.iter().any(|t| t.ends_with("tracking error (um)")),
             "{metric}: {texts:?}"
         );
-        // The y ticks: the numbers other than the settings' indices on the x axis.
-        let ticks: Vec<f64> = texts
-            .iter()
-            .filter(|t| !["0", "1"].contains(&t.as_str()))
-            .filter_map(|t| t.parse().ok())
-            .collect();
+        // The y ticks: the one setting's column reads `base`.
+        assert!(texts.iter().any(|t| t == "base"), "{metric}: {texts:?}");
+        let ticks: Vec<f64> = texts.iter().filter_map(|t| t.parse().ok()).collect();
         assert!(ticks.len() >= 3, "{metric}: {texts:?}");
         let mut distinct = ticks.clone();
         distinct.sort_by(f64::total_cmp);
@@ -489,6 +486,25 @@ fn regression_tracking_error_plots_read_micrometres_on_distinct_ticks() {
         assert_eq!(distinct.len(), ticks.len(), "{metric}: {texts:?}");
         // In micrometres: a tracking error of tens of um, not a few times 1e-5.
         assert!(ticks.iter().any(|v| v.abs() >= 1.0), "{metric}: {texts:?}");
+    }
+}
+
+#[test]
+fn regression_sweep_plots_name_each_setting_by_its_values() {
+    // The x axis read `setting` under ticks 0, 1, ...: which was which only the table said.
+    let dir = scratch("plot-settings");
+    let file = fixture(&dir, TINY);
+    let s = spec(&file, &dir.join("out"), &["tracker.noise_um=0,40"], "0..2");
+    run_sweep(&s, false).unwrap();
+    for plot in ["success_rate", "energy_j", "rms_tracking_error_m"] {
+        let svg = std::fs::read_to_string(dir.join(format!("out/plots/{plot}.svg"))).unwrap();
+        let texts = common::svg_texts(&svg);
+        assert!(
+            texts.iter().any(|t| t == "tracker.noise_um"),
+            "{plot}: {texts:?}"
+        );
+        assert!(texts.iter().any(|t| t == "40"), "{plot}: {texts:?}");
+        assert!(!texts.iter().any(|t| t == "setting"), "{plot}: {texts:?}");
     }
 }
 

@@ -327,7 +327,7 @@ fn summarise(
     let path = out_dir.join("paired.csv");
     tables::write_paired_csv(&path, &paired)?;
     files.push(path);
-    files.extend(plots::write_plots(out_dir, &settings)?);
+    files.extend(plots::write_plots(out_dir, &plan.paths, &settings)?);
     Ok(SweepReport {
         plan,
         shard,

@@ -16,16 +16,22 @@ const MEDIAN: RGBColor = RGBColor(214, 39, 40);
 const P95: RGBColor = RGBColor(255, 127, 14);
 
 /// Writes `plots/<metric>.svg` for each metric with data and `plots/success_rate.svg`; returns
-/// the files written.
+/// the files written. Each setting's column is labelled with its values of the override
+/// `paths` (the x axis names the paths), or `base`.
 ///
 /// # Errors
 /// When drawing or writing fails.
-pub fn write_plots(dir: &Path, settings: &[SettingSummary]) -> Result<Vec<PathBuf>, SweepError> {
+pub fn write_plots(
+    dir: &Path,
+    paths: &[String],
+    settings: &[SettingSummary],
+) -> Result<Vec<PathBuf>, SweepError> {
+    let axis = SettingAxis { paths, settings };
     let plots = dir.join("plots");
     std::fs::create_dir_all(&plots).map_err(SweepError::io(&plots))?;
     let mut written = Vec::new();
     let path = plots.join("success_rate.svg");
-    let svg = success_plot(settings).map_err(|reason| SweepError::Output {
+    let svg = success_plot(&axis).map_err(|reason| SweepError::Output {
         path: path.clone(),
         reason,
     })?;
@@ -36,7 +42,7 @@ pub fn write_plots(dir: &Path, settings: &[SettingSummary]) -> Result<Vec<PathBu
             continue;
         }
         let path = plots.join(format!("{}.svg", metric.name()));
-        let svg = strip_plot(settings, k, *metric).map_err(|reason| SweepError::Output {
+        let svg = strip_plot(&axis, k, *metric).map_err(|reason| SweepError::Output {
             path: path.clone(),
             reason,
         })?;
@@ -44,6 +50,37 @@ pub fn write_plots(dir: &Path, settings: &[SettingSummary]) -> Result<Vec<PathBu
         written.push(path);
     }
     Ok(written)
+}
+
+/// The x axis of a sweep's plots: one column per setting.
+struct SettingAxis<'a> {
+    paths: &'a [String],
+    settings: &'a [SettingSummary],
+}
+
+impl SettingAxis<'_> {
+    /// What the axis reads: the override paths, or `setting` when there are none.
+    fn description(&self) -> String {
+        if self.paths.is_empty() {
+            "setting".to_owned()
+        } else {
+            self.paths.join(", ")
+        }
+    }
+
+    /// The label of the tick at `x`: the values of the setting whose column it is, and nothing
+    /// between columns (plotters may put a tick there).
+    fn label(&self, x: f64) -> String {
+        let k = x.round();
+        if (x - k).abs() > 1e-6 || k < 0.0 {
+            return String::new();
+        }
+        match self.settings.get(k as usize) {
+            Some(s) if s.setting.values.is_empty() => "base".to_owned(),
+            Some(s) => s.setting.values.join(", "),
+            None => String::new(),
+        }
+    }
 }
 
 fn size(settings: &[SettingSummary]) -> (u32, u32) {
@@ -59,8 +96,9 @@ fn jitter(i: usize) -> f64 {
     ((i as f64 * 0.618_033_988_749_895).fract() - 0.5) * 0.5
 }
 
-fn strip_plot(settings: &[SettingSummary], k: usize, metric: Metric) -> Result<String, String> {
-    let (axis, unit) = metric.axis();
+fn strip_plot(axis: &SettingAxis<'_>, k: usize, metric: Metric) -> Result<String, String> {
+    let settings = axis.settings;
+    let (y_axis, unit) = metric.axis();
     let values = settings
         .iter()
         .flat_map(|s| s.metrics[k].values.iter().map(|v| v * unit));
@@ -90,10 +128,10 @@ fn strip_plot(settings: &[SettingSummary], k: usize, metric: Metric) -> Result<S
             .configure_mesh()
             .disable_x_mesh()
             .x_labels(settings.len() + 1)
-            .x_label_formatter(&|x| format!("{}", x.round()))
+            .x_label_formatter(&|x| axis.label(*x))
             .y_label_formatter(&|v| tick_label(*v, hi - lo + 2.0 * pad))
-            .x_desc("setting")
-            .y_desc(axis)
+            .x_desc(axis.description())
+            .y_desc(y_axis)
             .draw()
             .map_err(|e| e.to_string())?;
         for (x, s) in settings.iter().enumerate() {
@@ -120,7 +158,8 @@ fn strip_plot(settings: &[SettingSummary], k: usize, metric: Metric) -> Result<S
     Ok(svg)
 }
 
-fn success_plot(settings: &[SettingSummary]) -> Result<String, String> {
+fn success_plot(axis: &SettingAxis<'_>) -> Result<String, String> {
+    let settings = axis.settings;
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, size(settings)).into_drawing_area();
@@ -139,9 +178,9 @@ fn success_plot(settings: &[SettingSummary]) -> Result<String, String> {
             .configure_mesh()
             .disable_x_mesh()
             .x_labels(settings.len() + 1)
-            .x_label_formatter(&|x| format!("{}", x.round()))
+            .x_label_formatter(&|x| axis.label(*x))
             .y_label_formatter(&|v| tick_label(*v, 1.04))
-            .x_desc("setting")
+            .x_desc(axis.description())
             .y_desc("success rate")
             .draw()
             .map_err(|e| e.to_string())?;
