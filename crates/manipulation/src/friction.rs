@@ -62,7 +62,8 @@ pub(crate) fn respond(m: &Mobility, limit_n: f64, force: Vec2, torque: f64) -> (
             slope += q * d[k] / den;
         }
         // At or past the root to rounding (the iterates come from its left, where S >= 1).
-        if sum <= 1.0 || slope <= 0.0 {
+        // While S > 1 some g_k is nonzero, so the slope is positive.
+        if sum <= 1.0 {
             break;
         }
         // (1 - psi) / psi' with psi = S^(-1/2), psi' = S^(-3/2) sum q_k D_k / den_k.

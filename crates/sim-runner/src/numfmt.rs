@@ -14,15 +14,16 @@ pub fn shortest(v: f64) -> String {
     }
 }
 
-/// A figure's axis label for the tick at `v` on an axis `span` long: as many decimals as ticks
-/// about a tenth of the span apart need, no trailing zeros, and never `-0`.
+/// A figure's axis label for the tick at `v` on the axis `range` (the one the chart is built
+/// on): as many decimals as ticks about a tenth of its length apart need, no trailing zeros,
+/// and never `-0`.
 ///
 /// plotters' own labels read `2000.0` on a micrometre axis, `-0.0` where a tick meant to be zero
 /// lands a rounding error below it, and `0.00004` on every tick of an axis from 38 to 57 um
-/// written in metres. A span that is zero or not finite gets four decimals.
+/// written in metres. An axis of zero or not finite length gets four decimals.
 #[must_use]
-pub fn tick_label(v: f64, span: f64) -> String {
-    let step = span.abs() / 10.0;
+pub fn tick_label(v: f64, range: &std::ops::Range<f64>) -> String {
+    let step = (range.end - range.start).abs() / 10.0;
     let decimals = if step > 0.0 && step.is_finite() {
         // At most 12: f64 axes of physical quantities in readable units need far fewer.
         (-step.log10()).ceil().clamp(0.0, 12.0) as usize
@@ -49,18 +50,18 @@ mod tests {
 
     #[test]
     fn tick_labels_never_read_minus_zero() {
-        assert_eq!(tick_label(-0.0, 1.0), "0");
-        assert_eq!(tick_label(-1e-17, 2.1), "0");
-        assert_eq!(tick_label(0.0, 4000.0), "0");
-        assert_eq!(tick_label(2000.0, 4000.0), "2000");
-        assert_eq!(tick_label(-1500.0, 4000.0), "-1500");
-        assert_eq!(tick_label(-0.2, 2.1), "-0.2");
-        assert_eq!(tick_label(0.30000000000000004, 2.1), "0.3");
-        assert_eq!(tick_label(0.05, 0.5), "0.05");
+        assert_eq!(tick_label(-0.0, &(0.0..1.0)), "0");
+        assert_eq!(tick_label(-1e-17, &(-1.05..1.05)), "0");
+        assert_eq!(tick_label(0.0, &(-2000.0..2000.0)), "0");
+        assert_eq!(tick_label(2000.0, &(-2000.0..2000.0)), "2000");
+        assert_eq!(tick_label(-1500.0, &(-2000.0..2000.0)), "-1500");
+        assert_eq!(tick_label(-0.2, &(-1.05..1.05)), "-0.2");
+        assert_eq!(tick_label(0.30000000000000004, &(-1.05..1.05)), "0.3");
+        assert_eq!(tick_label(0.05, &(0.0..0.5)), "0.05");
         // Tracking errors in metres, 38-57 um: ticks 2 um apart stay apart.
-        assert_eq!(tick_label(4.2e-5, 1.9e-5), "0.000042");
-        assert_eq!(tick_label(4.4e-5, 1.9e-5), "0.000044");
-        assert_eq!(tick_label(1.5, f64::NAN), "1.5");
+        assert_eq!(tick_label(4.2e-5, &(3.8e-5..5.7e-5)), "0.000042");
+        assert_eq!(tick_label(4.4e-5, &(3.8e-5..5.7e-5)), "0.000044");
+        assert_eq!(tick_label(1.5, &(0.0..f64::NAN)), "1.5");
     }
 
     #[test]
@@ -78,7 +79,8 @@ mod tests {
             let span = mantissa * 10f64.powi(exp);
             let step = span / 10.0;
             let (a, b) = (k as f64 * step, (k + 1) as f64 * step);
-            let (la, lb) = (tick_label(a, span), tick_label(b, span));
+            let axis = 0.0..span;
+            let (la, lb) = (tick_label(a, &axis), tick_label(b, &axis));
             prop_assert_ne!(&la, &lb);
             for (v, l) in [(a, &la), (b, &lb)] {
                 let back: f64 = l.parse().map_err(|e| TestCaseError::fail(format!("{e}")))?;

@@ -84,8 +84,8 @@ pub(crate) fn workspace_chart<'a>(
         .configure_mesh()
         .x_desc("x (um)")
         .y_desc("y (um)")
-        .x_label_formatter(&|v| tick_label(*v, x1 - x0))
-        .y_label_formatter(&|v| tick_label(*v, y1 - y0))
+        .x_label_formatter(&|v| tick_label(*v, &(x0..x1)))
+        .y_label_formatter(&|v| tick_label(*v, &(y0..y1)))
         .disable_mesh()
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
@@ -252,19 +252,20 @@ fn draw_currents(run: &RunOutput, path: &Path) -> Result<()> {
     } else {
         "coil currents".to_owned()
     };
+    let (t_axis, i_axis) = (0.0..t_end, -imax * 1.05..imax * 1.05);
     let mut chart = ChartBuilder::on(&root)
         .caption(caption, ("sans-serif", 18))
         .margin(10)
         .x_label_area_size(40)
         .y_label_area_size(60)
-        .build_cartesian_2d(0.0..t_end, -imax * 1.05..imax * 1.05)
+        .build_cartesian_2d(t_axis.clone(), i_axis.clone())
         .map_err(|e| anyhow!("{e}"))?;
     chart
         .configure_mesh()
         .x_desc("t (s)")
         .y_desc("I (A)")
-        .x_label_formatter(&|v| tick_label(*v, t_end))
-        .y_label_formatter(&|v| tick_label(*v, 2.1 * imax))
+        .x_label_formatter(&|v| tick_label(*v, &t_axis))
+        .y_label_formatter(&|v| tick_label(*v, &i_axis))
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
     for l in drawn {

@@ -22,7 +22,8 @@ fn regression_axis_labels_read_minus_zero_and_trailing_zeros() {
         // The micrometre axes of the 4 mm array and the current and time axes: a dozen each.
         assert!(numbers.len() >= 10, "{figure}: {numbers:?}");
         for n in &numbers {
-            assert!(n != "-0" && !n.starts_with("-0.0"), "{figure}: {n}");
+            // `-0.0` fails the next test: no label ends in a zero after its point.
+            assert!(n != "-0", "{figure}: {n}");
             assert!(!(n.contains('.') && n.ends_with('0')), "{figure}: {n}");
         }
         if figure == "paths.svg" {

@@ -110,6 +110,7 @@ fn strip_plot(axis: &SettingAxis<'_>, k: usize, metric: Metric) -> Result<String
     } else {
         lo.abs().max(1e-12) * 0.1
     };
+    let y_axis_range = (lo - pad)..(hi + pad);
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, size(settings)).into_drawing_area();
@@ -122,14 +123,14 @@ fn strip_plot(axis: &SettingAxis<'_>, k: usize, metric: Metric) -> Result<String
             .margin(10)
             .x_label_area_size(40)
             .y_label_area_size(80)
-            .build_cartesian_2d(x_range(settings), (lo - pad)..(hi + pad))
+            .build_cartesian_2d(x_range(settings), y_axis_range.clone())
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
             .disable_x_mesh()
             .x_labels(settings.len() + 1)
             .x_label_formatter(&|x| axis.label(*x))
-            .y_label_formatter(&|v| tick_label(*v, hi - lo + 2.0 * pad))
+            .y_label_formatter(&|v| tick_label(*v, &y_axis_range))
             .x_desc(axis.description())
             .y_desc(y_axis)
             .draw()
@@ -160,6 +161,7 @@ fn strip_plot(axis: &SettingAxis<'_>, k: usize, metric: Metric) -> Result<String
 
 fn success_plot(axis: &SettingAxis<'_>) -> Result<String, String> {
     let settings = axis.settings;
+    let rate_axis = -0.02..1.02;
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, size(settings)).into_drawing_area();
@@ -172,14 +174,14 @@ fn success_plot(axis: &SettingAxis<'_>) -> Result<String, String> {
             .margin(10)
             .x_label_area_size(40)
             .y_label_area_size(60)
-            .build_cartesian_2d(x_range(settings), -0.02..1.02)
+            .build_cartesian_2d(x_range(settings), rate_axis.clone())
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
             .disable_x_mesh()
             .x_labels(settings.len() + 1)
             .x_label_formatter(&|x| axis.label(*x))
-            .y_label_formatter(&|v| tick_label(*v, 1.04))
+            .y_label_formatter(&|v| tick_label(*v, &rate_axis))
             .x_desc(axis.description())
             .y_desc("success rate")
             .draw()
