@@ -435,4 +435,14 @@ impl CurrentAllocator for MinPower {
             self.fallback,
         ))
     }
+
+    /// The exact attempt alone: `None` where it fails, with the allocator's state as
+    /// [`CurrentAllocator::allocate`] leaves it (the fallback never moves the warm start).
+    fn allocate_without_fallback(
+        &mut self,
+        request: &AllocationRequest<'_>,
+    ) -> Result<Option<Allocation>, AllocError> {
+        self.problem.fill_from_request(request)?;
+        Ok(self.core.exact(&self.problem))
+    }
 }

@@ -335,6 +335,34 @@ proptest! {
             prop_assert_eq!(a, b, "tick {}", tick);
         }
     }
+
+    /// The exact attempt alone (`allocate_without_fallback`) answers where `allocate` is exact,
+    /// bit for bit, and declines elsewhere without moving the state a warm start reads: along a
+    /// demand that grows out of reach, an allocator asked that way first (then `allocate` where
+    /// it declines) gives every tick what one asked by `allocate` alone gives.
+    #[test]
+    fn declining_the_fallback_changes_no_answer(seed in any::<u64>(), n in prop::sample::select(vec![4usize, 16, 64]), slew in any::<bool>(), warm in any::<bool>()) {
+        let base = random_case(seed, n, 3, 1, false, slew, Demand::Reachable);
+        let (mut declining, mut plain) = (MinPower::new(), MinPower::new());
+        declining.set_warm_start(warm);
+        plain.set_warm_start(warm);
+        let mut declined = 0;
+        for tick in 0..48 {
+            let case = grown(&base, tick);
+            let b = plain.allocate(&case.request()).unwrap();
+            let a = match declining.allocate_without_fallback(&case.request()).unwrap() {
+                Some(a) => a,
+                None => {
+                    declined += 1;
+                    prop_assert_ne!(b.outcome, AllocationOutcome::Exact, "tick {}", tick);
+                    declining.allocate(&case.request()).unwrap()
+                }
+            };
+            prop_assert_eq!(a, b, "tick {}", tick);
+        }
+        // Up to 1.15^47 = 715 times a demand the box serves: the last ticks are out of reach.
+        prop_assert!(declined > 0);
+    }
 }
 
 /// A 1000-case run of `matches_clarabel_on_ill_conditioned_rows` drew nearly dependent rows on

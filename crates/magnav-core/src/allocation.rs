@@ -85,4 +85,19 @@ pub trait CurrentAllocator {
     /// [`AllocError`] for malformed input only; an unreachable demand is an
     /// [`AllocationOutcome`], not an error.
     fn allocate(&mut self, request: &AllocationRequest<'_>) -> Result<Allocation, AllocError>;
+
+    /// [`CurrentAllocator::allocate`] for a caller with its own answer to an unreachable
+    /// demand: an allocator may return `None` there instead of computing a fallback (a
+    /// least-squares solve can cost more than the exact attempt) that the caller would only
+    /// replace. `Some` holds what `allocate` returns, whatever its outcome. The default is
+    /// always `Some`.
+    ///
+    /// # Errors
+    /// As [`CurrentAllocator::allocate`].
+    fn allocate_without_fallback(
+        &mut self,
+        request: &AllocationRequest<'_>,
+    ) -> Result<Option<Allocation>, AllocError> {
+        self.allocate(request).map(Some)
+    }
 }

@@ -389,11 +389,12 @@ pub fn allocate_joint(
     allocator: &mut dyn CurrentAllocator,
     request: &AllocationRequest<'_>,
 ) -> Result<(magnav_core::Allocation, Vec<usize>), magnav_core::AllocError> {
-    let (allocation, dropped) = allocate_dropping(allocator, request)?;
-    if allocation.outcome == AllocationOutcome::Exact
-        || matches!(allocation.outcome, AllocationOutcome::Scaled { .. })
+    let answer = allocate_dropping(allocator, request)?;
+    if let Some((allocation, dropped)) = &answer
+        && (allocation.outcome == AllocationOutcome::Exact
+            || matches!(allocation.outcome, AllocationOutcome::Scaled { .. }))
     {
-        return Ok((allocation, dropped));
+        return Ok((allocation.clone(), dropped.clone()));
     }
     // Robots competing for the same coils can make the joint problem infeasible although each
     // is servable alone. A least-squares answer then bends every robot's force (tens of uN of
@@ -407,7 +408,20 @@ pub fn allocate_joint(
     {
         return Ok((scaled, Vec::new()));
     }
-    Ok((allocation, dropped))
+    or_fallback(allocator, request, answer)
+}
+
+/// `answer`, or where [`allocate_dropping`] left it to be computed, `allocator`'s own answer
+/// to the whole `request` (its fallback: least squares, say), nobody dropped.
+fn or_fallback(
+    allocator: &mut dyn CurrentAllocator,
+    request: &AllocationRequest<'_>,
+    answer: Option<(magnav_core::Allocation, Vec<usize>)>,
+) -> Result<(magnav_core::Allocation, Vec<usize>), magnav_core::AllocError> {
+    match answer {
+        Some(answer) => Ok(answer),
+        None => Ok((allocator.allocate(request)?, Vec::new())),
+    }
 }
 
 /// The joint allocation of a swarm ([`SWARM_ROWS`] rows or more): `swarm` (kept from tick to
@@ -432,7 +446,10 @@ pub fn allocate_swarm(
     let allocation = swarm.allocate(request)?;
     match allocation.outcome {
         AllocationOutcome::Exact | AllocationOutcome::Scaled { .. } => Ok((allocation, Vec::new())),
-        _ => allocate_dropping(allocator, request),
+        _ => {
+            let answer = allocate_dropping(allocator, request)?;
+            or_fallback(allocator, request, answer)
+        }
     }
 }
 
@@ -513,13 +530,23 @@ pub fn swarm_allocator() -> current_opt::RobotScales {
         .with_truncated_shortfall(false)
 }
 
+///
+/// `None` is the joint answer not computed: `allocator` met neither the joint demand nor a
+/// retry exactly and declined to compute its fallback
+/// ([`CurrentAllocator::allocate_without_fallback`]). The callers look for a common scale
+/// first and want the fallback only where there is none: on fig9's contested pushes the
+/// least-squares solve of the joint demand took up to 9.6 ms, to be thrown away.
 fn allocate_dropping(
     allocator: &mut dyn CurrentAllocator,
     request: &AllocationRequest<'_>,
-) -> Result<(magnav_core::Allocation, Vec<usize>), magnav_core::AllocError> {
-    let joint = allocator.allocate(request)?;
-    if request.robots.len() < 2 || joint.outcome == AllocationOutcome::Exact {
-        return Ok((joint, Vec::new()));
+) -> Result<Option<(magnav_core::Allocation, Vec<usize>)>, magnav_core::AllocError> {
+    let joint = allocator.allocate_without_fallback(request)?;
+    let exact = |a: &Option<magnav_core::Allocation>| {
+        a.as_ref()
+            .is_some_and(|a| a.outcome == AllocationOutcome::Exact)
+    };
+    if request.robots.len() < 2 || exact(&joint) {
+        return Ok(joint.map(|a| (a, Vec::new())));
     }
     let servable: Vec<bool> = request
         .robots
@@ -535,7 +562,7 @@ fn allocate_dropping(
         })
         .collect();
     if servable.iter().all(|s| *s) || servable.iter().all(|s| !s) {
-        return Ok((joint, Vec::new()));
+        return Ok(joint.map(|a| (a, Vec::new())));
     }
     // A robot the coils cannot serve alone keeps the share of its demand they can make alone
     // (scaled, direction kept); only one they cannot push at all is freed. Freeing a robot that
@@ -553,11 +580,11 @@ fn allocate_dropping(
             },
         })
         .collect();
-    let mut retry = allocator.allocate(&AllocationRequest {
+    let mut retry = allocator.allocate_without_fallback(&AllocationRequest {
         robots: &reduced,
         ..*request
     })?;
-    if retry.outcome != AllocationOutcome::Exact {
+    if !exact(&retry) {
         // Even the scaled shares do not fit together: free every unservable robot.
         let freed: Vec<RobotDemand> = reduced
             .into_iter()
@@ -567,21 +594,21 @@ fn allocate_dropping(
                 actuation: d.actuation,
             })
             .collect();
-        retry = allocator.allocate(&AllocationRequest {
+        retry = allocator.allocate_without_fallback(&AllocationRequest {
             robots: &freed,
             ..*request
         })?;
     }
-    if retry.outcome == AllocationOutcome::Exact {
+    if let Some(retry) = retry.filter(|a| a.outcome == AllocationOutcome::Exact) {
         let dropped = servable
             .iter()
             .enumerate()
             .filter(|(_, s)| !**s)
             .map(|(k, _)| k)
             .collect();
-        Ok((retry, dropped))
+        Ok(Some((retry, dropped)))
     } else {
-        Ok((joint, Vec::new()))
+        Ok(joint.map(|a| (a, Vec::new())))
     }
 }
 
@@ -2199,6 +2226,97 @@ mod tests {
         let f1 = robots[1].actuation.apply(&a.currents_a)[0];
         assert!((f0 - 0.8e-6 * alpha).abs() < 1e-12 && (f1 + 0.8e-6 * alpha).abs() < 1e-12);
         assert!(a.currents_a.iter().all(|i| i.abs() <= 1.0 + 1e-12));
+    }
+
+    /// `MinPower` that counts the calls which may compute its least-squares fallback.
+    struct CountingFallbacks {
+        inner: current_opt::MinPower,
+        full_calls: usize,
+    }
+
+    impl CurrentAllocator for CountingFallbacks {
+        fn allocate(
+            &mut self,
+            request: &AllocationRequest<'_>,
+        ) -> Result<magnav_core::Allocation, magnav_core::AllocError> {
+            self.full_calls += 1;
+            self.inner.allocate(request)
+        }
+        fn allocate_without_fallback(
+            &mut self,
+            request: &AllocationRequest<'_>,
+        ) -> Result<Option<magnav_core::Allocation>, magnav_core::AllocError> {
+            self.inner.allocate_without_fallback(request)
+        }
+    }
+
+    /// Two robots pulling one shared coil in opposite directions: servable alone, not together
+    /// (a common scale of 0.625 serves both).
+    fn contested_pair() -> [RobotDemand; 2] {
+        let mut a0 = Actuation::zeros(vec![RowKind::ForceX], 2);
+        a0.set(RowKind::ForceX, 0, 1e-6);
+        let mut a1 = Actuation::zeros(vec![RowKind::ForceX], 2);
+        a1.set(RowKind::ForceX, 0, 1e-6);
+        a1.set(RowKind::ForceX, 1, 1e-6);
+        [
+            RobotDemand {
+                actuation: a0,
+                targets: vec![(RowKind::ForceX, 0.8e-6)],
+            },
+            RobotDemand {
+                actuation: a1,
+                targets: vec![(RowKind::ForceX, -0.8e-6)],
+            },
+        ]
+    }
+
+    /// Regression (fig9): a contested push computed the joint demand's least-squares fallback
+    /// (up to 9.6 ms) and then threw it away for the common scale, and its control side ran
+    /// over the 10 ms period. The fallback is now computed only where it is the answer: where
+    /// slew bounds keep even zero force out of reach, the answer is the allocator's own, bit
+    /// for bit, as before.
+    #[test]
+    fn regression_a_scaled_joint_answer_does_not_compute_the_fallback_it_discards() {
+        let robots = contested_pair();
+        let mut counted = CountingFallbacks {
+            inner: current_opt::MinPower::new(),
+            full_calls: 0,
+        };
+        let (a, _) = joint(&mut counted, &robots);
+        assert!(
+            matches!(a.outcome, AllocationOutcome::Scaled { .. }),
+            "{:?}",
+            a.outcome
+        );
+        assert_eq!(counted.full_calls, 0);
+        assert_eq!(a, joint(&mut current_opt::MinPower::new(), &robots).0);
+
+        // From 1 A in both coils at 10 A/s, a 10 ms tick keeps them within 0.1 A of it: the
+        // force on the first robot is at least 0.9 uN, never 0.8 alpha uN, so there is no scale.
+        let limits = [CoilLimits {
+            max_slew_a_per_s: Some(10.0),
+            ..CoilLimits::new(1.0, 2.0)
+        }; 2];
+        let request = AllocationRequest {
+            robots: &robots,
+            limits: &limits,
+            previous_a: &[1.0, 1.0],
+            dt_s: 0.01,
+        };
+        let mut counted = CountingFallbacks {
+            inner: current_opt::MinPower::new(),
+            full_calls: 0,
+        };
+        let (a, dropped) = allocate_joint(&mut counted, &request).unwrap();
+        assert_eq!(counted.full_calls, 1);
+        assert!(dropped.is_empty());
+        assert!(
+            matches!(a.outcome, AllocationOutcome::LeastSquares { .. }),
+            "{:?}",
+            a.outcome
+        );
+        assert_eq!(a, current_opt::MinPower::new().allocate(&request).unwrap());
+        assert!(a.currents_a.iter().all(|i| (0.9 - 1e-12..=1.0).contains(i)));
     }
 
     /// In-plane force rows over `n` coils, each entry uniform in +-1 uN/A.
