@@ -2201,21 +2201,7 @@ mod tests {
     /// least-squares answer that bent every force (saturated 85 % of ticks, robots thrown).
     #[test]
     fn regression_a_crowded_joint_problem_is_scaled_not_least_squares() {
-        let mut a0 = Actuation::zeros(vec![RowKind::ForceX], 2);
-        a0.set(RowKind::ForceX, 0, 1e-6);
-        let mut a1 = Actuation::zeros(vec![RowKind::ForceX], 2);
-        a1.set(RowKind::ForceX, 0, 1e-6);
-        a1.set(RowKind::ForceX, 1, 1e-6);
-        let robots = [
-            RobotDemand {
-                actuation: a0,
-                targets: vec![(RowKind::ForceX, 0.8e-6)],
-            },
-            RobotDemand {
-                actuation: a1,
-                targets: vec![(RowKind::ForceX, -0.8e-6)],
-            },
-        ];
+        let robots = contested_pair();
         let (a, _) = joint(&mut current_opt::MinPower::new(), &robots);
         let AllocationOutcome::Scaled { alpha } = a.outcome else {
             panic!("{:?}", a.outcome)
