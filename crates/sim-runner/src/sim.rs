@@ -389,13 +389,17 @@ pub fn allocate_joint(
     allocator: &mut dyn CurrentAllocator,
     request: &AllocationRequest<'_>,
 ) -> Result<(magnav_core::Allocation, Vec<usize>), magnav_core::AllocError> {
-    let answer = allocate_dropping(allocator, request)?;
-    if let Some((allocation, dropped)) = &answer
-        && (allocation.outcome == AllocationOutcome::Exact
-            || matches!(allocation.outcome, AllocationOutcome::Scaled { .. }))
-    {
-        return Ok((allocation.clone(), dropped.clone()));
-    }
+    let answer = match allocate_dropping(allocator, request)? {
+        Some(answer)
+            if matches!(
+                answer.0.outcome,
+                AllocationOutcome::Exact | AllocationOutcome::Scaled { .. }
+            ) =>
+        {
+            return Ok(answer);
+        }
+        other => other,
+    };
     // Robots competing for the same coils can make the joint problem infeasible although each
     // is servable alone. A least-squares answer then bends every robot's force (tens of uN of
     // residual on a 16-robot swarm); scaling every demand by one factor keeps their directions.
@@ -530,6 +534,8 @@ pub fn swarm_allocator() -> current_opt::RobotScales {
         .with_truncated_shortfall(false)
 }
 
+/// The joint allocation of `request` by `allocator`, with the robots it cannot serve alone
+/// dropped where that lets the rest be served exactly ([`allocate_joint`]'s first stage).
 ///
 /// `None` is the joint answer not computed: `allocator` met neither the joint demand nor a
 /// retry exactly and declined to compute its fallback
@@ -2275,7 +2281,20 @@ mod tests {
             a.outcome
         );
         assert_eq!(counted.full_calls, 0);
-        assert_eq!(a, joint(&mut current_opt::MinPower::new(), &robots).0);
+        // The common scale's currents, as before.
+        let limits = [CoilLimits::new(1.0, 2.0); 2];
+        let free = AllocationRequest {
+            robots: &robots,
+            limits: &limits,
+            previous_a: &[0.0; 2],
+            dt_s: 0.01,
+        };
+        let common = current_opt::DirectionPreserving::new()
+            .with_tolerance(JOINT_SCALE_TOLERANCE)
+            .unwrap()
+            .allocate(&free)
+            .unwrap();
+        assert_eq!(a, common);
 
         // From 1 A in both coils at 10 A/s, a 10 ms tick keeps them within 0.1 A of it: the
         // force on the first robot is at least 0.9 uN, never 0.8 alpha uN, so there is no scale.
