@@ -2011,21 +2011,27 @@ mod tests {
     use super::*;
     use magnav_core::{CoilLimits, RowKind};
 
-    /// `allocate_joint` of `robots` on as many 1 A, 2 ohm coils as their maps have columns,
-    /// from rest, over a 10 ms tick.
-    fn joint(
-        allocator: &mut dyn CurrentAllocator,
-        robots: &[RobotDemand],
-    ) -> (magnav_core::Allocation, Vec<usize>) {
+    /// `f` of the request for `robots` on as many 1 A, 2 ohm coils as their maps have
+    /// columns, from rest, over a 10 ms tick.
+    fn at_rest<T>(robots: &[RobotDemand], f: impl FnOnce(&AllocationRequest<'_>) -> T) -> T {
         let n = robots[0].actuation.n_coils();
         let limits = vec![CoilLimits::new(1.0, 2.0); n];
-        let request = AllocationRequest {
+        f(&AllocationRequest {
             robots,
             limits: &limits,
             previous_a: &vec![0.0; n],
             dt_s: 0.01,
-        };
-        allocate_joint(allocator, &request).unwrap()
+        })
+    }
+
+    /// `allocate_joint` of `robots` [`at_rest`].
+    fn joint(
+        allocator: &mut dyn CurrentAllocator,
+        robots: &[RobotDemand],
+    ) -> (magnav_core::Allocation, Vec<usize>) {
+        at_rest(robots, |request| {
+            allocate_joint(allocator, request).unwrap()
+        })
     }
 
     /// The slowest control side, and the control sides longer than the period (not those
@@ -2282,18 +2288,13 @@ mod tests {
         );
         assert_eq!(counted.full_calls, 0);
         // The common scale's currents, as before.
-        let limits = [CoilLimits::new(1.0, 2.0); 2];
-        let free = AllocationRequest {
-            robots: &robots,
-            limits: &limits,
-            previous_a: &[0.0; 2],
-            dt_s: 0.01,
-        };
-        let common = current_opt::DirectionPreserving::new()
-            .with_tolerance(JOINT_SCALE_TOLERANCE)
-            .unwrap()
-            .allocate(&free)
-            .unwrap();
+        let common = at_rest(&robots, |request| {
+            current_opt::DirectionPreserving::new()
+                .with_tolerance(JOINT_SCALE_TOLERANCE)
+                .unwrap()
+                .allocate(request)
+                .unwrap()
+        });
         assert_eq!(a, common);
 
         // From 1 A in both coils at 10 A/s, a 10 ms tick keeps them within 0.1 A of it: the
