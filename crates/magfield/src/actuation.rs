@@ -499,7 +499,9 @@ impl WrenchColumns {
     /// are then those the same constructor ([`WrenchColumns::new`] or
     /// [`WrenchColumns::planar`]) gives at `pose`, bit for bit, for a few multiply-adds per
     /// tabled coil. That needs column tables: on a small all-tabled set every column comes
-    /// from its table; on a larger set the cutoff's allowances are set from floors that hold
+    /// from its table where the tables' error fits the tolerance (over the array; well beyond
+    /// its edge the largest column is small, some are integrated in full, and the turn
+    /// refuses); on a larger set the cutoff's allowances are set from floors that hold
     /// at every heading, and the turn refuses when a column was integrated in full or the
     /// heading moves the magnetisation (a magnet not magnetised along z).
     ///

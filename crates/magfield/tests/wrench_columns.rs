@@ -152,13 +152,14 @@ proptest! {
         prop_assert!(planar.wrench(&i, &soft).expect("covered").force_world_n.length() > 0.0);
     }
 
-    /// A robot turned in place: the columns turned with it are those evaluated afresh at the
-    /// new pose, bit for bit, on the all-tabled set; elsewhere (moved, or no tables) they
+    /// A robot turned in place over the array (within its 4 x 4 mm footprint, where every
+    /// column comes from its table): the columns turned with it are those evaluated afresh at
+    /// the new pose, bit for bit, on the all-tabled set; elsewhere (moved, or no tables) they
     /// refuse and stay as they were.
     #[test]
     fn turned_columns_are_the_columns_at_the_new_heading(
-        x in -2.2e-3..2.2e-3f64,
-        y in -2.2e-3..2.2e-3f64,
+        x in -2.0e-3..2.0e-3f64,
+        y in -2.0e-3..2.0e-3f64,
         heading in -4.0..4.0f64,
         turn in -0.5..0.5f64,
         seed in 0.0..6.3f64,
@@ -179,5 +180,68 @@ proptest! {
         prop_assert_eq!(kept.pose(), &to);
         let mut untabled = WrenchColumns::new(plain, &i, &m, &pose).expect("columns");
         prop_assert!(!untabled.turn(&m, &to).expect("refused"));
+    }
+
+    /// Anywhere, over the array or beyond its edge: a turn either gives the columns a fresh
+    /// evaluation gives at the new heading, bit for bit, or refuses and leaves the columns and
+    /// their pose as they were.
+    #[test]
+    fn a_turn_is_exact_or_refused_anywhere(
+        x in -3.0e-3..3.0e-3f64,
+        y in -3.0e-3..3.0e-3f64,
+        heading in -4.0..4.0f64,
+        turn in -0.5..0.5f64,
+        seed in 0.0..6.3f64,
+    ) {
+        let (_, tabled) = arrays();
+        turn_is_exact_or_refused(tabled, x, y, heading, turn, seed)?;
+    }
+}
+
+/// [`a_turn_is_exact_or_refused_anywhere`] at one pose; whether the turn was made.
+fn turn_is_exact_or_refused(
+    set: &magfield::CoilSet,
+    x: f64,
+    y: f64,
+    heading: f64,
+    turn: f64,
+    seed: f64,
+) -> Result<bool, TestCaseError> {
+    let m = robot(1e-4);
+    let pose = MagnetPose::new(Vec3::new(x, y, Z_M), heading);
+    let to = MagnetPose::new(pose.p_world, heading + turn);
+    let i = currents(seed, 1);
+    let mut kept = WrenchColumns::new(set, &i, &m, &pose).expect("columns");
+    let before = kept.wrench(&i, &m).expect("covered");
+    let turned = kept.turn(&m, &to).expect("turned or refused");
+    if turned {
+        prop_assert_eq!(kept.pose(), &to);
+        let fresh = WrenchColumns::new(set, &i, &m, &to).expect("columns");
+        prop_assert_eq!(
+            kept.wrench(&i, &m).expect("covered"),
+            fresh.wrench(&i, &m).expect("covered")
+        );
+    } else {
+        prop_assert_eq!(kept.pose(), &pose);
+        prop_assert_eq!(kept.wrench(&i, &m).expect("covered"), before);
+    }
+    Ok(turned)
+}
+
+/// Regression: `turned_columns_are_the_columns_at_the_new_heading` drew poses over the whole
+/// +-2.2 mm square and failed, at random, near its corners. 0.44 mm beyond the array's corner
+/// coil (0.62 mm from its centre) the largest column is small, the tables' error bound no
+/// longer fits the tolerance it sets, some columns are integrated in full, and the turn
+/// refuses, as it must: it was the test's claim that was wrong there, not the turn.
+#[test]
+fn regression_beyond_the_array_corner_a_turn_refuses_and_keeps_its_columns() {
+    let (_, tabled) = arrays();
+    let (x, y) = (-0.002188357560303579, 0.0021961830643710293);
+    for turn in [0.0, 0.1] {
+        let refused = turn_is_exact_or_refused(tabled, x, y, 0.0, turn, 0.0);
+        assert!(matches!(refused, Ok(false)), "{refused:?}");
+        // Over the corner coil itself the same turn is made.
+        let made = turn_is_exact_or_refused(tabled, -1.9e-3, 1.9e-3, 0.0, turn, 0.0);
+        assert!(matches!(made, Ok(true)), "{made:?}");
     }
 }
