@@ -205,7 +205,8 @@ fn regression_lone_coil_under_the_robot_keeps_a_finite_torque_allowance() {
 }
 
 /// The force and torque bounds of `wrench` against `wrench_every_coil`: both sides err by up
-/// to tol x largest column x sum |I| (times |M| / Ms for the soft film below saturation).
+/// to tol x largest column x sum |I| (for the soft film, times its magnetisation and that
+/// magnetisation's own error over Ms, as `wrench` documents).
 fn wrench_bounds(
     set: &CoilSet,
     m: &Magnet,
@@ -216,15 +217,105 @@ fn wrench_bounds(
     let a = actuation_every_coil(set, m, pose).unwrap();
     let amps: f64 = currents.iter().map(|i| i.abs()).sum();
     let y = a.apply(currents);
+    // `wrench`'s guarantee for the film: its magnetisation, as a share of the saturation, plus
+    // the error of that magnetisation below saturation. It follows the centroid field, known to
+    // the tolerance: chi_eff / mu0 times the field's bound, as far as the clamp at +-Ms lets
+    // it move (nothing deep in saturation).
     let m_scale = if soft {
-        m.magnetization_world(pose, Vec3::new(y[3], y[4], y[5]))
-            .length()
-            / 4.85e5
+        let ms = 4.85e5;
+        let chi_over_mu0 = 100.0 / magnav_core::units::MU0;
+        let b = Vec3::new(y[3], y[4], y[5]);
+        let m_easy = chi_over_mu0 * b.dot(pose.heading_dir_world());
+        let m_error = chi_over_mu0 * m.tolerance() * largest_column(&a, 1) * amps;
+        let clamp = |x: f64| x.clamp(-ms, ms);
+        let moved = (clamp(m_easy + m_error) - clamp(m_easy))
+            .abs()
+            .max((clamp(m_easy - m_error) - clamp(m_easy)).abs());
+        (m.magnetization_world(pose, b).length() + moved) / ms
     } else {
         1.0
     };
     let bound = |group| 2.0 * m.tolerance() * largest_column(&a, group) * amps * m_scale;
     (bound(0), bound(2))
+}
+
+/// Regression: `planar_columns_hold_the_force_and_the_torque_about_z` and
+/// `cutoff_wrench_matches_every_coil_wrench` failed, rarely, for the soft film: their bound
+/// scaled the force's by the film's magnetisation over Ms and left out what `wrench` documents
+/// beside it, the error of a magnetisation that follows a centroid field known only to the
+/// tolerance. Here (proptest's shrunk case) the film is far below saturation and that error is
+/// larger than the magnetisation itself; the planar columns hold the documented bound.
+#[test]
+fn regression_the_films_bound_includes_its_magnetisations_error() {
+    let driven: [(usize, f64); 30] = [
+        (0, 0.23846945049646215),
+        (21, 0.20416864475718735),
+        (51, 0.07589377843834945),
+        (54, -0.29808343483324207),
+        (57, -0.11862667164253281),
+        (60, -0.1959423545015029),
+        (81, -0.13650723358443045),
+        (87, 0.03676433514533014),
+        (90, -0.12844745459380252),
+        (93, 0.04592322741570041),
+        (114, 0.12595121653728636),
+        (117, -0.11957309589296504),
+        (120, -0.008321976813640417),
+        (144, -0.13958005978568339),
+        (147, -0.23009716508315747),
+        (150, 0.10902081222047924),
+        (153, 0.15487246053156514),
+        (156, 0.14651697589881654),
+        (180, -0.23329153567208571),
+        (183, 0.25016759612625067),
+        (186, -0.058957272441241215),
+        (210, 0.09068553691254054),
+        (213, 0.2096862764532167),
+        (219, -0.12305793676568422),
+        (243, 0.21086825774705664),
+        (246, -0.23369803468220898),
+        (279, 0.2672002060053967),
+        (339, 0.05649675734501671),
+        (390, 0.07942415447616927),
+        (897, 0.29846459802904346),
+    ];
+    let mut currents = vec![0.0; 1024];
+    for (i, a) in driven {
+        currents[i] = a;
+    }
+    let plain = array(32);
+    let m = film(1e-4);
+    let pose = MagnetPose::new(
+        Vec3::new(
+            0.0032066584084182,
+            -0.006173291231231651,
+            0.0003856351127379631,
+        ),
+        2.4292856084743084,
+    );
+    let (f_bound, _) = wrench_bounds(&plain, &m, &pose, &currents, true);
+    let (f_without, _) = wrench_bounds(&plain, &m, &pose, &currents, false);
+    let a = actuation_every_coil(&plain, &m, &pose).unwrap();
+    let y = a.apply(&currents);
+    let ms = 4.85e5;
+    let share = m
+        .magnetization_world(&pose, Vec3::new(y[3], y[4], y[5]))
+        .length()
+        / ms;
+    // Below saturation, the magnetisation's error is most of the bound.
+    assert!(share < 0.5, "{share}");
+    assert!(
+        f_bound > 2.0 * share * f_without,
+        "{f_bound:e} vs {:e}",
+        share * f_without
+    );
+    let planar = WrenchColumns::planar(&plain, &currents, &m, &pose)
+        .unwrap()
+        .wrench(&currents, &m)
+        .unwrap();
+    let every = wrench_every_coil(&plain, &currents, &m, &pose).unwrap();
+    let err = (planar.force_world_n - every.force_world_n).length();
+    assert!(err <= f_bound, "{err:e} > {f_bound:e}");
 }
 
 const FORCE: [RowKind; 3] = [RowKind::ForceX, RowKind::ForceY, RowKind::ForceZ];
