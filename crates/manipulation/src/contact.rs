@@ -95,6 +95,23 @@ fn sat_separation(shape_a: &ConvexShape, pa: &Pose, shape_b: &ConvexShape, pb: &
     one_way(&va, &vb).max(one_way(&vb, &va))
 }
 
+/// How far apart the projections of a and b onto the unit direction `n` (from a to b) are, m
+/// (negative when they overlap). No larger than the signed distance, and equal to it along the
+/// contact normal.
+fn gap_along(shape_a: &ConvexShape, pa: &Pose, shape_b: &ConvexShape, pb: &Pose, n: Vec2) -> f64 {
+    let a_far = shape_a
+        .vertices_m()
+        .iter()
+        .map(|&v| n.dot(pa.transform_point(v)))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let b_near = shape_b
+        .vertices_m()
+        .iter()
+        .map(|&v| n.dot(pb.transform_point(v)))
+        .fold(f64::INFINITY, f64::min);
+    b_near - a_far
+}
+
 /// Axis-aligned bounds of a shape at a pose, m.
 fn world_box(shape: &ConvexShape, pose: &Pose2) -> (Vec2, Vec2) {
     shape
@@ -148,6 +165,15 @@ fn manifold_points(
         .fold(f64::INFINITY, f64::min);
     let scale = shape_a.bounding_radius_m() + shape_b.bounding_radius_m();
     if closest < sat_separation(shape_a, pa, shape_b, &pb_shifted) - 1e-9 * scale {
+        return false;
+    }
+    // Nearly coincident edges can also give the right distance along the wrong normal (two
+    // squares side by side, their top edges a few femtometres apart: normal along y at zero
+    // distance), which holds nothing against the true approach. Along a true contact normal
+    // the shapes' projections are as far apart as the distance; along any other they overlap
+    // more. (A normal a few nanoradians off, as parry's are after a shift, misses by
+    // picometres; the sideways one by the whole shape.)
+    if gap_along(shape_a, pa, shape_b, &pb_shifted, normal_world) < closest - 1e-6 * scale {
         return false;
     }
     for c in &manifold.points {
@@ -214,6 +240,30 @@ mod tests {
         for c in &out {
             assert!((c.normal_world - Vec2::X).length() < 1e-9, "{c:?}");
             assert!(c.distance_m.abs() < 1e-15, "{c:?}");
+        }
+    }
+
+    /// Two robots side by side on a wall, their bottom edges 12 fm apart in y (from a
+    /// property test's push, after 0.02 s): parry's manifold had the right (zero) distance along
+    /// y, and nothing held the robots apart in x; they overlapped by 3 um a step later.
+    #[test]
+    fn regression_nearly_coincident_edges_do_not_give_a_sideways_normal() {
+        let sq = ConvexShape::rectangle(300e-6, 300e-6).unwrap();
+        let pa = Pose2::new(
+            Vec2::new(-549.899006751643e-6, -1350.0000000451332e-6),
+            4.0455959770494735e-11,
+        );
+        let pb = Pose2::new(
+            Vec2::new(-249.89900675175045e-6, -1350.0000000335297e-6),
+            3.720720810960143e-11,
+        );
+        let mut out = Vec::new();
+        pair_contacts(&sq, &pa, &sq, &pb, (0, Other::Body(1)), 4.5e-6, &mut out);
+        assert!(!out.is_empty());
+        for c in &out {
+            // Along x to parry's few nanoradians (the sideways normal was off by 90 degrees).
+            assert!((c.normal_world - Vec2::X).length() < 1e-6, "{c:?}");
+            assert!(c.distance_m.abs() < 1e-12, "{c:?}");
         }
     }
 }
