@@ -294,6 +294,8 @@ fn regression_the_films_bound_includes_its_magnetisations_error() {
         2.4292856084743084,
     );
     let (f_bound, _) = wrench_bounds(&plain, &m, &pose, &currents, true);
+    // Asked as for a hard magnet: the bound at saturation (no share of Ms), which the old bound
+    // scaled by `share` alone.
     let (f_without, _) = wrench_bounds(&plain, &m, &pose, &currents, false);
     let a = actuation_every_coil(&plain, &m, &pose).unwrap();
     let y = a.apply(&currents);
@@ -302,7 +304,8 @@ fn regression_the_films_bound_includes_its_magnetisations_error() {
         .magnetization_world(&pose, Vec3::new(y[3], y[4], y[5]))
         .length()
         / ms;
-    // Below saturation, the magnetisation's error is most of the bound.
+    // Below saturation, the magnetisation's error is most of the bound (more than twice the
+    // old one).
     assert!(share < 0.5, "{share}");
     assert!(
         f_bound > 2.0 * share * f_without,
