@@ -69,17 +69,18 @@ pub(crate) fn pair_contacts(
     manifold_points(shape_a, &pa, shape_b, &pb, shift, sides, margin_m, out);
 }
 
-/// Largest separation of two convex polygons along any edge normal of either, m (negative when
-/// they overlap: then minus the penetration depth).
-fn sat_separation(shape_a: &ConvexShape, pa: &Pose, shape_b: &ConvexShape, pb: &Pose) -> f64 {
-    let world = |shape: &ConvexShape, pose: &Pose| -> Vec<Vec2> {
-        shape
-            .vertices_m()
-            .iter()
-            .map(|&v| pose.transform_point(v))
-            .collect()
-    };
-    let (va, vb) = (world(shape_a, pa), world(shape_b, pb));
+/// A shape's vertices in the world at parry's pose `pose`, m.
+fn world_vertices(shape: &ConvexShape, pose: &Pose) -> Vec<Vec2> {
+    shape
+        .vertices_m()
+        .iter()
+        .map(|&v| pose.transform_point(v))
+        .collect()
+}
+
+/// Largest separation of two convex polygons (world vertices `va`, `vb`) along any edge normal
+/// of either, m (negative when they overlap: then minus the penetration depth).
+fn sat_separation(va: &[Vec2], vb: &[Vec2]) -> f64 {
     let one_way = |from: &[Vec2], to: &[Vec2]| {
         let n = from.len();
         (0..n)
@@ -92,23 +93,18 @@ fn sat_separation(shape_a: &ConvexShape, pa: &Pose, shape_b: &ConvexShape, pb: &
             })
             .fold(f64::NEG_INFINITY, f64::max)
     };
-    one_way(&va, &vb).max(one_way(&vb, &va))
+    one_way(va, vb).max(one_way(vb, va))
 }
 
-/// How far apart the projections of a and b onto the unit direction `n` (from a to b) are, m
-/// (negative when they overlap). No larger than the signed distance, and equal to it along the
-/// contact normal.
-fn gap_along(shape_a: &ConvexShape, pa: &Pose, shape_b: &ConvexShape, pb: &Pose, n: Vec2) -> f64 {
-    let a_far = shape_a
-        .vertices_m()
+/// How far apart the projections of two convex polygons (world vertices `va`, `vb`) onto the
+/// unit direction `n` (from a to b) are, m (negative when they overlap). No larger than the
+/// signed distance, and equal to it along the contact normal.
+fn gap_along(va: &[Vec2], vb: &[Vec2], n: Vec2) -> f64 {
+    let a_far = va
         .iter()
-        .map(|&v| n.dot(pa.transform_point(v)))
+        .map(|&p| n.dot(p))
         .fold(f64::NEG_INFINITY, f64::max);
-    let b_near = shape_b
-        .vertices_m()
-        .iter()
-        .map(|&v| n.dot(pb.transform_point(v)))
-        .fold(f64::INFINITY, f64::min);
+    let b_near = vb.iter().map(|&p| n.dot(p)).fold(f64::INFINITY, f64::min);
     b_near - a_far
 }
 
@@ -164,7 +160,11 @@ fn manifold_points(
         .map(|c| c.dist)
         .fold(f64::INFINITY, f64::min);
     let scale = shape_a.bounding_radius_m() + shape_b.bounding_radius_m();
-    if closest < sat_separation(shape_a, pa, shape_b, &pb_shifted) - 1e-9 * scale {
+    let (va, vb) = (
+        world_vertices(shape_a, pa),
+        world_vertices(shape_b, &pb_shifted),
+    );
+    if closest < sat_separation(&va, &vb) - 1e-9 * scale {
         return false;
     }
     // Nearly coincident edges can also give the right distance along the wrong normal (two
@@ -173,7 +173,7 @@ fn manifold_points(
     // the shapes' projections are as far apart as the distance; along any other they overlap
     // more. (A normal a few nanoradians off, as parry's are after a shift, misses by
     // picometres; the sideways one by the whole shape.)
-    if gap_along(shape_a, pa, shape_b, &pb_shifted, normal_world) < closest - 1e-6 * scale {
+    if gap_along(&va, &vb, normal_world) < closest - 1e-6 * scale {
         return false;
     }
     for c in &manifold.points {
