@@ -165,15 +165,11 @@ proptest! {
         seed in 0.0..6.3f64,
     ) {
         let (plain, tabled) = arrays();
-        let m = robot(1e-4);
+        let (mut kept, turned) = turn_is_exact_or_refused(tabled, x, y, heading, turn, seed)?;
+        prop_assert!(turned);
+        let (m, i) = (robot(1e-4), currents(seed, 1));
         let pose = MagnetPose::new(Vec3::new(x, y, Z_M), heading);
         let to = MagnetPose::new(pose.p_world, heading + turn);
-        let i = currents(seed, 1);
-        let mut kept = WrenchColumns::new(tabled, &i, &m, &pose).expect("columns");
-        prop_assert!(kept.turn(&m, &to).expect("turned"));
-        prop_assert_eq!(kept.pose(), &to);
-        let fresh = WrenchColumns::new(tabled, &i, &m, &to).expect("columns");
-        prop_assert_eq!(kept.wrench(&i, &m).expect("covered"), fresh.wrench(&i, &m).expect("covered"));
         prop_assert_eq!(kept.wrench(&i, &m).expect("covered"), wrench(tabled, &i, &m, &to).expect("wrench"));
         let moved = MagnetPose::new(pose.p_world + Vec3::new(1e-9, 0.0, 0.0), heading);
         prop_assert!(!kept.turn(&m, &moved).expect("refused"));
@@ -198,7 +194,8 @@ proptest! {
     }
 }
 
-/// [`a_turn_is_exact_or_refused_anywhere`] at one pose; whether the turn was made.
+/// [`a_turn_is_exact_or_refused_anywhere`] at one pose: the columns built there for
+/// `currents(seed, 1)` and turned by `turn`, and whether the turn was made.
 fn turn_is_exact_or_refused(
     set: &magfield::CoilSet,
     x: f64,
@@ -206,7 +203,7 @@ fn turn_is_exact_or_refused(
     heading: f64,
     turn: f64,
     seed: f64,
-) -> Result<bool, TestCaseError> {
+) -> Result<(WrenchColumns, bool), TestCaseError> {
     let m = robot(1e-4);
     let pose = MagnetPose::new(Vec3::new(x, y, Z_M), heading);
     let to = MagnetPose::new(pose.p_world, heading + turn);
@@ -225,12 +222,12 @@ fn turn_is_exact_or_refused(
         prop_assert_eq!(kept.pose(), &pose);
         prop_assert_eq!(kept.wrench(&i, &m).expect("covered"), before);
     }
-    Ok(turned)
+    Ok((kept, turned))
 }
 
 /// Regression: `turned_columns_are_the_columns_at_the_new_heading` drew poses over the whole
-/// +-2.2 mm square and failed, at random, near its corners. 0.44 mm beyond the array's corner
-/// coil (0.62 mm from its centre) the largest column is small, the tables' error bound no
+/// +-2.2 mm square and failed, at random, near its corners. There, outside the array and 0.62 mm
+/// from the centre of its corner coil, the largest column is small, the tables' error bound no
 /// longer fits the tolerance it sets, some columns are integrated in full, and the turn
 /// refuses, as it must: it was the test's claim that was wrong there, not the turn.
 #[test]
@@ -238,10 +235,10 @@ fn regression_beyond_the_array_corner_a_turn_refuses_and_keeps_its_columns() {
     let (_, tabled) = arrays();
     let (x, y) = (-0.002188357560303579, 0.0021961830643710293);
     for turn in [0.0, 0.1] {
-        let refused = turn_is_exact_or_refused(tabled, x, y, 0.0, turn, 0.0);
+        let refused = turn_is_exact_or_refused(tabled, x, y, 0.0, turn, 0.0).map(|r| r.1);
         assert!(matches!(refused, Ok(false)), "{refused:?}");
         // Over the corner coil itself the same turn is made.
-        let made = turn_is_exact_or_refused(tabled, -1.9e-3, 1.9e-3, 0.0, turn, 0.0);
+        let made = turn_is_exact_or_refused(tabled, -1.9e-3, 1.9e-3, 0.0, turn, 0.0).map(|r| r.1);
         assert!(matches!(made, Ok(true)), "{made:?}");
     }
 }
